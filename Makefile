@@ -1,0 +1,32 @@
+# The two set-up commands of the README:
+#   make demo   creates .venv if missing, installs, runs the paper reproduction into results/
+#   make test   installs what the tests need and runs the whole suite
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+PIP    := $(PY) -m pip
+export MUJOCO_GL ?= egl
+export PIP_DISABLE_PIP_VERSION_CHECK = 1
+
+.PHONY: demo test lint bench clean
+
+$(PY):
+	$(PYTHON) -m venv $(VENV)
+
+$(VENV)/.installed: pyproject.toml constraints.txt | $(PY)
+	$(PIP) install -q -c constraints.txt -e ".[rl,dev]"
+	touch $@
+
+demo: $(VENV)/.installed
+	$(VENV)/bin/rehab reproduce --out results
+
+test: $(VENV)/.installed
+	$(VENV)/bin/ruff check rehab_env controllers agents experiments tests
+	$(PY) -m pytest -q
+
+lint: $(VENV)/.installed
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/mypy rehab_env controllers experiments
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache .mypy_cache

@@ -1,0 +1,59 @@
+"""A short simulated rehabilitation movement (the paper's section 3.3 task).
+
+The robot runs its position chain (quintic plan, inverse kinematics, deflection-
+compensated motor set-points, MuJoCo PD) while a person of low and of high
+participation holds the handle. Writes ``demo_movement.csv`` and ``demo_movement.png``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import pandas as pd  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+from controllers.trajectory import TASKS  # noqa: E402
+from experiments.io import save_figure, write_table  # noqa: E402
+from rehab_env.human import profile_from_participation  # noqa: E402
+from rehab_env.simulation import simulate_position_control  # noqa: E402
+
+PARTICIPATION = {"low": 0.0, "high": 1.0}
+
+
+def run(out: Path, seed: int = 0) -> pd.DataFrame:
+    """Simulate both people, write the table and the figure, return the table."""
+    frames = []
+    for name, p in tqdm(PARTICIPATION.items(), desc="demo", unit="person"):
+        df = simulate_position_control(TASKS["reach_ac"], profile_from_participation(p), seed=seed)
+        frames.append(df.assign(participation=name))
+    table = pd.concat(frames, ignore_index=True)
+    write_table(
+        table,
+        out / "demo_movement.csv",
+        {"task": "reach_ac", "seed": seed, "participation": PARTICIPATION},
+    )
+    save_figure(plot(table), out / "demo_movement.png")
+    return table
+
+
+def plot(table: pd.DataFrame) -> plt.Figure:
+    """Handle x against the plan, interaction force and joint torques over time."""
+    fig, axes = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
+    for name, df in table.groupby("participation", sort=False):
+        axes[0].plot(df.time, df.x, label=f"x, {name} participation")
+        axes[1].plot(df.time, df.force_x, label=f"F_x, {name}")
+        axes[2].plot(df.time, df.torque_1, label=f"tau_1, {name}")
+        axes[2].plot(df.time, df.torque_2, "--", label=f"tau_2, {name}")
+    axes[0].plot(df.time, df.x_desired, "k:", label="plan x_d")
+    labels = ["handle x (m)", "interaction force x (N)", "joint torque (N m)"]
+    for ax, label in zip(axes, labels, strict=True):
+        ax.set_ylabel(label)
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("time (s)")
+    fig.suptitle("Position control A (0.5, 0) -> C (0.2, 0), person attached")
+    return fig

@@ -1,0 +1,281 @@
+"""The simulated person: end-point impedance, intended motion and active effort.
+
+The hand is a Cartesian mass-spring-damper (paper eq. 5) attached to the handle::
+
+    M_h x'' = K_h (x_h(t) - x) - B_h x' + f_effort(t) + F_robot
+
+with per-axis stiffness K_h (N/m) and damping B_h (N s/m), hand mass M_h (kg), the
+person's intended hand position x_h(t) (m) and an active effort force f_effort (N)
+along the task direction. The damper acts on the absolute hand velocity, the form of
+the paper's eq. (9).
+
+Intended motion. ``x_h(t) = start + intent_gain * (x_d(t + intent_lead) - start) + intent_offset``
+where x_d is the robot's plan: ``intent_gain = 1`` follows the plan, ``0`` holds the
+start posture (a passive limb that resists being moved), ``intent_lead > 0`` runs ahead
+of the plan, ``< 0`` lags it; ``intent_offset`` deviates from it.
+
+Schedules. Stiffness, damping and effort are a base value times a :class:`Schedule`
+factor: constant, step, ramp (fatigue), sinusoid (the form of the paper's eq. 17) or
+seeded random piecewise.
+
+Participation. :func:`profile_from_participation` maps p in [0, 1] to a profile by
+piecewise-linear interpolation of :data:`PARTICIPATION_TABLE`; its anchors come from
+the end-point impedance literature summarised in DESIGN.md section 3:
+p = 0 is a flaccid post-stroke limb (K 20-100 N/m, B 3-10 N s/m), p = 1 a relaxed,
+actively moving healthy arm (K 50-300 N/m, Mussa-Ivaldi, Hogan & Bizzi 1985; Tsuji et
+al. 1995), with B ~= 0.05 K (Selen, Franklin & Wolpert 2009), hand-plus-forearm mass
+1.5 kg (Tsuji et al. 1995: 0.5-3 kg) and an active effort of 0-3 N (DESIGN.md: 1-5 N).
+The paper only states the direction (high participation <-> high K_h).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, fields, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from controllers.trajectory import Task
+
+Array = NDArray[np.float64]
+
+SCHEDULE_KINDS = ("constant", "step", "ramp", "sinusoid", "random")
+
+
+def _reject_unknown(cls: type, data: dict[str, Any], what: str) -> None:
+    known = {f.name for f in fields(cls)}
+    unknown = set(data) - known
+    if unknown:
+        raise ValueError(f"unknown {what} key(s) {sorted(unknown)}; valid keys are {sorted(known)}")
+
+
+def _check_finite(name: str, value: float, minimum: float | None = None) -> None:
+    if not isinstance(value, int | float) or not math.isfinite(value):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    if minimum is not None and value < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """A dimensionless factor f(t) that multiplies a base value.
+
+    Attributes:
+        kind: ``constant`` (f = value), ``step`` (value, then end_value from t_start),
+            ``ramp`` (value until t_start, linear to end_value at t_end: fatigue),
+            ``sinusoid`` (value + amplitude sin(frequency t + phase), eq. 17's form),
+            ``random`` (uniform in [low, high], redrawn every ``period`` s from the
+            episode's seeded generator).
+        value: constant value, value before the change, or sinusoid offset.
+        end_value: value after a step or at the end of a ramp.
+        t_start, t_end: change times (s).
+        amplitude: sinusoid amplitude. frequency: rad/s. phase: rad.
+        low, high: range of the random piecewise factor. period: its hold time (s).
+    """
+
+    kind: str = "constant"
+    value: float = 1.0
+    end_value: float = 1.0
+    t_start: float = 0.0
+    t_end: float = 0.0
+    amplitude: float = 0.0
+    frequency: float = 0.0
+    phase: float = 0.0
+    low: float = 1.0
+    high: float = 1.0
+    period: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in SCHEDULE_KINDS:
+            raise ValueError(f"schedule kind {self.kind!r} is unknown; use one of {SCHEDULE_KINDS}")
+        for f in fields(self):
+            if f.name != "kind":
+                _check_finite(f"schedule {f.name}", getattr(self, f.name))
+        if self.kind == "ramp" and self.t_end <= self.t_start:
+            raise ValueError(
+                f"ramp needs t_end > t_start, got t_start={self.t_start}, t_end={self.t_end}"
+            )
+        if self.kind == "random" and (self.period <= 0 or self.high < self.low):
+            raise ValueError(f"random schedule needs period > 0 and high >= low, got {self}")
+
+    def realize(self, rng: np.random.Generator, horizon: float) -> RealizedSchedule:
+        """Fix the schedule's random draws for one episode of ``horizon`` s."""
+        draws = np.empty(0)
+        if self.kind == "random":
+            draws = rng.uniform(self.low, self.high, size=int(math.ceil(horizon / self.period)) + 1)
+        return RealizedSchedule(self, draws)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Schedule:
+        _reject_unknown(cls, data, "schedule")
+        return cls(**data)
+
+
+@dataclass(frozen=True)
+class RealizedSchedule:
+    """A schedule with its random draws fixed; ``__call__(t)`` gives the factor."""
+
+    schedule: Schedule
+    draws: Array
+
+    def __call__(self, t: float) -> float:
+        s = self.schedule
+        if s.kind == "constant":
+            return s.value
+        if s.kind == "step":
+            return s.end_value if t >= s.t_start else s.value
+        if s.kind == "ramp":
+            w = min(max((t - s.t_start) / (s.t_end - s.t_start), 0.0), 1.0)
+            return s.value + w * (s.end_value - s.value)
+        if s.kind == "sinusoid":
+            return s.value + s.amplitude * math.sin(s.frequency * t + s.phase)
+        idx = min(max(int(t // s.period), 0), len(self.draws) - 1)
+        return float(self.draws[idx])
+
+
+def _pair(value: Any, name: str) -> tuple[float, float]:
+    """Accept a scalar (isotropic) or an (x, y) pair."""
+    arr = (
+        np.broadcast_to(np.asarray(value, dtype=float), (2,))
+        if np.ndim(value) == 0
+        else np.asarray(value, dtype=float)
+    )
+    if arr.shape != (2,):
+        raise ValueError(
+            f"{name} must be a number or an (x, y) pair, got {value!r} (shape {arr.shape})"
+        )
+    return float(arr[0]), float(arr[1])
+
+
+def _schedules(value: Any) -> tuple[Schedule, Schedule]:
+    """One schedule for both axes, or one per axis (dicts accepted)."""
+    items = value if isinstance(value, list | tuple) else (value, value)
+    if len(items) != 2:
+        raise ValueError(f"give one schedule or an (x, y) pair of schedules, got {len(items)}")
+    out = tuple(s if isinstance(s, Schedule) else Schedule.from_dict(s) for s in items)
+    return out[0], out[1]
+
+
+@dataclass(frozen=True)
+class HumanProfile:
+    """A simulated person as plain data (SI units, times in s).
+
+    Attributes:
+        stiffness: end-point stiffness K_h (N/m), scalar or (x, y).
+        damping: end-point damping B_h (N s/m), scalar or (x, y).
+        mass: hand-plus-forearm mass M_h (kg) coupled at the handle.
+        intent_gain: fraction of the planned displacement the person intends (1 follows
+            the plan, 0 holds the start posture).
+        intent_lead: time (s) by which the intent runs ahead of the plan (< 0 lags).
+        intent_offset: constant deviation (m) of the intent from the plan, (x, y).
+        effort: active force (N) along the task direction (start -> end).
+        stiffness_schedule, damping_schedule: factor on K_h / B_h, one or per axis.
+        effort_schedule: factor on the effort.
+    """
+
+    stiffness: tuple[float, float] = (300.0, 300.0)
+    damping: tuple[float, float] = (15.0, 15.0)
+    mass: float = 1.5
+    intent_gain: float = 1.0
+    intent_lead: float = 0.0
+    intent_offset: tuple[float, float] = (0.0, 0.0)
+    effort: float = 0.0
+    stiffness_schedule: tuple[Schedule, Schedule] = field(default=(Schedule(), Schedule()))
+    damping_schedule: tuple[Schedule, Schedule] = field(default=(Schedule(), Schedule()))
+    effort_schedule: Schedule = Schedule()
+
+    def __post_init__(self) -> None:
+        for name in ("stiffness", "damping", "intent_offset"):
+            object.__setattr__(self, name, _pair(getattr(self, name), name))
+        for name in ("stiffness_schedule", "damping_schedule"):
+            object.__setattr__(self, name, _schedules(getattr(self, name)))
+        if isinstance(self.effort_schedule, dict):
+            object.__setattr__(self, "effort_schedule", Schedule.from_dict(self.effort_schedule))
+        for axis, k in zip("xy", self.stiffness, strict=True):
+            _check_finite(f"stiffness[{axis}] (N/m)", k, 0.0)
+        for axis, b in zip("xy", self.damping, strict=True):
+            _check_finite(f"damping[{axis}] (N s/m)", b, 0.0)
+        for o in self.intent_offset:
+            _check_finite("intent_offset (m)", o)
+        _check_finite("mass (kg)", self.mass, 1e-3)
+        _check_finite("intent_gain", self.intent_gain)
+        _check_finite("intent_lead (s)", self.intent_lead)
+        _check_finite("effort (N)", self.effort)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able data; ``from_dict(to_dict())`` round-trips."""
+        d = asdict(self)
+        for name in ("stiffness", "damping", "intent_offset"):
+            d[name] = list(d[name])
+        for name in ("stiffness_schedule", "damping_schedule"):
+            d[name] = [dict(s) for s in d[name]]
+        return d
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> HumanProfile:
+        """Build from plain data; unknown keys raise ``ValueError`` naming them."""
+        if not isinstance(data, dict):
+            raise ValueError(f"a human profile must be a dict, got {type(data).__name__}")
+        data = dict(data)
+        if "participation" in data:
+            base = profile_from_participation(data.pop("participation"))
+            _reject_unknown(cls, data, "human profile")
+            return replace(base, **data)
+        _reject_unknown(cls, data, "human profile")
+        return cls(**data)
+
+
+#: Participation p -> (K_h N/m, B_h N s/m, intent_gain, effort N); linear in between.
+PARTICIPATION_TABLE: tuple[tuple[float, float, float, float, float], ...] = (
+    # p     K_h    B_h   intent_gain  effort
+    (0.00, 30.0, 3.0, 0.0, 0.0),  # flaccid: passive limb resisting the move
+    (0.50, 120.0, 6.0, 0.6, 1.0),  # partly engaged
+    (1.00, 300.0, 15.0, 1.0, 2.0),  # healthy, moving with the plan
+)
+
+
+def profile_from_participation(p: float, mass: float = 1.5) -> HumanProfile:
+    """A :class:`HumanProfile` for participation ``p`` in [0, 1] (see module docstring)."""
+    _check_finite("participation", p)
+    if not 0.0 <= p <= 1.0:
+        raise ValueError(f"participation must be in [0, 1], got {p!r}")
+    table = np.asarray(PARTICIPATION_TABLE)
+    k, b, gain, effort = (float(np.interp(p, table[:, 0], table[:, i])) for i in range(1, 5))
+    return HumanProfile(
+        stiffness=(k, k), damping=(b, b), mass=mass, intent_gain=gain, effort=effort
+    )
+
+
+@dataclass(frozen=True)
+class HumanState:
+    """The person's parameters at one instant (what the plant is told)."""
+
+    stiffness: Array  # (2,) N/m
+    damping: Array  # (2,) N s/m
+    intent: Array  # (2,) m
+    effort: Array  # (2,) N, world frame
+
+
+class Human:
+    """A profile bound to a task and to one episode's random draws."""
+
+    def __init__(self, profile: HumanProfile, task: Task, rng: np.random.Generator) -> None:
+        self.profile, self.task = profile, task
+        horizon = task.total_time
+        self._k = [s.realize(rng, horizon) for s in profile.stiffness_schedule]
+        self._b = [s.realize(rng, horizon) for s in profile.damping_schedule]
+        self._e = profile.effort_schedule.realize(rng, horizon)
+        direction = task.end - task.start
+        self._direction = direction / max(float(np.linalg.norm(direction)), 1e-12)
+
+    def state(self, t: float) -> HumanState:
+        """Stiffness, damping, intended position and effort force at time ``t`` (s)."""
+        p = self.profile
+        k = np.array([p.stiffness[i] * self._k[i](t) for i in range(2)])
+        b = np.array([p.damping[i] * self._b[i](t) for i in range(2)])
+        planned = self.task.evaluate(t + p.intent_lead)[0]
+        intent = self.task.start + p.intent_gain * (planned - self.task.start) + p.intent_offset
+        effort = p.effort * self._e(t) * self._direction
+        return HumanState(np.maximum(k, 0.0), np.maximum(b, 0.0), intent, effort)

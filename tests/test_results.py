@@ -1,0 +1,17 @@
+"""The committed results/ are what the code produces."""
+
+from pathlib import Path
+
+import pandas as pd
+
+from experiments import demo
+
+RESULTS = Path(__file__).resolve().parents[1] / "results"
+
+
+def test_demo_movement_regenerates_the_committed_csv(tmp_path):
+    demo.run(tmp_path, seed=0)
+    fresh = pd.read_csv(tmp_path / "demo_movement.csv")
+    committed = pd.read_csv(RESULTS / "demo_movement.csv")
+    pd.testing.assert_frame_equal(fresh, committed, rtol=1e-6, atol=1e-9)
+    assert (RESULTS / "demo_movement.png").stat().st_size > 10_000
