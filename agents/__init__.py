@@ -1,0 +1,1 @@
+"""Learned stiffness policies trained with stable-baselines3 (training and evaluation)."""
