@@ -2,6 +2,7 @@
 
 Subcommands:
     demo        a short simulated rehabilitation movement -> results/demo_movement.*
+    table2      band stiffness identification (LS, RLS, FFRLS) -> results/table2.csv
     reproduce   every experiment of the paper reproduction -> results/
 """
 
@@ -19,7 +20,18 @@ def _demo(args: argparse.Namespace) -> None:
     demo.run(Path(args.out), seed=args.seed)
 
 
-EXPERIMENTS: dict[str, Callable[[argparse.Namespace], None]] = {"demo": _demo}
+def _table2(args: argparse.Namespace) -> None:
+    from experiments import table2
+
+    table2.run(Path(args.out), seeds=args.seeds or 10, base_seed=args.seed)
+
+
+EXPERIMENTS: dict[str, Callable[[argparse.Namespace], None]] = {"demo": _demo, "table2": _table2}
+HELP = {
+    "demo": "a short simulated movement",
+    "table2": "band stiffness identification: the paper's Table 2 and beyond",
+    "reproduce": "the whole paper reproduction",
+}
 
 
 def _reproduce(args: argparse.Namespace) -> None:
@@ -31,13 +43,11 @@ def _reproduce(args: argparse.Namespace) -> None:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="rehab", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    for name, fn, help_ in [
-        ("demo", _demo, "a short simulated movement"),
-        ("reproduce", _reproduce, "the whole paper reproduction"),
-    ]:
-        p = sub.add_parser(name, help=help_)
+    for name, fn in [*EXPERIMENTS.items(), ("reproduce", _reproduce)]:
+        p = sub.add_parser(name, help=HELP[name])
         p.add_argument("--out", default="results", help="output directory (default: results)")
         p.add_argument("--seed", type=int, default=0, help="base random seed (default: 0)")
+        p.add_argument("--seeds", type=int, default=None, help="number of seeds (default: per experiment)")
         p.set_defaults(func=fn)
     return parser
 

@@ -192,7 +192,22 @@ class RehabPlant:
             raise ValueError(f"hand mass must be a positive number of kg, got {mass!r}")
         if self.model.body_mass[self._hand_body] != mass:
             self.model.body_mass[self._hand_body] = mass
+            # mj_setConst works at qpos0 in the given MjData: keep the state, then refresh it.
+            state = self.get_state()
             mujoco.mj_setConst(self.model, self.data)
+            self.set_state(state)
+
+    def get_state(self) -> Array:
+        """The full physics state (time, qpos, qvel, act, ...) as a flat array."""
+        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        state = np.empty(mujoco.mj_stateSize(self.model, spec))
+        mujoco.mj_getState(self.model, self.data, state, spec)
+        return state
+
+    def set_state(self, state: Array) -> None:
+        """Restore a state from :meth:`get_state` and recompute derived quantities."""
+        mujoco.mj_setState(self.model, self.data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        mujoco.mj_forward(self.model, self.data)
 
     def command_motors(self, target: ArrayLike, horizon: float) -> Array:
         """Drive the motor set-points toward ``target`` (rad) over ``horizon`` (s).

@@ -182,10 +182,13 @@ def test_held_arm_measures_k_h_times_intent_error(plant):
     np.testing.assert_allclose(samples.std(axis=0), 0.1, rtol=0.15)
 
 
-def test_hand_mass_change_is_applied_with_set_const(plant):
+def test_hand_mass_change_is_applied_with_set_const_and_keeps_the_state(plant):
+    plant.reset([0.45, 0.1])
+    before = plant.handle_position()
     plant.set_hand_mass(2.5)
     assert plant.model.body_mass[plant._hand_body] == 2.5
     assert plant.model.body_subtreemass[plant._hand_body] == pytest.approx(2.5)
+    np.testing.assert_allclose(plant.handle_position(), before, atol=1e-12)
 
 
 @pytest.mark.parametrize(

@@ -1,0 +1,89 @@
+"""Online identification of the hand's stiffness and damping from the robot's sensors.
+
+Per Cartesian axis, eq. (9) of the paper: ``F = K (x_ref - x) - B x'``. The position
+error ``e = x_ref - x`` and the force are passed through the SAME state-variable filter
+(:class:`~controllers.estimation.StateVariableFilter`), which also yields the filtered
+velocity; the regression ``F_f = K e_f - B x'_f`` is then consistent (both sides see the
+same filter lag). The filtered velocity is ``x'_f = x_ref'_f - e'_f``.
+
+``x_ref`` is what the person's spring pulls toward as far as the robot knows: the plan
+X_d in the adaptive controller (eq. 9), the band's rest point in the elastic-band test.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from controllers.estimation import (
+    Estimator,
+    StateVariableFilter,
+    hand_regressor,
+    make_estimator,
+)
+
+Array = NDArray[np.float64]
+
+#: Estimator names used throughout the experiments, with their constructor arguments.
+ESTIMATORS: dict[str, dict] = {
+    "LS": {"kind": "ls"},
+    "RLS": {"kind": "rls"},
+    "FFRLS": {"kind": "ffrls", "lam": 0.95},
+    # lambda = 0.95 per 1 ms sample (memory 19.5 ms), run at any rate via its memory time:
+    # what the paper's lambda would mean if its samples came at 1 kHz (DESIGN.md section 2).
+    "FFRLS-20ms": {"kind": "ffrls", "memory_time": -1e-3 / math.log(0.95)},
+    "FFRLS-robust": {
+        "kind": "robust", "memory_time": 1.0, "excitation_threshold": 1e-8, "trace_max": 1e5,
+        "lower": (0.0, 0.0), "upper": (5000.0, 500.0),
+    },
+}
+
+
+class HandImpedanceIdentifier:
+    """Filters the sensors and updates one estimator of ``theta = [K, B]`` per axis.
+
+    Args:
+        estimator: a name of :data:`ESTIMATORS` (``LS``, ``RLS``, ``FFRLS``,
+            ``FFRLS-robust``) or keyword arguments for
+            :func:`~controllers.estimation.make_estimator`.
+        dt: sample period (s) of the identification (the control period).
+        cutoff_hz: -3 dB cut-off of the state-variable filter (Hz).
+        theta0: initial estimate ``[K, B]`` (N/m, N s/m).
+    """
+
+    def __init__(self, estimator: str | dict, dt: float, cutoff_hz: float = 5.0,
+                 theta0: ArrayLike = (0.0, 0.0)) -> None:
+        spec = dict(ESTIMATORS[estimator]) if isinstance(estimator, str) else dict(estimator)
+        kind = spec.pop("kind")
+        if spec.get("memory_time") is not None:
+            spec["dt"] = dt
+        self.dt, self.theta0 = dt, np.asarray(theta0, dtype=float)
+        self.estimator: Estimator = make_estimator(kind, 2, theta0=np.tile(self.theta0, (2, 1)),
+                                                   batch_shape=(2,), **spec)
+        self.error_filter = StateVariableFilter(cutoff_hz, dt, batch_shape=(2,))
+        self.ref_filter = StateVariableFilter(cutoff_hz, dt, batch_shape=(2,))
+        self.force_filter = StateVariableFilter(cutoff_hz, dt, batch_shape=(2,))
+
+    def reset(self, x_ref: ArrayLike, x: ArrayLike, force: ArrayLike) -> None:
+        """Start the filters at rest on the current signals and the estimate at theta0."""
+        x_ref, x = np.asarray(x_ref, dtype=float), np.asarray(x, dtype=float)
+        self.error_filter.reset(x_ref - x)
+        self.ref_filter.reset(x_ref)
+        self.force_filter.reset(np.asarray(force, dtype=float))
+        self.estimator.reset(np.tile(self.theta0, (2, 1)))
+
+    def update(self, x_ref: ArrayLike, x: ArrayLike, force: ArrayLike) -> Array:
+        """Feed one sample (m, m, N per axis); returns the estimate, shape (2 axes, [K, B])."""
+        x_ref, x = np.asarray(x_ref, dtype=float), np.asarray(x, dtype=float)
+        e_f, de_f, _ = self.error_filter.update(x_ref - x)
+        _, dref_f, _ = self.ref_filter.update(x_ref)
+        f_f, _, _ = self.force_filter.update(np.asarray(force, dtype=float))
+        phi = hand_regressor(e_f, dref_f - de_f)  # [e_f, -x'_f]
+        return self.estimator.update(phi, f_f)
+
+    @property
+    def theta(self) -> Array:
+        """Current estimate, shape (2 axes, [K (N/m), B (N s/m)])."""
+        return np.asarray(self.estimator.theta).copy()
