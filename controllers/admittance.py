@@ -23,8 +23,13 @@ Array = NDArray[np.float64]
 
 
 def admittance_step(
-    dx: Array, dv: Array, force: ArrayLike, stiffness: ArrayLike, mass: ArrayLike,
-    damping: ArrayLike, dt: float,
+    dx: Array,
+    dv: Array,
+    force: ArrayLike,
+    stiffness: ArrayLike,
+    mass: ArrayLike,
+    damping: ArrayLike,
+    dt: float,
 ) -> tuple[Array, Array]:
     """One implicit-Euler step of M dv/dt + B v + K x = F; returns new ``(dx, dv)``."""
     f, k = np.asarray(force, dtype=float), np.asarray(stiffness, dtype=float)
@@ -43,8 +48,9 @@ class AdmittanceFilter:
         batch_shape: leading dimensions for N arms at once.
     """
 
-    def __init__(self, mass: ArrayLike, damping: ArrayLike, dt: float,
-                 batch_shape: tuple[int, ...] = ()) -> None:
+    def __init__(
+        self, mass: ArrayLike, damping: ArrayLike, dt: float, batch_shape: tuple[int, ...] = ()
+    ) -> None:
         self.mass = np.broadcast_to(np.asarray(mass, dtype=float), (2,)).copy()
         self.damping = np.broadcast_to(np.asarray(damping, dtype=float), (2,)).copy()
         if not np.all(np.isfinite(self.mass)) or np.any(self.mass <= 0):

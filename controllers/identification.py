@@ -35,8 +35,12 @@ ESTIMATORS: dict[str, dict] = {
     # what the paper's lambda would mean if its samples came at 1 kHz (DESIGN.md section 2).
     "FFRLS-20ms": {"kind": "ffrls", "memory_time": -1e-3 / math.log(0.95)},
     "FFRLS-robust": {
-        "kind": "robust", "memory_time": 1.0, "excitation_threshold": 1e-8, "trace_max": 1e5,
-        "lower": (0.0, 0.0), "upper": (5000.0, 500.0),
+        "kind": "robust",
+        "memory_time": 1.0,
+        "excitation_threshold": 1e-8,
+        "trace_max": 1e5,
+        "lower": (0.0, 0.0),
+        "upper": (5000.0, 500.0),
     },
 }
 
@@ -53,15 +57,17 @@ class HandImpedanceIdentifier:
         theta0: initial estimate ``[K, B]`` (N/m, N s/m).
     """
 
-    def __init__(self, estimator: str | dict, dt: float, cutoff_hz: float = 5.0,
-                 theta0: ArrayLike = (0.0, 0.0)) -> None:
+    def __init__(
+        self, estimator: str | dict, dt: float, cutoff_hz: float = 5.0, theta0: ArrayLike = (0.0, 0.0)
+    ) -> None:
         spec = dict(ESTIMATORS[estimator]) if isinstance(estimator, str) else dict(estimator)
         kind = spec.pop("kind")
         if spec.get("memory_time") is not None:
             spec["dt"] = dt
         self.dt, self.theta0 = dt, np.asarray(theta0, dtype=float)
-        self.estimator: Estimator = make_estimator(kind, 2, theta0=np.tile(self.theta0, (2, 1)),
-                                                   batch_shape=(2,), **spec)
+        self.estimator: Estimator = make_estimator(
+            kind, 2, theta0=np.tile(self.theta0, (2, 1)), batch_shape=(2,), **spec
+        )
         self.error_filter = StateVariableFilter(cutoff_hz, dt, batch_shape=(2,))
         self.ref_filter = StateVariableFilter(cutoff_hz, dt, batch_shape=(2,))
         self.force_filter = StateVariableFilter(cutoff_hz, dt, batch_shape=(2,))
@@ -75,8 +81,16 @@ class HandImpedanceIdentifier:
         self.estimator.reset(np.tile(self.theta0, (2, 1)))
 
     def update(self, x_ref: ArrayLike, x: ArrayLike, force: ArrayLike) -> Array:
-        """Feed one sample (m, m, N per axis); returns the estimate, shape (2 axes, [K, B])."""
+        """Feed one sample (m, m, N per axis); returns the estimate, shape (2 axes, [K, B]).
+
+        A non-finite or wrongly shaped sample raises ``ValueError`` before any filter or
+        estimator state changes.
+        """
         x_ref, x = np.asarray(x_ref, dtype=float), np.asarray(x, dtype=float)
+        force = np.asarray(force, dtype=float)
+        for name, v in (("x_ref", x_ref), ("x", x), ("force", force)):
+            if v.shape != (2,) or not np.all(np.isfinite(v)):
+                raise ValueError(f"{name} must be a finite (x, y) pair, got {v!r}; sample skipped")
         e_f, de_f, _ = self.error_filter.update(x_ref - x)
         _, dref_f, _ = self.ref_filter.update(x_ref)
         f_f, _, _ = self.force_filter.update(np.asarray(force, dtype=float))

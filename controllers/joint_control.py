@@ -41,14 +41,10 @@ class DeflectionCompensator:
     def reset(self, torque: ArrayLike | None = None) -> None:
         """Restart the filter at ``torque`` (N m), zero by default."""
         self.torque = (
-            np.zeros_like(self.spring_stiffness)
-            if torque is None
-            else np.array(torque, dtype=float)
+            np.zeros_like(self.spring_stiffness) if torque is None else np.array(torque, dtype=float)
         )
 
     def __call__(self, q_desired: ArrayLike, joint_torque: ArrayLike) -> Array:
         """Motor targets (rad) for desired link angles (rad) and measured torque (N m)."""
-        self.torque = self.torque + self.alpha * (
-            np.asarray(joint_torque) - self.torque
-        )  # low-pass
+        self.torque = self.torque + self.alpha * (np.asarray(joint_torque) - self.torque)  # low-pass
         return np.asarray(q_desired) + self.torque / self.spring_stiffness  # theta = q + tau/K_s

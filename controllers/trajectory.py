@@ -33,9 +33,7 @@ def quintic_profile(s: ArrayLike) -> tuple[Array, Array, Array]:
     return pos, vel, acc
 
 
-def quintic(
-    t: ArrayLike, start: ArrayLike, end: ArrayLike, duration: float
-) -> tuple[Array, Array, Array]:
+def quintic(t: ArrayLike, start: ArrayLike, end: ArrayLike, duration: float) -> tuple[Array, Array, Array]:
     """Position (m), velocity (m/s) and acceleration (m/s^2) of a quintic move.
 
     ``t`` (s) may be a scalar or an array; the outputs have shape
@@ -87,9 +85,7 @@ class Task:
             ("hold_end", self.hold_end),
         ]:
             if not np.isfinite(value) or value < 0 or (name == "duration" and value == 0):
-                raise ValueError(
-                    f"{name} must be a finite time in s (> 0 for a segment), got {value!r}"
-                )
+                raise ValueError(f"{name} must be a finite time in s (> 0 for a segment), got {value!r}")
         # Normalise to tuples of floats so equality and hashing are by value.
         object.__setattr__(self, "waypoints", tuple((float(x), float(y)) for x, y in wp))
         object.__setattr__(self, "durations", tuple(float(d) for d in self.durations))
@@ -140,9 +136,7 @@ class Task:
         known = {f.name for f in fields(cls)}
         unknown = set(data) - known
         if unknown:
-            raise ValueError(
-                f"unknown task key(s) {sorted(unknown)}; valid keys are {sorted(known)}"
-            )
+            raise ValueError(f"unknown task key(s) {sorted(unknown)}; valid keys are {sorted(known)}")
         d = dict(data)
         d["waypoints"] = tuple(tuple(w) for w in d.get("waypoints", ()))
         d["durations"] = tuple(d.get("durations", ()))

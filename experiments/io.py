@@ -60,9 +60,7 @@ def write_table(df: pd.DataFrame, path: Path, config: dict[str, Any]) -> Path:
     """Write ``df`` as CSV (floats to 10 significant digits) with a metadata sidecar."""
     atomic_write_text(path, df.to_csv(index=False, float_format="%.10g"))
     meta = {"config": config, "git_sha": git_sha(), "versions": versions(), "rows": len(df)}
-    atomic_write_text(
-        path.with_suffix(".meta.json"), json.dumps(meta, indent=2, default=str) + "\n"
-    )
+    atomic_write_text(path.with_suffix(".meta.json"), json.dumps(meta, indent=2, default=str) + "\n")
     return path
 
 

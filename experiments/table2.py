@@ -37,8 +37,11 @@ BAND_STIFFNESS = 50.0  # N/m: two strands of 25 N/m
 CONTROL_RATE = 100.0  # Hz: sample rate of the identification, so lambda = 0.95 is 0.2 s memory
 CONVERGENCE_TOL = 0.10  # relative error band that counts as converged
 PAPER = pd.DataFrame(
-    {"estimator": ["FFRLS", "RLS", "LS"], "rms_error": [1.5900, 1.6075, 2.0703],
-     "max_error": [1.5900, 1.6859, 2.6888]}
+    {
+        "estimator": ["FFRLS", "RLS", "LS"],
+        "rms_error": [1.5900, 1.6075, 2.0703],
+        "max_error": [1.5900, 1.6859, 2.6888],
+    }
 )
 
 
@@ -67,8 +70,13 @@ SCENARIOS = {
 
 def band_profile(schedule: Schedule) -> HumanProfile:
     """The elastic band as a 'person': x-spring to the start point, nothing else."""
-    return HumanProfile(stiffness=(BAND_STIFFNESS, 0.0), damping=0.0, mass=0.05, intent_gain=0.0,
-                        stiffness_schedule=(schedule, Schedule()))
+    return HumanProfile(
+        stiffness=(BAND_STIFFNESS, 0.0),
+        damping=0.0,
+        mass=0.05,
+        intent_gain=0.0,
+        stiffness_schedule=(schedule, Schedule()),
+    )
 
 
 def _observer(task: Task):
@@ -97,13 +105,24 @@ def run_scenario(scenario: Scenario, seed: int) -> pd.DataFrame:
     task = replace(TASKS["identification"], hold_end=scenario.hold_end)
     k_r = scenario.robot_stiffness
     stiffness = None if k_r is None else (lambda t, m: np.full(2, k_r))
-    log = run_episode(task, band_profile(scenario.schedule), seed=seed, stiffness=stiffness,
-                      observers=[_observer(task)], control_rate=CONTROL_RATE)
+    log = run_episode(
+        task,
+        band_profile(scenario.schedule),
+        seed=seed,
+        stiffness=stiffness,
+        observers=[_observer(task)],
+        control_rate=CONTROL_RATE,
+    )
     long = []
     for name in ESTIMATORS:
-        cols = {"time": log.time, "stretch": task.start[0] - log.x_measured,
-                "k_true": log.k_true, "k_hat": log[f"k_{name}"],
-                "b_hat": log[f"b_{name}"], "trace_p": log.get(f"traceP_{name}", np.nan)}
+        cols = {
+            "time": log.time,
+            "stretch": task.start[0] - log.x_measured,
+            "k_true": log.k_true,
+            "k_hat": log[f"k_{name}"],
+            "b_hat": log[f"b_{name}"],
+            "trace_p": log.get(f"traceP_{name}", np.nan),
+        }
         long.append(pd.DataFrame(cols).assign(estimator=name))
     return pd.concat(long, ignore_index=True).assign(scenario=scenario.name, seed=seed)
 
@@ -152,12 +171,14 @@ def run_metrics(ts: pd.DataFrame, move_time: float) -> list[dict[str, float]]:
     """Metrics of every estimator of one run, over their common converged window."""
     groups = dict(tuple(ts.groupby("estimator", sort=False)))
     start = max(convergence_time(groups[est], move_time) for est in WINDOW_ESTIMATORS)
-    return [{"estimator": est, "window_start": start, **metrics(g, move_time, start)}
-            for est, g in groups.items()]
+    return [
+        {"estimator": est, "window_start": start, **metrics(g, move_time, start)} for est, g in groups.items()
+    ]
 
 
-def run(out: Path, seeds: int = 10, scenarios: tuple[str, ...] = tuple(SCENARIOS),
-        base_seed: int = 0) -> pd.DataFrame:
+def run(
+    out: Path, seeds: int = 10, scenarios: tuple[str, ...] = tuple(SCENARIOS), base_seed: int = 0
+) -> pd.DataFrame:
     """Run every scenario and seed; write table2.csv, identification.csv and figures."""
     series, rows = [], []
     jobs = [(s, base_seed + i) for s in scenarios for i in range(seeds)]
@@ -169,9 +190,14 @@ def run(out: Path, seeds: int = 10, scenarios: tuple[str, ...] = tuple(SCENARIOS
             series.append(ts)
     runs = pd.DataFrame(rows)
     summary = summarize(runs)
-    config = {"seeds": seeds, "base_seed": base_seed, "control_rate_hz": CONTROL_RATE,
-              "band_stiffness": BAND_STIFFNESS, "estimators": ESTIMATORS,
-              "convergence_tol": CONVERGENCE_TOL}
+    config = {
+        "seeds": seeds,
+        "base_seed": base_seed,
+        "control_rate_hz": CONTROL_RATE,
+        "band_stiffness": BAND_STIFFNESS,
+        "estimators": ESTIMATORS,
+        "convergence_tol": CONVERGENCE_TOL,
+    }
     write_table(runs, out / "identification_runs.csv", config)
     write_table(summary, out / "table2.csv", config)
     ts = pd.concat(series, ignore_index=True)
@@ -186,13 +212,32 @@ def summarize(runs: pd.DataFrame) -> pd.DataFrame:
     """Mean and 95 % CI over seeds per scenario and estimator; the paper's values beside."""
     out = []
     for (scen, est), g in runs.groupby(["scenario", "estimator"], sort=False):
-        row = {"scenario": scen, "estimator": est, "source": "simulation", "n_seeds": len(g),
-               "converged_fraction": float(g.convergence_time.notna().mean())}
-        for col in ("rms_error", "max_error", "convergence_time", "window_start", "bias", "tracking_rms",
-                    "hold_max_error", "hold_max_trace_p"):
+        row = {
+            "scenario": scen,
+            "estimator": est,
+            "source": "simulation",
+            "n_seeds": len(g),
+            "converged_fraction": float(g.convergence_time.notna().mean()),
+        }
+        for col in (
+            "rms_error",
+            "max_error",
+            "convergence_time",
+            "window_start",
+            "bias",
+            "tracking_rms",
+            "hold_max_error",
+            "hold_max_trace_p",
+        ):
             m, lo, hi = mean_ci(g[col].dropna().to_numpy())
-            row.update({col: m, f"{col}_ci_low": lo, f"{col}_ci_high": hi,
-                        f"{col}_std": float(g[col].std(ddof=1)) if g[col].notna().sum() > 1 else np.nan})
+            row.update(
+                {
+                    col: m,
+                    f"{col}_ci_low": lo,
+                    f"{col}_ci_high": hi,
+                    f"{col}_std": float(g[col].std(ddof=1)) if g[col].notna().sum() > 1 else np.nan,
+                }
+            )
         out.append(row)
     paper = PAPER.assign(scenario="paper", source="paper (Zhang et al. 2024, Table 2)")
     return pd.concat([pd.DataFrame(out), paper], ignore_index=True)
@@ -202,11 +247,16 @@ def plot_paper(ts: pd.DataFrame) -> plt.Figure:
     """Like the paper's Fig. 7B: estimated stiffness of each method against the truth."""
     fig, ax = plt.subplots(figsize=(7, 4))
     g = ts[ts.scenario == "paper"]
-    for est, e in g.groupby("estimator", sort=False):
-        ax.plot(e.time, e.k_hat, label=est)
+    for est in ("LS", "RLS", "FFRLS", "FFRLS-robust"):  # the paper's three, and ours
+        e = g[g.estimator == est]
+        ax.plot(e.time, e.k_hat, label=est, ls="--" if est == "FFRLS-robust" else "-")
     ax.plot(e.time, e.k_true, "k--", label="true 50 N/m")
-    ax.set(xlabel="time (s)", ylabel="estimated stiffness (N/m)", ylim=(0, 100),
-           title="Band stiffness identification, (0.4, 0) -> (0.3, 0), seed 0")
+    ax.set(
+        xlabel="time (s)",
+        ylabel="estimated stiffness (N/m)",
+        ylim=(0, 100),
+        title="Band stiffness identification, (0.4, 0) -> (0.3, 0), seed 0",
+    )
     ax.legend()
     ax.grid(alpha=0.3)
     return fig

@@ -39,9 +39,16 @@ class ControlChain:
         elbow: IK branch, +1 or -1.
     """
 
-    def __init__(self, plant: RehabPlant, task: Task, dt: float, admittance_mass: ArrayLike = 2.0,
-                 admittance_damping: ArrayLike = 20.0, compensation_time_constant: float = 0.5,
-                 elbow: int = 1) -> None:
+    def __init__(
+        self,
+        plant: RehabPlant,
+        task: Task,
+        dt: float,
+        admittance_mass: ArrayLike = 2.0,
+        admittance_damping: ArrayLike = 20.0,
+        compensation_time_constant: float = 0.5,
+        elbow: int = 1,
+    ) -> None:
         self.plant, self.task, self.dt, self.elbow = plant, task, dt, elbow
         self.admittance = AdmittanceFilter(admittance_mass, admittance_damping, dt)
         self.compensator = DeflectionCompensator(plant.spring_stiffness, dt, compensation_time_constant)

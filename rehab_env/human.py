@@ -94,9 +94,7 @@ class Schedule:
             if f.name != "kind":
                 _check_finite(f"schedule {f.name}", getattr(self, f.name))
         if self.kind == "ramp" and self.t_end <= self.t_start:
-            raise ValueError(
-                f"ramp needs t_end > t_start, got t_start={self.t_start}, t_end={self.t_end}"
-            )
+            raise ValueError(f"ramp needs t_end > t_start, got t_start={self.t_start}, t_end={self.t_end}")
         if self.kind == "random" and (self.period <= 0 or self.high < self.low):
             raise ValueError(f"random schedule needs period > 0 and high >= low, got {self}")
 
@@ -143,9 +141,7 @@ def _pair(value: Any, name: str) -> tuple[float, float]:
         else np.asarray(value, dtype=float)
     )
     if arr.shape != (2,):
-        raise ValueError(
-            f"{name} must be a number or an (x, y) pair, got {value!r} (shape {arr.shape})"
-        )
+        raise ValueError(f"{name} must be a number or an (x, y) pair, got {value!r} (shape {arr.shape})")
     return float(arr[0]), float(arr[1])
 
 
@@ -243,9 +239,7 @@ def profile_from_participation(p: float, mass: float = 1.5) -> HumanProfile:
         raise ValueError(f"participation must be in [0, 1], got {p!r}")
     table = np.asarray(PARTICIPATION_TABLE)
     k, b, gain, effort = (float(np.interp(p, table[:, 0], table[:, i])) for i in range(1, 5))
-    return HumanProfile(
-        stiffness=(k, k), damping=(b, b), mass=mass, intent_gain=gain, effort=effort
-    )
+    return HumanProfile(stiffness=(k, k), damping=(b, b), mass=mass, intent_gain=gain, effort=effort)
 
 
 @dataclass(frozen=True)

@@ -64,9 +64,7 @@ class SensorNoise:
     def from_dict(cls, data: dict[str, Any]) -> SensorNoise:
         known = {f.name for f in fields(cls)}
         if unknown := set(data) - known:
-            raise ValueError(
-                f"unknown noise key(s) {sorted(unknown)}; valid keys are {sorted(known)}"
-            )
+            raise ValueError(f"unknown noise key(s) {sorted(unknown)}; valid keys are {sorted(known)}")
         return cls(**data)
 
 
@@ -103,9 +101,7 @@ class RehabPlant:
         self.model = mujoco.MjModel.from_xml_path(xml_path or asset_path())
         if timestep is not None:
             if not (math.isfinite(timestep) and 0 < timestep <= 0.005):
-                raise ValueError(
-                    f"timestep must be in (0, 0.005] s to resolve the springs, got {timestep!r}"
-                )
+                raise ValueError(f"timestep must be in (0, 0.005] s to resolve the springs, got {timestep!r}")
             self.model.opt.timestep = timestep
         self.data = mujoco.MjData(self.model)
         self._bind()
@@ -114,9 +110,7 @@ class RehabPlant:
     def _bind(self) -> None:
         """Cache indices and read the physical constants back from the model."""
         m = self.model
-        jid = {
-            n: m.joint(n).id for n in ("motor_1", "motor_2", "defl_1", "defl_2", "hand_x", "hand_y")
-        }
+        jid = {n: m.joint(n).id for n in ("motor_1", "motor_2", "defl_1", "defl_2", "hand_x", "hand_y")}
         self._qpos_motor = np.array([m.jnt_qposadr[jid["motor_1"]], m.jnt_qposadr[jid["motor_2"]]])
         self._qpos_defl = np.array([m.jnt_qposadr[jid["defl_1"]], m.jnt_qposadr[jid["defl_2"]]])
         self._qpos_hand = np.array([m.jnt_qposadr[jid["hand_x"]], m.jnt_qposadr[jid["hand_y"]]])
@@ -139,9 +133,7 @@ class RehabPlant:
         self.spring_stiffness = m.jnt_stiffness[[jid["defl_1"], jid["defl_2"]]].copy()
         self.torque_limit = m.actuator_forcerange[self._act_servo, 1].copy()
         self.speed_limit = m.actuator_ctrlrange[self._act_servo, 1].copy()
-        self.armature = m.dof_armature[
-            [m.jnt_dofadr[jid["motor_1"]], m.jnt_dofadr[jid["motor_2"]]]
-        ].copy()
+        self.armature = m.dof_armature[[m.jnt_dofadr[jid["motor_1"]], m.jnt_dofadr[jid["motor_2"]]]].copy()
 
     @property
     def timestep(self) -> float:

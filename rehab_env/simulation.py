@@ -28,9 +28,7 @@ def substeps(control_rate: float, timestep: float) -> int:
     """Physics steps per control period; the rate must divide the physics rate."""
     n = int(round(1.0 / (control_rate * timestep)))
     if n < 1 or abs(n * timestep * control_rate - 1.0) > 1e-9:
-        raise ValueError(
-            f"control_rate {control_rate} Hz must divide the physics rate {1 / timestep:g} Hz"
-        )
+        raise ValueError(f"control_rate {control_rate} Hz must divide the physics rate {1 / timestep:g} Hz")
     return n
 
 
@@ -73,24 +71,34 @@ def run_episode(
     return pd.DataFrame(rows)
 
 
-def simulate_position_control(task: Task, profile: HumanProfile, seed: int = 0,
-                              **kwargs: Any) -> pd.DataFrame:
+def simulate_position_control(
+    task: Task, profile: HumanProfile, seed: int = 0, **kwargs: Any
+) -> pd.DataFrame:
     """:func:`run_episode` under plain position control (no admittance)."""
     return run_episode(task, profile, seed, stiffness=None, **kwargs)
 
 
-def _row(t: float, x_d: np.ndarray, meas: Measurement, plant: RehabPlant,
-         state: HumanState) -> dict[str, float]:
+def _row(
+    t: float, x_d: np.ndarray, meas: Measurement, plant: RehabPlant, state: HumanState
+) -> dict[str, float]:
     x, f = plant.handle_position(), meas.interaction_force
     tau, delta = plant.joint_torque(), plant.spring_deflection()
     return {
         "time": t,
-        "x_desired": x_d[0], "y_desired": x_d[1],
-        "x": x[0], "y": x[1],
-        "x_measured": meas.handle_position[0], "y_measured": meas.handle_position[1],
-        "force_x": f[0], "force_y": f[1],
-        "torque_1": tau[0], "torque_2": tau[1],
-        "deflection_1": delta[0], "deflection_2": delta[1],
-        "human_stiffness_x": state.stiffness[0], "human_stiffness_y": state.stiffness[1],
-        "intent_x": state.intent[0], "intent_y": state.intent[1],
+        "x_desired": x_d[0],
+        "y_desired": x_d[1],
+        "x": x[0],
+        "y": x[1],
+        "x_measured": meas.handle_position[0],
+        "y_measured": meas.handle_position[1],
+        "force_x": f[0],
+        "force_y": f[1],
+        "torque_1": tau[0],
+        "torque_2": tau[1],
+        "deflection_1": delta[0],
+        "deflection_2": delta[1],
+        "human_stiffness_x": state.stiffness[0],
+        "human_stiffness_y": state.stiffness[1],
+        "intent_x": state.intent[0],
+        "intent_y": state.intent[1],
     }

@@ -173,9 +173,7 @@ def test_paper_preset_covariance_winds_up_like_lambda_to_minus_k() -> None:
 
 
 def test_robust_projection_clips_theta() -> None:
-    cfg = RLSConfig(
-        preset="robust", p0=1e6, excitation_threshold=0.0, lower=(0, 0, 0), upper=(200, 50, 5)
-    )
+    cfg = RLSConfig(preset="robust", p0=1e6, excitation_threshold=0.0, lower=(0, 0, 0), upper=(200, 50, 5))
     est = RecursiveLeastSquares(N_PARAMS, cfg)
     theta = est.update(np.array([1.0, 0.0, 0.0]), -1e3)  # unprojected K would be about -1e3
     assert theta[0] == 0.0

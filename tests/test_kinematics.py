@@ -51,8 +51,7 @@ def test_jacobian_matches_finite_differences(q1, q2):
     eps = 1e-6
     num = np.stack(
         [
-            (forward_kinematics(q + eps * e, L1, L2) - forward_kinematics(q - eps * e, L1, L2))
-            / (2 * eps)
+            (forward_kinematics(q + eps * e, L1, L2) - forward_kinematics(q - eps * e, L1, L2)) / (2 * eps)
             for e in np.eye(2)
         ],
         axis=-1,

@@ -23,9 +23,7 @@ def test_constants_are_read_back_from_the_mjcf(plant):
     np.testing.assert_allclose(plant.torque_limit, 19.0)
     np.testing.assert_allclose(plant.speed_limit, 28.5 * 2 * np.pi / 60, rtol=1e-4)
     np.testing.assert_allclose(m.body_mass[[m.body("link1").id, m.body("link2").id]], [1.0, 0.7])
-    np.testing.assert_allclose(
-        m.body_inertia[[m.body("link1").id, m.body("link2").id], 2], [0.25, 0.1]
-    )
+    np.testing.assert_allclose(m.body_inertia[[m.body("link1").id, m.body("link2").id], 2], [0.25, 0.1])
     np.testing.assert_allclose(m.opt.gravity, [0, 0, -9.81])  # normal to the plane of motion
     np.testing.assert_allclose(plant.armature, 766.222**2 * 1.0e-5, rtol=1e-4)
 
@@ -33,9 +31,7 @@ def test_constants_are_read_back_from_the_mjcf(plant):
 def _hold_with_force(plant, force, seconds=4.0):
     """Arm held by its servos at (0.45, 0.15), the person pushing with a constant force."""
     plant.reset([0.45, 0.15])
-    plant.set_human(
-        stiffness=[0, 0], damping=[30, 30], intent=plant.handle_position(), effort=force
-    )
+    plant.set_human(stiffness=[0, 0], damping=[30, 30], intent=plant.handle_position(), effort=force)
     plant.command_motors(plant.motor_setpoints(), 1.0)
     torques = []
     for _ in range(int(seconds / plant.timestep)):
@@ -76,9 +72,7 @@ def _free_arm(plant):
     """No actuation, no damping, no hand: the conservative two-link SEA chain."""
     m = plant.model
     m.dof_damping[:] = 0.0
-    m.opt.disableflags |= (
-        mujoco.mjtDisableBit.mjDSBL_ACTUATION | mujoco.mjtDisableBit.mjDSBL_EQUALITY
-    )
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_ACTUATION | mujoco.mjtDisableBit.mjDSBL_EQUALITY
     m.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
 
 
@@ -100,9 +94,7 @@ def _analytic_mass_matrix(m, q2):
             [j2 + l1 * s2 * c, j2],
         ]
     )
-    s = np.array(
-        [[1, 1, 0, 0], [0, 0, 1, 1]], dtype=float
-    )  # q = S (theta1, delta1, theta2, delta2)
+    s = np.array([[1, 1, 0, 0], [0, 0, 1, 1]], dtype=float)  # q = S (theta1, delta1, theta2, delta2)
     arm = m.dof_armature[[m.joint("motor_1").dofadr[0], m.joint("motor_2").dofadr[0]]]
     return s.T @ mq @ s + np.diag([arm[0], 0, arm[1], 0])
 
