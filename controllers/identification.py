@@ -71,6 +71,7 @@ class HandImpedanceIdentifier:
         self.error_filter = StateVariableFilter(cutoff_hz, dt, batch_shape=(2,))
         self.ref_filter = StateVariableFilter(cutoff_hz, dt, batch_shape=(2,))
         self.force_filter = StateVariableFilter(cutoff_hz, dt, batch_shape=(2,))
+        self.velocity = np.zeros(2)
 
     def reset(self, x_ref: ArrayLike, x: ArrayLike, force: ArrayLike) -> None:
         """Start the filters at rest on the current signals and the estimate at theta0."""
@@ -79,6 +80,7 @@ class HandImpedanceIdentifier:
         self.ref_filter.reset(x_ref)
         self.force_filter.reset(np.asarray(force, dtype=float))
         self.estimator.reset(np.tile(self.theta0, (2, 1)))
+        self.velocity = np.zeros(2)
 
     def update(self, x_ref: ArrayLike, x: ArrayLike, force: ArrayLike) -> Array:
         """Feed one sample (m, m, N per axis); returns the estimate, shape (2 axes, [K, B]).
@@ -94,7 +96,8 @@ class HandImpedanceIdentifier:
         e_f, de_f, _ = self.error_filter.update(x_ref - x)
         _, dref_f, _ = self.ref_filter.update(x_ref)
         f_f, _, _ = self.force_filter.update(np.asarray(force, dtype=float))
-        phi = hand_regressor(e_f, dref_f - de_f)  # [e_f, -x'_f]
+        self.velocity = dref_f - de_f  # filtered handle velocity x'_f (m/s)
+        phi = hand_regressor(e_f, self.velocity)  # [e_f, -x'_f]
         return self.estimator.update(phi, f_f)
 
     @property

@@ -1,8 +1,14 @@
 """The ``rehab`` command line (twin: ``python -m experiments``).
 
 Subcommands:
-    demo        a short simulated rehabilitation movement -> results/demo_movement.*
-    table2      band stiffness identification (LS, RLS, FFRLS) -> results/table2.csv
+    demo                a short simulated rehabilitation movement -> results/demo_movement.*
+    table2              band stiffness identification (LS, RLS, FFRLS) -> results/table2.csv
+    stability           admittance stability check -> results/admittance_stability.csv
+    table3              constant vs adaptive stiffness -> results/table3.csv
+    participation       Fig. 12 -> results/participation*
+    variable_impedance  Figs. 8-10 -> results/variable_impedance*
+    sensitivity         adaptive vs constant over the person -> results/sensitivity*
+    report              results/REPORT.md
     reproduce   every experiment of the paper reproduction -> results/
 """
 
@@ -26,11 +32,63 @@ def _table2(args: argparse.Namespace) -> None:
     table2.run(Path(args.out), seeds=args.seeds or 10, base_seed=args.seed)
 
 
-EXPERIMENTS: dict[str, Callable[[argparse.Namespace], None]] = {"demo": _demo, "table2": _table2}
+def _stability(args: argparse.Namespace) -> None:
+    from experiments import stability
+
+    stability.run(Path(args.out), seed=args.seed)
+
+
+def _table3(args: argparse.Namespace) -> None:
+    from experiments import table3
+
+    table3.run(Path(args.out), seeds=args.seeds or 10, base_seed=args.seed)
+
+
+def _participation(args: argparse.Namespace) -> None:
+    from experiments import paper_figures
+
+    paper_figures.participation(Path(args.out), seed=args.seed)
+
+
+def _variable_impedance(args: argparse.Namespace) -> None:
+    from experiments import paper_figures
+
+    paper_figures.variable_impedance(Path(args.out), seed=args.seed)
+
+
+def _sensitivity(args: argparse.Namespace) -> None:
+    from experiments import sensitivity
+
+    sensitivity.run(Path(args.out), seed=args.seed)
+
+
+def _report(args: argparse.Namespace) -> None:
+    from experiments import report
+
+    path = report.write_report(Path(args.out))
+    print(f"wrote {path}")
+
+
+EXPERIMENTS: dict[str, Callable[[argparse.Namespace], None]] = {
+    "demo": _demo,
+    "table2": _table2,
+    "stability": _stability,
+    "table3": _table3,
+    "participation": _participation,
+    "variable_impedance": _variable_impedance,
+    "sensitivity": _sensitivity,
+    "report": _report,
+}
 HELP = {
     "demo": "a short simulated movement",
     "table2": "band stiffness identification: the paper's Table 2 and beyond",
-    "reproduce": "the whole paper reproduction",
+    "stability": "the admittance (M_r, B_r) stability check behind the defaults",
+    "table3": "constant K = 100 against the adaptive law: the paper's Table 3 and Fig. 13",
+    "participation": "high against low participation under the adaptive law (Fig. 12)",
+    "variable_impedance": "the variable-impedance simulation of section 3.2 (Figs. 8-10)",
+    "sensitivity": "where the adaptive law beats constant K = 100, over the person",
+    "report": "results/REPORT.md from the tables in results/",
+    "reproduce": "the whole paper reproduction (every experiment, then the report)",
 }
 
 

@@ -44,8 +44,8 @@ class ControlChain:
         plant: RehabPlant,
         task: Task,
         dt: float,
-        admittance_mass: ArrayLike = 2.0,
-        admittance_damping: ArrayLike = 20.0,
+        admittance_mass: ArrayLike = 5.0,
+        admittance_damping: ArrayLike = 50.0,
         compensation_time_constant: float = 0.5,
         elbow: int = 1,
     ) -> None:

@@ -273,3 +273,25 @@ class Human:
         intent = self.task.start + p.intent_gain * (planned - self.task.start) + p.intent_offset
         effort = p.effort * self._e(t) * self._direction
         return HumanState(np.maximum(k, 0.0), np.maximum(b, 0.0), intent, effort)
+
+
+#: Relative spread of a sampled person around the participation table (uniform, +-).
+PERSON_SPREAD = {"stiffness": 0.3, "damping": 0.3, "effort": 0.5}
+INTENT_LEAD_RANGE = (-0.3, 0.3)  # s
+
+
+def sample_profile(rng: np.random.Generator, participation: float, mass: float = 1.5) -> HumanProfile:
+    """A person drawn around :func:`profile_from_participation`: K_h and B_h scaled by
+    U(0.7, 1.3) per axis, the effort by U(0.5, 1.5), an intent lead of U(-0.3, 0.3) s.
+
+    Between-subject spread of end-point stiffness is of this order (Mussa-Ivaldi et al.
+    1985; Tsuji et al. 1995 report 2-3x ranges across subjects and postures).
+    """
+    base = profile_from_participation(participation, mass)
+    k = np.asarray(base.stiffness) * rng.uniform(
+        1 - PERSON_SPREAD["stiffness"], 1 + PERSON_SPREAD["stiffness"], 2
+    )
+    b = np.asarray(base.damping) * rng.uniform(1 - PERSON_SPREAD["damping"], 1 + PERSON_SPREAD["damping"], 2)
+    effort = base.effort * rng.uniform(1 - PERSON_SPREAD["effort"], 1 + PERSON_SPREAD["effort"])
+    lead = rng.uniform(*INTENT_LEAD_RANGE)
+    return replace(base, stiffness=tuple(k), damping=tuple(b), effort=float(effort), intent_lead=float(lead))

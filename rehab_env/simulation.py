@@ -41,13 +41,19 @@ def run_episode(
     control_rate: float = 100.0,
     noise: SensorNoise | None = None,
     plant: RehabPlant | None = None,
+    person: Any = None,
     **chain_kwargs: Any,
 ) -> pd.DataFrame:
-    """Run ``task`` once; one row per control step (SI units, time in s)."""
+    """Run ``task`` once; one row per control step (SI units, time in s).
+
+    ``person`` replaces the :class:`~rehab_env.human.Human` built from ``profile`` by any
+    object with ``state(t) -> HumanState`` (e.g. a pure external load); ``profile`` still
+    gives the hand mass.
+    """
     plant = plant or RehabPlant()
     noise = noise or SensorNoise()
     rng = np.random.default_rng(seed)
-    human = Human(profile, task, rng)
+    human = person if person is not None else Human(profile, task, rng)
     n_sub = substeps(control_rate, plant.timestep)
     dt = n_sub * plant.timestep
     chain = ControlChain(plant, task, dt, **chain_kwargs)
@@ -60,6 +66,7 @@ def run_episode(
         plant.set_human(state.stiffness, state.damping, state.intent, state.effort)
         meas = plant.measure(rng, noise)
         row = _row(t, task.evaluate(t)[0], meas, plant, state)
+        row["x_reference"], row["y_reference"] = chain.reference
         k_r = None if stiffness is None else stiffness(t, meas)
         for observe in observers:
             row.update(observe(t, meas, state))
@@ -82,8 +89,10 @@ def _row(
     t: float, x_d: np.ndarray, meas: Measurement, plant: RehabPlant, state: HumanState
 ) -> dict[str, float]:
     x, f = plant.handle_position(), meas.interaction_force
-    tau, delta = plant.joint_torque(), plant.spring_deflection()
+    tau, delta, q = plant.joint_torque(), plant.spring_deflection(), plant.link_angles()
     return {
+        "q_1": q[0],
+        "q_2": q[1],
         "time": t,
         "x_desired": x_d[0],
         "y_desired": x_d[1],

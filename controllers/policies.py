@@ -1,0 +1,161 @@
+"""Stiffness policies behind one interface (plain numpy, no Gymnasium import).
+
+Every policy maps the environment's observation (:mod:`controllers.observation`) to an
+action in [-1, 1]^2 that the environment maps linearly onto [k_min, k_max]:
+
+    policy.reset(seed=None)
+    action = policy.act(obs)                         # obs (19,) -> action (2,) float32
+    actions, state = policy.predict(obs, state=None, episode_start=None, deterministic=True)
+
+``predict`` is stable-baselines3's ``PolicyPredictor`` signature and accepts batched
+observations (n, 19), so ``stable_baselines3.common.evaluation.evaluate_policy`` takes any
+of these policies as it takes a trained model.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from controllers.observation import OBS_FIELDS, OBS_SIZE
+from controllers.stiffness import optimal_stiffness, paper_stiffness, stiffness_to_action
+
+Action = NDArray[np.float32]
+
+
+class Policy(Protocol):
+    """What every stiffness policy provides."""
+
+    def reset(self, seed: int | None = None) -> None: ...
+
+    def act(self, obs: ArrayLike) -> Action: ...
+
+    def predict(
+        self, observation: ArrayLike, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ) -> tuple[Action, Any]: ...
+
+
+class StiffnessPolicy:
+    """Base class: stiffness in N/m -> action, batched ``predict``.
+
+    Subclasses implement :meth:`stiffness` on observations of shape (..., 19).
+
+    Args:
+        k_min, k_max: the environment's stiffness range (N/m).
+    """
+
+    privileged = False  #: True if the policy reads ground truth the robot cannot measure
+
+    def __init__(self, k_min: float = 10.0, k_max: float = 400.0) -> None:
+        if not (np.isfinite(k_min) and np.isfinite(k_max) and 0 <= k_min < k_max):
+            raise ValueError(f"need 0 <= k_min < k_max (N/m), got k_min={k_min!r}, k_max={k_max!r}")
+        self.k_min, self.k_max = float(k_min), float(k_max)
+        self.reset()
+
+    def reset(self, seed: int | None = None) -> None:
+        """Start a new episode (seed for stochastic policies)."""
+        self.rng = np.random.default_rng(seed)
+
+    def stiffness(self, obs: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Robot stiffness K_r (N/m), shape (..., 2), for observations (..., 19)."""
+        raise NotImplementedError
+
+    def act(self, obs: ArrayLike) -> Action:
+        """Action in [-1, 1] for one observation (19,) or a batch (n, 19)."""
+        o = np.asarray(obs, dtype=float)
+        if o.shape[-1] != OBS_SIZE:
+            raise ValueError(
+                f"observation must have {OBS_SIZE} entries in its last axis, got shape {o.shape}"
+            )
+        k = np.clip(self.stiffness(o), self.k_min, self.k_max)
+        return stiffness_to_action(k, self.k_min, self.k_max).astype(np.float32)
+
+    def predict(
+        self, observation: ArrayLike, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ) -> tuple[Action, Any]:
+        """stable-baselines3's ``predict``: batched or single observations; no state."""
+        return self.act(observation), state
+
+
+class ConstantStiffness(StiffnessPolicy):
+    """The paper's baseline: a constant K_r (N/m), scalar or per axis."""
+
+    def __init__(self, k: ArrayLike = 100.0, k_min: float = 10.0, k_max: float = 400.0) -> None:
+        super().__init__(k_min, k_max)
+        self.k = np.broadcast_to(np.asarray(k, dtype=float), (2,)).copy()
+        if np.any(~np.isfinite(self.k)) or np.any(self.k < self.k_min) or np.any(self.k > self.k_max):
+            raise ValueError(
+                f"constant stiffness {self.k} N/m must lie in [k_min, k_max] = [{self.k_min}, {self.k_max}]"
+            )
+
+    def stiffness(self, obs: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.broadcast_to(self.k, obs.shape[:-1] + (2,)).copy()
+
+
+class PaperAdaptive(StiffnessPolicy):
+    """The paper's adaptive law: eq. 15 from the online estimates K_h_hat, B_h_hat and the
+    robot's admittance damping B_r, clamped by eq. 16.
+
+    Args:
+        a1, a2: reward weights of eq. 8.
+        robot_damping: B_r (N s/m).
+        k_min, k_max: clamp of eq. 16 (N/m).
+        nonpositive: what an estimate K_h_hat <= 0 gives, see
+            :func:`controllers.stiffness.optimal_stiffness` (``"literal"`` or ``"k_max"``).
+    """
+
+    def __init__(
+        self,
+        a1: float = 10.0,
+        a2: float = 2.0,
+        robot_damping: float = 50.0,
+        k_min: float = 10.0,
+        k_max: float = 400.0,
+        nonpositive: str = "literal",
+    ) -> None:
+        super().__init__(k_min, k_max)
+        self.a1, self.a2, self.robot_damping = float(a1), float(a2), float(robot_damping)
+        self.nonpositive = nonpositive
+        optimal_stiffness(1.0, 1.0, 1.0, 1.0, 1.0, nonpositive)  # validates the rule
+
+    @classmethod
+    def from_env(cls, env: Any, **kwargs: Any) -> PaperAdaptive:
+        """Read a1, a2, B_r, k_min, k_max from a :class:`rehab_env.env.RehabArmEnv`."""
+        e = getattr(env, "unwrapped", env)
+        return cls(e.a1, e.a2, e.admittance_damping, e.k_min, e.k_max, **kwargs)
+
+    def stiffness(self, obs: NDArray[np.float64]) -> NDArray[np.float64]:
+        k_h, b_h = obs[..., OBS_FIELDS["estimated_stiffness"]], obs[..., OBS_FIELDS["estimated_damping"]]
+        return paper_stiffness(
+            k_h, b_h, self.robot_damping, self.a1, self.a2, self.k_min, self.k_max, self.nonpositive
+        )
+
+
+class Oracle(PaperAdaptive):
+    """Eq. 15-16 from the TRUE K_h, B_h of the simulated person: privileged, an upper
+    reference for the paper's law, not a controller a robot could run.
+
+    Args:
+        env: the environment (single, reading ``env.unwrapped.true_impedance()``) or a
+            stable-baselines3 ``VecEnv`` (reading ``env_method("true_impedance")``).
+    """
+
+    privileged = True
+
+    def __init__(self, env: Any, **kwargs: Any) -> None:
+        base = PaperAdaptive.from_env(env.envs[0] if hasattr(env, "envs") else env)
+        super().__init__(base.a1, base.a2, base.robot_damping, base.k_min, base.k_max, **kwargs)
+        self.env = env
+
+    def _truth(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        if hasattr(self.env, "env_method"):
+            pairs = self.env.env_method("true_impedance")
+            return np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs])
+        return self.env.unwrapped.true_impedance()
+
+    def stiffness(self, obs: NDArray[np.float64]) -> NDArray[np.float64]:
+        k_h, b_h = self._truth()
+        k = paper_stiffness(k_h, b_h, self.robot_damping, self.a1, self.a2, self.k_min, self.k_max)
+        return np.broadcast_to(k, obs.shape[:-1] + (2,)).copy()

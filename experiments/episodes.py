@@ -1,0 +1,75 @@
+"""Run a policy in the environment and turn the episode into a tidy table and metrics."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from controllers.policies import Policy
+from rehab_env.env import RehabArmEnv
+
+
+def run_policy_episode(
+    env: RehabArmEnv, policy: Policy, seed: int, options: dict[str, Any] | None = None
+) -> pd.DataFrame:
+    """One episode; one row per environment step (SI units)."""
+    obs, info = env.reset(seed=seed, options=options)
+    policy.reset(seed=seed)
+    rows, done = [], False
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(policy.act(obs))
+        rows.append(_row(reward, info, env))
+        done = terminated or truncated
+    return pd.DataFrame(rows)
+
+
+def _row(reward: float, info: dict[str, Any], env: RehabArmEnv) -> dict[str, float]:
+    x = env.plant.handle_position()
+    row = {
+        "time": info["time"],
+        "reward": reward,
+        "reward_power": info["reward_power"],
+        "reward_error": info["reward_error"],
+        "x": x[0],
+        "y": x[1],
+        "x_desired": env.plan[0][0],
+        "y_desired": env.plan[0][1],
+    }
+    for key in (
+        "human_stiffness",
+        "human_damping",
+        "estimated_stiffness",
+        "estimated_damping",
+        "robot_stiffness",
+        "tracking_error",
+        "interaction_force",
+        "handle_velocity",
+    ):
+        row[f"{key}_x"], row[f"{key}_y"] = (float(v) for v in info[key])
+    return row
+
+
+def episode_metrics(df: pd.DataFrame, k_min: float, k_max: float) -> dict[str, float]:
+    """Mean and max reward, tracking RMS (m), mean human power (W), peak force (N),
+    fraction of time at each clamp and stiffness switching rate (changes > 1 N/m per s)."""
+    k = df[["robot_stiffness_x", "robot_stiffness_y"]].to_numpy()
+    dt = float(df.time.diff().median()) if len(df) > 1 else 1.0
+    err = df[["tracking_error_x", "tracking_error_y"]].to_numpy()
+    force = df[["interaction_force_x", "interaction_force_y"]].to_numpy()
+    vel = df[["handle_velocity_x", "handle_velocity_y"]].to_numpy()
+    switches = np.abs(np.diff(k, axis=0)) > 1.0
+    return {
+        "mean_reward": float(df.reward.mean()),
+        "max_reward": float(df.reward.max()),
+        "mean_reward_power": float(df.reward_power.mean()),
+        "mean_reward_error": float(df.reward_error.mean()),
+        "tracking_rms": float(np.sqrt(np.mean(np.sum(err**2, axis=1)))),
+        "human_power": float(np.mean(np.sum(force * vel, axis=1))),
+        "peak_force": float(np.max(np.linalg.norm(force, axis=1))),
+        "at_k_min": float(np.mean(np.isclose(k, k_min))),
+        "at_k_max": float(np.mean(np.isclose(k, k_max))),
+        "switching_rate": float(switches.any(axis=1).sum() / (len(df) * dt)),
+        "mean_robot_stiffness": float(k.mean()),
+    }

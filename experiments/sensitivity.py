@@ -1,0 +1,120 @@
+"""Where does the adaptive law beat constant K = 100 N/m? A map over the person.
+
+Grid: the person's stiffness K_h (B_h = 0.05 K_h, Selen et al. 2009) times a behaviour
+model (DESIGN.md section 3: whether adaptive beats constant depends on it):
+
+    follower   intent on the plan, no effort: eq. (9) of the paper holds exactly
+    effort     follower plus a constant 2 N push along the task
+    leading    intent 0.5 s ahead of the plan
+    lagging    intent 0.5 s behind the plan
+    passive    intent at the start posture: the limb resists being moved
+
+For each cell: mean reward of constant K = 100, the adaptive law and the oracle; how
+often the adaptive law and the oracle sit at K_min or K_max. Eq. 15 in SI units puts
+the oracle at K_min whenever K_h exceeds ``k_min_threshold`` (closed form below).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+from controllers.policies import ConstantStiffness, Oracle, PaperAdaptive  # noqa: E402
+from experiments.episodes import episode_metrics, run_policy_episode  # noqa: E402
+from experiments.io import save_figure, write_table  # noqa: E402
+from rehab_env.env import RehabArmEnv  # noqa: E402
+from rehab_env.human import HumanProfile  # noqa: E402
+
+HUMAN_STIFFNESS = (1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0)
+BEHAVIOURS = {
+    "follower": {},
+    "effort": {"effort": 2.0},
+    "leading": {"intent_lead": 0.5},
+    "lagging": {"intent_lead": -0.5},
+    "passive": {"intent_gain": 0.0},
+}
+DAMPING_RATIO = 0.05  # B_h = 0.05 K_h
+
+
+def k_min_threshold(
+    a1: float, a2: float, robot_damping: float, k_min: float, damping_ratio: float = DAMPING_RATIO
+) -> float:
+    """K_h (N/m) above which eq. 15 gives K_r* <= k_min, for B_h = damping_ratio * K_h.
+
+    Solves 2 a2^2 (B_r + c K) / (a1 K) - K = k_min, i.e.
+    K^2 + (k_min - 2 a2^2 c / a1) K - 2 a2^2 B_r / a1 = 0, for its positive root.
+    """
+    g = 2 * a2**2 / a1
+    b = k_min - g * damping_ratio
+    return (-b + math.sqrt(b * b + 4 * g * robot_damping)) / 2
+
+
+def run(out: Path, seed: int = 0) -> pd.DataFrame:
+    env = RehabArmEnv(action_rate=100.0)
+    pols = {
+        "constant K=100": ConstantStiffness(100.0),
+        "adaptive": PaperAdaptive.from_env(env),
+        "oracle (privileged)": Oracle(env),
+    }
+    rows = []
+    jobs = [(b, k, p) for b in BEHAVIOURS for k in HUMAN_STIFFNESS for p in pols]
+    for behaviour, k_h, name in tqdm(jobs, desc="sensitivity", unit="episode"):
+        person = HumanProfile(stiffness=k_h, damping=DAMPING_RATIO * k_h, **BEHAVIOURS[behaviour]).to_dict()
+        df = run_policy_episode(env, pols[name], seed, {"human": person})
+        m = episode_metrics(df, env.k_min, env.k_max)
+        est = df.estimated_stiffness_x.to_numpy()
+        rows.append(
+            {
+                "behaviour": behaviour,
+                "human_stiffness": k_h,
+                "policy": name,
+                **m,
+                "estimate_final": float(est[-1]),
+                "estimate_negative": float(np.mean(est < 0)),
+            }
+        )
+    table = pd.DataFrame(rows)
+    threshold = k_min_threshold(env.a1, env.a2, env.admittance_damping, env.k_min)
+    cfg = {"seed": seed, "behaviours": BEHAVIOURS, "k_min_threshold": threshold}
+    write_table(table, out / "sensitivity.csv", cfg)
+    save_figure(plot(table, threshold), out / "sensitivity_map.png")
+    return table
+
+
+def advantage(table: pd.DataFrame) -> pd.DataFrame:
+    """Mean reward of the adaptive law minus constant K = 100, per behaviour and K_h."""
+    wide = table.pivot_table(index=["behaviour", "human_stiffness"], columns="policy", values="mean_reward")
+    return (wide["adaptive"] - wide["constant K=100"]).unstack("human_stiffness").loc[list(BEHAVIOURS)]
+
+
+def plot(table: pd.DataFrame, threshold: float) -> plt.Figure:
+    adv = advantage(table)
+    at_min = (
+        table[table.policy == "adaptive"]
+        .pivot_table(index="behaviour", columns="human_stiffness", values="at_k_min")
+        .loc[list(BEHAVIOURS)]
+    )
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4))
+    lim = float(np.nanmax(np.abs(adv.to_numpy())))
+    for ax, data, title, cmap, vmin, vmax in (
+        (axes[0], adv, "mean reward: adaptive - constant K=100", "RdBu", -lim, lim),
+        (axes[1], at_min, "adaptive law: fraction of time at K_min", "viridis", 0, 1),
+    ):
+        im = ax.imshow(data.to_numpy(), cmap=cmap, vmin=vmin, vmax=vmax, aspect="auto")
+        ax.set_xticks(range(data.shape[1]), [f"{k:g}" for k in data.columns])
+        ax.set_yticks(range(data.shape[0]), data.index)
+        ax.set_xlabel("person's stiffness K_h (N/m)")
+        ax.set_title(title)
+        for (i, j), v in np.ndenumerate(data.to_numpy()):
+            ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=7)
+        fig.colorbar(im, ax=ax)
+    fig.suptitle(f"eq. 15 gives K_min for K_h > {threshold:.2f} N/m (closed form, B_r = 50 N s/m)")
+    return fig

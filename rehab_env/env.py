@@ -1,0 +1,298 @@
+"""Gymnasium environment: choose the robot's stiffness during a rehabilitation movement."""
+
+from __future__ import annotations
+
+import importlib
+import math
+import os
+import sys
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from controllers.identification import ESTIMATORS, HandImpedanceIdentifier
+from controllers.observation import OBS_FIELDS, OBS_SIZE
+from controllers.stiffness import action_to_stiffness
+from controllers.trajectory import Task, get_task
+from rehab_env.chain import ControlChain
+from rehab_env.human import Human, HumanProfile, HumanState, profile_from_participation
+from rehab_env.plant import RehabPlant, SensorNoise
+from rehab_env.simulation import substeps
+
+Array = NDArray[np.float64]
+DEFAULT_PARTICIPATION = 1.0  # the paper's section 3.3 subject: high participation
+
+
+class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
+    """Choose the robot's Cartesian stiffness K_r while a person makes a guided movement.
+
+    The MuJoCo plant is the paper's two-link tabletop arm with series-elastic joints
+    (170 N m/rad, motor PD inside MuJoCo) and a simulated person at the handle
+    (:mod:`rehab_env.human`). Every control step runs the paper's chain (Fig. 3): quintic
+    plan X_d -> admittance filter ``M_r dx'' + B_r dx' + K_r dx = F_h`` -> X_r = X_d + dx
+    -> inverse kinematics -> deflection-compensated motor targets -> MuJoCo PD; the person's
+    stiffness and damping are estimated online from the noisy sensors (eq. 9 regression).
+
+    ## Action space
+    ``Box(-1, 1, (2,), float32)``: the robot stiffness for x and y, mapped linearly onto
+    ``[k_min, k_max]`` (N/m): ``K_r = k_min + (a + 1) / 2 (k_max - k_min)`` (actions are
+    clipped), held for one action period ``1 / action_rate`` s.
+
+    ## Observation space
+    ``Box(-inf, inf, (19,), float32)``, SI units (see :mod:`controllers.observation`):
+    handle position (m, from the link encoders) and filtered velocity (m/s), desired
+    position and velocity, tracking error X_d - x (m), measured interaction force (N),
+    phase t/T, current K_r (N/m), estimated K_h (N/m) and B_h (N s/m).
+
+    ## Rewards
+    Eq. 8 of the paper, averaged over the control steps of the action period, from the
+    simulation's true signals: ``reward = reward_power + reward_error`` with
+    ``reward_power = a1 F_h . V`` (the person's power into the robot, W, times a1) and
+    ``reward_error = -||a2 e||^2`` (e = X_d - x, m). ``a1 = power_reward_weight``,
+    ``a2 = error_cost_weight``. Both terms are in ``info``.
+
+    ## Starting state
+    The arm at rest on the task's first waypoint, springs relaxed, the person's hand on the
+    handle, the identification filters at rest, estimates at zero, K_r = k_max.
+
+    ## Episode end
+    Truncated when the task's time is up (``task.total_time * action_rate`` steps; the
+    registered ``max_episode_steps = 100`` matches the defaults). Terminated only if the
+    simulation produces non-finite values.
+
+    ## Arguments
+    | argument | default | description |
+    |---|---|---|
+    | task | "reach_ac" | preset name, dict or :class:`~controllers.trajectory.Task` |
+    | human | None | profile dict or :class:`~rehab_env.human.HumanProfile`; None: participation 1.0 |
+    | power_reward_weight | 10.0 | a1 of eq. 8 (1/W) |
+    | error_cost_weight | 2.0 | a2 of eq. 8 (1/m) |
+    | k_min | 10.0 | lowest robot stiffness (N/m) |
+    | k_max | 400.0 | highest robot stiffness (N/m) |
+    | admittance_mass | 5.0 | M_r of the admittance filter (kg); see README "Robot admittance" |
+    | admittance_damping | 50.0 | B_r of the admittance filter (N s/m) |
+    | physics_timestep | 0.001 | MuJoCo step (s) |
+    | control_rate | 100.0 | rate of the chain and the estimator (Hz) |
+    | action_rate | 10.0 | rate at which K_r is chosen (Hz) |
+    | sensor_noise | None | dict or :class:`~rehab_env.plant.SensorNoise`; None: defaults |
+    | estimator | "FFRLS" | identification preset, a key of ``controllers.identification.ESTIMATORS`` |
+    | filter_cutoff | 5.0 | state-variable filter cut-off (Hz) |
+    | compensation_time_constant | 0.5 | deflection-compensation low-pass (s) |
+    | render_mode | None | "rgb_array" or "human" |
+    | width | 480 | render width (px) |
+    | height | 480 | render height (px) |
+
+    ``reset(seed=..., options={"human": <profile dict>})`` sets the person for that episode.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
+
+    def __init__(
+        self,
+        task: str | Task | dict[str, Any] = "reach_ac",
+        human: HumanProfile | dict[str, Any] | None = None,
+        power_reward_weight: float = 10.0,
+        error_cost_weight: float = 2.0,
+        k_min: float = 10.0,
+        k_max: float = 400.0,
+        admittance_mass: float = 5.0,
+        admittance_damping: float = 50.0,
+        physics_timestep: float = 0.001,
+        control_rate: float = 100.0,
+        action_rate: float = 10.0,
+        sensor_noise: SensorNoise | dict[str, Any] | None = None,
+        estimator: str = "FFRLS",
+        filter_cutoff: float = 5.0,
+        compensation_time_constant: float = 0.5,
+        render_mode: str | None = None,
+        width: int = 480,
+        height: int = 480,
+    ) -> None:
+        _check_number("power_reward_weight", power_reward_weight, minimum=0.0)
+        _check_number("error_cost_weight", error_cost_weight, minimum=0.0)
+        _check_number("k_min", k_min, minimum=0.0)
+        _check_number("k_max", k_max, minimum=0.0)
+        if k_max <= k_min:
+            raise ValueError(f"k_max ({k_max}) must exceed k_min ({k_min}); both in N/m")
+        _check_number("admittance_mass", admittance_mass, minimum=1e-6)
+        _check_number("admittance_damping", admittance_damping, minimum=0.0)
+        _check_number("control_rate", control_rate, minimum=1e-6)
+        _check_number("action_rate", action_rate, minimum=1e-6)
+        if estimator not in ESTIMATORS:
+            raise ValueError(f"estimator {estimator!r} is unknown; choose one of {sorted(ESTIMATORS)}")
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode {render_mode!r} is not one of {self.metadata['render_modes']}")
+        self.task = get_task(task)
+        self.default_human = _profile(human)
+        self.a1, self.a2 = float(power_reward_weight), float(error_cost_weight)
+        self.k_min, self.k_max = float(k_min), float(k_max)
+        self.admittance_damping = float(admittance_damping)
+        self.noise = (
+            sensor_noise
+            if isinstance(sensor_noise, SensorNoise)
+            else SensorNoise.from_dict(sensor_noise or {})
+        )
+        self.plant = RehabPlant(timestep=physics_timestep)
+        self.n_sub = substeps(control_rate, self.plant.timestep)
+        self.control_dt = self.n_sub * self.plant.timestep
+        self.n_ctrl = substeps(action_rate, self.control_dt)
+        self.action_dt = self.n_ctrl * self.control_dt
+        self.n_steps = int(round(self.task.total_time / self.action_dt))
+        self.chain = ControlChain(
+            self.plant,
+            self.task,
+            self.control_dt,
+            admittance_mass,
+            admittance_damping,
+            compensation_time_constant,
+        )
+        self.estimator_name = estimator
+        self.identifier = HandImpedanceIdentifier(estimator, self.control_dt, filter_cutoff)
+        self.render_mode, self.width, self.height = render_mode, int(width), int(height)
+        self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32)
+        self._renderer: mujoco.Renderer | None = None
+        self._viewer: Any = None
+        self.human: Human | None = None
+
+    # ------------------------------------------------------------------ API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        profile = _profile(options.pop("human")) if "human" in options else self.default_human
+        if options:
+            raise ValueError(f"unknown reset option(s) {sorted(options)}; the only option is 'human'")
+        self.profile = profile
+        self.human = Human(profile, self.task, self.np_random)
+        self.plant.reset(self.task.start, elbow=self.chain.elbow)
+        self.plant.set_hand_mass(profile.mass)
+        self.chain.reset()
+        self.robot_stiffness = np.full(2, self.k_max)
+        self.k = 0
+        self._sense(first=True)
+        return self._observation(), self._info(0.0, 0.0)
+
+    def step(self, action: NDArray[np.float32]):
+        if self.human is None:
+            raise RuntimeError("call reset() before step()")
+        action = np.asarray(action, dtype=float)
+        if action.shape != (2,) or not np.all(np.isfinite(action)):
+            raise ValueError(f"action must be a finite array of shape (2,), got {action!r}")
+        self.robot_stiffness = action_to_stiffness(action, self.k_min, self.k_max)
+        power = error = 0.0
+        for _ in range(self.n_ctrl):
+            self.chain.step(self.plant.time, self.meas, self.robot_stiffness)
+            self.plant.step(self.n_sub)
+            self._sense()
+            p, e = self._reward_terms()
+            power, error = power + p / self.n_ctrl, error + e / self.n_ctrl
+        self.k += 1
+        obs = self._observation()
+        terminated = not (np.all(np.isfinite(obs)) and math.isfinite(power + error))
+        truncated = self.k >= self.n_steps
+        if self.render_mode == "human":
+            self.render()
+        return obs, float(power + error), bool(terminated), bool(truncated), self._info(power, error)
+
+    def render(self):
+        if self.render_mode == "rgb_array":
+            if self._renderer is None:
+                self._renderer = mujoco.Renderer(self.plant.model, self.height, self.width)
+            self._renderer.update_scene(self.plant.data, camera="top")
+            return self._renderer.render()
+        if self.render_mode == "human":
+            if self._viewer is None:
+                if not (
+                    os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY") or sys.platform == "darwin"
+                ):
+                    # MuJoCo's viewer aborts the process without a display: refuse first.
+                    raise RuntimeError(
+                        "render_mode='human' needs a display (DISPLAY is not set); "
+                        "use render_mode='rgb_array' when headless"
+                    )
+                viewer = importlib.import_module("mujoco.viewer")
+                self._viewer = viewer.launch_passive(self.plant.model, self.plant.data)
+            self._viewer.sync()
+        return None
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
+
+    def true_impedance(self) -> tuple[Array, Array]:
+        """Privileged ground truth: the person's K_h (N/m) and B_h (N s/m) now."""
+        return self.state.stiffness.copy(), self.state.damping.copy()
+
+    # ------------------------------------------------------------------ internals
+    def _sense(self, first: bool = False) -> None:
+        """Apply the person's parameters for now, read the sensors, update the estimator."""
+        t = self.plant.time
+        self.state: HumanState = self.human.state(t)  # type: ignore[union-attr]
+        self.plant.set_human(self.state.stiffness, self.state.damping, self.state.intent, self.state.effort)
+        self.meas = self.plant.measure(self.np_random, self.noise)
+        self.plan = self.task.evaluate(t)
+        if first:
+            self.identifier.reset(self.plan[0], self.meas.handle_position, self.meas.interaction_force)
+        self.theta = self.identifier.update(
+            self.plan[0], self.meas.handle_position, self.meas.interaction_force
+        )
+
+    def _reward_terms(self) -> tuple[float, float]:
+        """Eq. 8 from the true signals: a1 F.V and -||a2 e||^2."""
+        force, velocity = self.plant.interaction_force(), self.plant.handle_velocity()
+        e = self.plan[0] - self.plant.handle_position()
+        return self.a1 * float(force @ velocity), -float(np.sum((self.a2 * e) ** 2))
+
+    def _observation(self) -> NDArray[np.float32]:
+        obs = np.empty(OBS_SIZE, dtype=np.float32)
+        x_d, v_d, _ = self.plan
+        obs[OBS_FIELDS["position"]] = self.meas.handle_position
+        obs[OBS_FIELDS["velocity"]] = self.identifier.velocity
+        obs[OBS_FIELDS["desired_position"]] = x_d
+        obs[OBS_FIELDS["desired_velocity"]] = v_d
+        obs[OBS_FIELDS["tracking_error"]] = x_d - self.meas.handle_position
+        obs[OBS_FIELDS["interaction_force"]] = self.meas.interaction_force
+        obs[OBS_FIELDS["phase"]] = min(self.plant.time / self.task.total_time, 1.0)
+        obs[OBS_FIELDS["robot_stiffness"]] = self.robot_stiffness
+        obs[OBS_FIELDS["estimated_stiffness"]] = self.theta[:, 0]
+        obs[OBS_FIELDS["estimated_damping"]] = self.theta[:, 1]
+        return obs
+
+    def _info(self, power: float, error: float) -> dict[str, Any]:
+        return {
+            "time": self.plant.time,
+            "reward_power": power,
+            "reward_error": error,
+            "human_stiffness": self.state.stiffness.copy(),
+            "human_damping": self.state.damping.copy(),
+            "estimated_stiffness": self.theta[:, 0].copy(),
+            "estimated_damping": self.theta[:, 1].copy(),
+            "robot_stiffness": self.robot_stiffness.copy(),
+            "tracking_error": self.plan[0] - self.plant.handle_position(),
+            "interaction_force": self.plant.interaction_force(),
+            "handle_velocity": self.plant.handle_velocity(),
+            "joint_torque": self.plant.joint_torque(),
+        }
+
+
+def _check_number(name: str, value: float, minimum: float | None = None) -> None:
+    if not isinstance(value, int | float) or not math.isfinite(value):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    if minimum is not None and value < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value!r}")
+
+
+def _profile(human: HumanProfile | dict[str, Any] | None) -> HumanProfile:
+    if human is None:
+        return profile_from_participation(DEFAULT_PARTICIPATION)
+    if isinstance(human, HumanProfile):
+        return human
+    return HumanProfile.from_dict(human)
