@@ -8,7 +8,7 @@ PIP    := $(PY) -m pip
 export MUJOCO_GL ?= egl
 export PIP_DISABLE_PIP_VERSION_CHECK = 1
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench clean headless-gl
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -20,7 +20,13 @@ $(VENV)/.installed: pyproject.toml constraints.txt | $(PY)
 demo: $(VENV)/.installed
 	$(VENV)/bin/rehab reproduce --out results
 
-test: $(VENV)/.installed
+# Headless rendering (tests render rgb_array through EGL): install Mesa's EGL if missing.
+headless-gl:
+	@ldconfig -p | grep -q libEGL_mesa || { command -v apt-get >/dev/null && \
+	  (apt-get update -qq && apt-get install -y -qq libegl1 libegl-mesa0 libgl1-mesa-dri) \
+	  || echo "warning: no Mesa EGL; rendering tests will fail (install libegl-mesa0)"; }
+
+test: $(VENV)/.installed headless-gl
 	$(VENV)/bin/ruff check rehab_env controllers agents experiments tests
 	$(PY) -m pytest -q
 

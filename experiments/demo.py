@@ -13,6 +13,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
@@ -37,7 +38,29 @@ def run(out: Path, seed: int = 0) -> pd.DataFrame:
         {"task": "reach_ac", "seed": seed, "participation": PARTICIPATION},
     )
     save_figure(plot(table), out / "demo_movement.png")
+    write_table(
+        compensation_check(seed), out / "deflection_compensation.csv", {"task": "reach_ac", "seed": seed}
+    )
     return table
+
+
+def compensation_check(seed: int = 0) -> pd.DataFrame:
+    """Tracking error of the passive limb (p = 0) with and without deflection compensation."""
+    rows = []
+    for t_c in (0.0, 0.5, 2.0):
+        df = simulate_position_control(
+            TASKS["reach_ac"], profile_from_participation(0.0), seed=seed, compensation_time_constant=t_c
+        )
+        err = np.hypot(df.x - df.x_desired, df.y - df.y_desired)
+        rows.append(
+            {
+                "compensation_time_constant": t_c,
+                "max_error_mm": 1000 * err.max(),
+                "rms_error_mm": 1000 * np.sqrt((err**2).mean()),
+                "max_force_n": df.force_x.abs().max(),
+            }
+        )
+    return pd.DataFrame(rows)
 
 
 def plot(table: pd.DataFrame) -> plt.Figure:
