@@ -54,19 +54,38 @@ class HandImpedanceIdentifier:
             :func:`~controllers.estimation.make_estimator`.
         dt: sample period (s) of the identification (the control period).
         cutoff_hz: -3 dB cut-off of the state-variable filter (Hz).
-        theta0: initial estimate ``[K, B]`` (N/m, N s/m).
+        theta0: initial estimate (zeros by default), ``[K, B(, M)(, F0)]``.
+        with_mass: also estimate the hand mass M (kg) from the filtered acceleration,
+            ``F = K e - B x' - M x''`` (eq. 5 with its inertia term).
+        offset: also estimate a constant force F0 (N), e.g. an active effort.
     """
 
     def __init__(
-        self, estimator: str | dict, dt: float, cutoff_hz: float = 5.0, theta0: ArrayLike = (0.0, 0.0)
+        self,
+        estimator: str | dict,
+        dt: float,
+        cutoff_hz: float = 5.0,
+        theta0: ArrayLike | None = None,
+        with_mass: bool = False,
+        offset: bool = False,
     ) -> None:
         spec = dict(ESTIMATORS[estimator]) if isinstance(estimator, str) else dict(estimator)
         kind = spec.pop("kind")
         if spec.get("memory_time") is not None:
             spec["dt"] = dt
-        self.dt, self.theta0 = dt, np.asarray(theta0, dtype=float)
+        self.with_mass, self.offset = bool(with_mass), bool(offset)
+        n = 2 + self.with_mass + self.offset
+        for bound in ("lower", "upper"):  # presets give bounds for [K, B]; extra columns are free
+            if spec.get(bound) is not None and len(spec[bound]) < n:
+                spec[bound] = tuple(spec[bound]) + ((-np.inf if bound == "lower" else np.inf),) * (
+                    n - len(spec[bound])
+                )
+        self.dt = dt
+        self.theta0 = np.zeros(n) if theta0 is None else np.asarray(theta0, dtype=float)
+        if self.theta0.shape != (n,):
+            raise ValueError(f"theta0 must have {n} entries for this regressor, got {self.theta0.shape}")
         self.estimator: Estimator = make_estimator(
-            kind, 2, theta0=np.tile(self.theta0, (2, 1)), batch_shape=(2,), **spec
+            kind, n, theta0=np.tile(self.theta0, (2, 1)), batch_shape=(2,), **spec
         )
         self.error_filter = StateVariableFilter(cutoff_hz, dt, batch_shape=(2,))
         self.ref_filter = StateVariableFilter(cutoff_hz, dt, batch_shape=(2,))
@@ -93,14 +112,15 @@ class HandImpedanceIdentifier:
         for name, v in (("x_ref", x_ref), ("x", x), ("force", force)):
             if v.shape != (2,) or not np.all(np.isfinite(v)):
                 raise ValueError(f"{name} must be a finite (x, y) pair, got {v!r}; sample skipped")
-        e_f, de_f, _ = self.error_filter.update(x_ref - x)
-        _, dref_f, _ = self.ref_filter.update(x_ref)
-        f_f, _, _ = self.force_filter.update(np.asarray(force, dtype=float))
+        e_f, de_f, dde_f = self.error_filter.update(x_ref - x)
+        _, dref_f, ddref_f = self.ref_filter.update(x_ref)
+        f_f, _, _ = self.force_filter.update(force)
         self.velocity = dref_f - de_f  # filtered handle velocity x'_f (m/s)
-        phi = hand_regressor(e_f, self.velocity)  # [e_f, -x'_f]
+        accel = ddref_f - dde_f if self.with_mass else None  # filtered acceleration x''_f (m/s^2)
+        phi = hand_regressor(e_f, self.velocity, accel, offset=self.offset)  # [e_f, -x'_f(, -x''_f)(, 1)]
         return self.estimator.update(phi, f_f)
 
     @property
     def theta(self) -> Array:
-        """Current estimate, shape (2 axes, [K (N/m), B (N s/m)])."""
+        """Current estimate, shape (2 axes, [K (N/m), B (N s/m)(, M (kg))(, F0 (N))])."""
         return np.asarray(self.estimator.theta).copy()

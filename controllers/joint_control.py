@@ -9,7 +9,8 @@ Using the raw measured torque closes an integral loop through the spring
 damped link mode. With the torque low-passed (time constant T) the loop is
 I T s^3 + b T s^2 + K_s T s + K_s = 0, which by Routh-Hurwitz is stable iff T > I / b
 (I: link-side inertia, b: link-side damping). For this arm I ~= 0.4-0.7 kg m^2 and
-b ~= 1-3 N m s/rad, so T = 0.5 s is the default (README: "Deflection compensation").
+b ~= 1-3 N m s/rad (spring loss alone: 1 N m s/rad, so I/b ~= 0.5 s with no person), so
+T = 1.0 s is the default: twice the worst-case bound (README, plant table).
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ class DeflectionCompensator:
         time_constant: low-pass time constant T (s); ``0`` disables compensation.
     """
 
-    def __init__(self, spring_stiffness: ArrayLike, dt: float, time_constant: float = 0.5) -> None:
+    def __init__(self, spring_stiffness: ArrayLike, dt: float, time_constant: float = 1.0) -> None:
         if not (np.isfinite(time_constant) and time_constant >= 0):
             raise ValueError(f"time_constant must be >= 0 s, got {time_constant!r}")
         if not (np.isfinite(dt) and dt > 0):

@@ -62,11 +62,34 @@ def _sensitivity(args: argparse.Namespace) -> None:
     sensitivity.run(Path(args.out), seed=args.seed)
 
 
+def _train(args: argparse.Namespace) -> None:
+    from agents.config import config_from_hyperparams
+    from agents.train import train
+
+    overrides = {"env_kwargs": {"passivity_filter": True}} if args.passivity else None
+    config = config_from_hyperparams(
+        args.algo, seed=args.seed, n_timesteps=args.timesteps, overrides=overrides
+    )
+    out = Path(args.model_dir or f"runs/{args.algo}{'_passive' if args.passivity else ''}_seed{args.seed}")
+    path = train(config, out, progress_bar=True)
+    print(f"saved {path}")
+
+
+def _evaluate(args: argparse.Namespace) -> None:
+    from experiments import compare
+
+    print(compare.evaluate_model(Path(args.model_dir), episodes=args.seeds or 20).to_string(index=False))
+
+
 def _report(args: argparse.Namespace) -> None:
     from experiments import report
 
     path = report.write_report(Path(args.out))
     print(f"wrote {path}")
+    readme = Path(__file__).resolve().parents[1] / "README.md"
+    if Path(args.out).resolve() == readme.parent / "results" and readme.exists():
+        if report.update_readme(readme, Path(args.out)):
+            print(f"updated the generated tables of {readme}")
 
 
 EXPERIMENTS: dict[str, Callable[[argparse.Namespace], None]] = {
@@ -101,6 +124,17 @@ def _reproduce(args: argparse.Namespace) -> None:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="rehab", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
+    t = sub.add_parser("train", help="train a SAC or PPO stiffness policy (stable-baselines3)")
+    t.add_argument("--algo", choices=("sac", "ppo"), required=True)
+    t.add_argument("--seed", type=int, default=0, help="run seed (default: 0)")
+    t.add_argument("--timesteps", type=int, default=None, help="override n_timesteps of the YAML")
+    t.add_argument("--passivity", action="store_true", help="train with the passivity filter on")
+    t.add_argument("--model-dir", default=None, help="run directory (default: runs/<algo>_seed<seed>)")
+    t.set_defaults(func=_train)
+    ev = sub.add_parser("evaluate", help="evaluate a trained model on the held-out people")
+    ev.add_argument("--model-dir", required=True, help="a run directory written by `rehab train`")
+    ev.add_argument("--seeds", type=int, default=None, help="number of held-out people (default: 20)")
+    ev.set_defaults(func=_evaluate)
     for name, fn in [*EXPERIMENTS.items(), ("reproduce", _reproduce)]:
         p = sub.add_parser(name, help=HELP[name])
         p.add_argument("--out", default="results", help="output directory (default: results)")

@@ -47,7 +47,7 @@ def run(out: Path, seed: int = 0) -> pd.DataFrame:
 def compensation_check(seed: int = 0) -> pd.DataFrame:
     """Tracking error of the passive limb (p = 0) with and without deflection compensation."""
     rows = []
-    for t_c in (0.0, 0.5, 2.0):
+    for t_c in (0.0, 0.2, 0.5, 1.0, 2.0):
         df = simulate_position_control(
             TASKS["reach_ac"], profile_from_participation(0.0), seed=seed, compensation_time_constant=t_c
         )

@@ -19,6 +19,7 @@ from experiments.episodes import run_policy_episode  # noqa: E402
 from experiments.io import save_figure, write_table  # noqa: E402
 from rehab_env.env import RehabArmEnv  # noqa: E402
 from rehab_env.human import HumanProfile, HumanState, profile_from_participation  # noqa: E402
+from rehab_env.plant import RehabPlant  # noqa: E402
 from rehab_env.simulation import run_episode  # noqa: E402
 
 PAPER_ERROR_BOUND = 0.06  # section 3.2: steady-state error "did not exceed 0.06"
@@ -43,9 +44,13 @@ def variable_impedance(out: Path, seed: int = 0) -> pd.DataFrame:
     the load of eq. 18. Joint tracking error e = q_r - q (rad) of the IK of X_r, its
     derivative and the joint torques; steady-state bound beside the paper's 0.06."""
     task = TASKS["reach_ac"]
+    progress = tqdm(total=1, desc="variable_impedance", unit="run")
     load_only = HumanProfile(stiffness=0.0, damping=0.0, mass=0.05, intent_gain=0.0)
-    log = run_episode(task, load_only, seed=seed, stiffness=lambda t, m: stiffness_eq17(t), person=Load())
-    q_r = inverse_kinematics(log[["x_reference", "y_reference"]].to_numpy(), 0.4, 0.4)
+    plant = RehabPlant()
+    log = run_episode(
+        task, load_only, seed=seed, stiffness=lambda t, m: stiffness_eq17(t), person=Load(), plant=plant
+    )
+    q_r = inverse_kinematics(log[["x_reference", "y_reference"]].to_numpy(), *plant.link_lengths)
     dt = float(log.time.diff().median())
     for i in (1, 2):
         log[f"e_{i}"] = q_r[:, i - 1] - log[f"q_{i}"]
@@ -59,6 +64,9 @@ def variable_impedance(out: Path, seed: int = 0) -> pd.DataFrame:
                 "steady_state_max_abs_error_rad": float(steady[f"e_{i}"].abs().max()),
                 "steady_state_rms_error_rad": float(np.sqrt((steady[f"e_{i}"] ** 2).mean())),
                 "max_abs_torque_nm": float(log[f"torque_{i}"].abs().max()),
+                "max_deviation_from_plan_m": float(
+                    np.hypot(log.x - log.x_desired, log.y - log.y_desired).max()
+                ),
                 "paper_error_bound": PAPER_ERROR_BOUND,
             }
             for i in (1, 2)
@@ -83,6 +91,8 @@ def variable_impedance(out: Path, seed: int = 0) -> pd.DataFrame:
     ]
     write_table(log[cols], out / "variable_impedance_series.csv", cfg)
     save_figure(_plot_variable(log), out / "variable_impedance_fig8_10.png")
+    progress.update()
+    progress.close()
     return summary
 
 

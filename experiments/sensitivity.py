@@ -25,11 +25,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
-from tqdm import tqdm  # noqa: E402
 
 from controllers.policies import ConstantStiffness, Oracle, PaperAdaptive  # noqa: E402
 from experiments.episodes import episode_metrics, run_policy_episode  # noqa: E402
 from experiments.io import save_figure, write_table  # noqa: E402
+from experiments.parallel import run_jobs  # noqa: E402
+from experiments.stats import mean_ci  # noqa: E402
 from rehab_env.env import RehabArmEnv  # noqa: E402
 from rehab_env.human import HumanProfile  # noqa: E402
 
@@ -57,42 +58,74 @@ def k_min_threshold(
     return (-b + math.sqrt(b * b + 4 * g * robot_damping)) / 2
 
 
-def run(out: Path, seed: int = 0) -> pd.DataFrame:
+SEEDS = 3  # noise and identification seeds per cell
+
+
+def policy_by_name(name: str, env: RehabArmEnv):
+    """The three policies of the map, built for ``env``."""
+    if name == "constant K=100":
+        return ConstantStiffness(100.0, env.k_min, env.k_max)
+    if name == "adaptive":
+        return PaperAdaptive.from_env(env)
+    return Oracle(env)
+
+
+POLICIES = ("constant K=100", "adaptive", "oracle (privileged)")
+
+
+def run_cell(behaviour: str, k_h: float, name: str, seed: int) -> dict:
+    """One episode of one cell (builds its own environment: safe in a worker process)."""
     env = RehabArmEnv(action_rate=100.0)
-    pols = {
-        "constant K=100": ConstantStiffness(100.0),
-        "adaptive": PaperAdaptive.from_env(env),
-        "oracle (privileged)": Oracle(env),
+    person = HumanProfile(stiffness=k_h, damping=DAMPING_RATIO * k_h, **BEHAVIOURS[behaviour]).to_dict()
+    df = run_policy_episode(env, policy_by_name(name, env), seed, {"human": person})
+    est = df.estimated_stiffness_x.to_numpy()
+    return {
+        "behaviour": behaviour,
+        "human_stiffness": k_h,
+        "policy": name,
+        "seed": seed,
+        **episode_metrics(df, env.k_min, env.k_max),
+        "estimate_final": float(est[-1]),
+        "estimate_negative": float(np.mean(est < 0)),
     }
-    rows = []
-    jobs = [(b, k, p) for b in BEHAVIOURS for k in HUMAN_STIFFNESS for p in pols]
-    for behaviour, k_h, name in tqdm(jobs, desc="sensitivity", unit="episode"):
-        person = HumanProfile(stiffness=k_h, damping=DAMPING_RATIO * k_h, **BEHAVIOURS[behaviour]).to_dict()
-        df = run_policy_episode(env, pols[name], seed, {"human": person})
-        m = episode_metrics(df, env.k_min, env.k_max)
-        est = df.estimated_stiffness_x.to_numpy()
-        rows.append(
-            {
-                "behaviour": behaviour,
-                "human_stiffness": k_h,
-                "policy": name,
-                **m,
-                "estimate_final": float(est[-1]),
-                "estimate_negative": float(np.mean(est < 0)),
-            }
-        )
-    table = pd.DataFrame(rows)
+
+
+def run(out: Path, seed: int = 0, seeds: int = SEEDS, workers: int | None = None) -> pd.DataFrame:
+    jobs = [
+        (b, k, p, seed + s)
+        for b in BEHAVIOURS
+        for k in HUMAN_STIFFNESS
+        for p in POLICIES
+        for s in range(seeds)
+    ]
+    table = pd.DataFrame(run_jobs(run_cell, jobs, "sensitivity", workers))
+    env = RehabArmEnv()
     threshold = k_min_threshold(env.a1, env.a2, env.admittance_damping, env.k_min)
-    cfg = {"seed": seed, "behaviours": BEHAVIOURS, "k_min_threshold": threshold}
+    cfg = {"seed": seed, "seeds": seeds, "behaviours": BEHAVIOURS, "k_min_threshold": threshold}
     write_table(table, out / "sensitivity.csv", cfg)
     save_figure(plot(table, threshold), out / "sensitivity_map.png")
     return table
 
 
-def advantage(table: pd.DataFrame) -> pd.DataFrame:
-    """Mean reward of the adaptive law minus constant K = 100, per behaviour and K_h."""
-    wide = table.pivot_table(index=["behaviour", "human_stiffness"], columns="policy", values="mean_reward")
-    return (wide["adaptive"] - wide["constant K=100"]).unstack("human_stiffness").loc[list(BEHAVIOURS)]
+def advantage(table: pd.DataFrame, other: str = "adaptive") -> pd.DataFrame:
+    """Mean reward (over seeds) of ``other`` minus constant K = 100, per behaviour and K_h."""
+    wide = table.pivot_table(
+        index=["behaviour", "human_stiffness"], columns="policy", values="mean_reward", aggfunc="mean"
+    )
+    return (wide[other] - wide["constant K=100"]).unstack("human_stiffness").loc[list(BEHAVIOURS)]
+
+
+def advantage_ci(table: pd.DataFrame, other: str = "adaptive") -> pd.DataFrame:
+    """Per cell: mean paired difference (other - constant) over seeds and its 95 % CI."""
+    wide = table.pivot_table(
+        index=["behaviour", "human_stiffness", "seed"], columns="policy", values="mean_reward"
+    )
+    diff = (wide[other] - wide["constant K=100"]).rename("diff").reset_index()
+    rows = []
+    for (b, k), g in diff.groupby(["behaviour", "human_stiffness"], sort=False):
+        m, lo, hi = mean_ci(g["diff"].to_numpy())
+        rows.append({"behaviour": b, "human_stiffness": k, "advantage": m, "ci_low": lo, "ci_high": hi})
+    return pd.DataFrame(rows)
 
 
 def plot(table: pd.DataFrame, threshold: float) -> plt.Figure:

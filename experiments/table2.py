@@ -23,11 +23,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
-from tqdm import tqdm  # noqa: E402
 
 from controllers.identification import ESTIMATORS, HandImpedanceIdentifier  # noqa: E402
 from controllers.trajectory import TASKS, Task  # noqa: E402
 from experiments.io import save_figure, write_table  # noqa: E402
+from experiments.parallel import run_jobs  # noqa: E402
 from experiments.stats import mean_ci  # noqa: E402
 from rehab_env.human import HumanProfile, HumanState, Schedule  # noqa: E402
 from rehab_env.plant import Measurement  # noqa: E402
@@ -127,7 +127,7 @@ def run_scenario(scenario: Scenario, seed: int) -> pd.DataFrame:
     return pd.concat(long, ignore_index=True).assign(scenario=scenario.name, seed=seed)
 
 
-WINDOW_ESTIMATORS = ("LS", "RLS", "FFRLS")  # the paper's three set the common window
+WINDOW_START = 3.0  # s: the paper: "RLS and LS began to converge after 3 s"; Table 2 is after that
 EXCITED_STRETCH = 0.01  # m: band stretch (force 0.5 N, 5x the force noise) for "excited"
 
 
@@ -142,12 +142,17 @@ def convergence_time(series: pd.DataFrame, move_time: float) -> float:
     return float(moving.time.iloc[last_out[-1] + 1]) if last_out[-1] < len(moving) - 1 else np.nan
 
 
+def run_scenario_by_name(name: str, seed: int) -> pd.DataFrame:
+    """:func:`run_scenario` by scenario name (a picklable job for worker processes)."""
+    return run_scenario(SCENARIOS[name], seed)
+
+
 def metrics(series: pd.DataFrame, move_time: float, window_start: float) -> dict[str, float]:
     """Errors of one estimator's run (N/m).
 
-    ``rms_error``/``max_error``/``bias`` over [window_start, move end], the window shared by
-    all estimators of the run: from when the last of the paper's LS, RLS and FFRLS has
-    converged (the paper computes Table 2 "after the curves" converged);
+    ``rms_error``/``max_error``/``bias`` over [window_start, move end], the same fixed window
+    for every estimator (t >= 3 s: the paper computes Table 2 after the curves converged and
+    says LS and RLS converge after 3 s);
     ``tracking_rms`` while the band is stretched by at least EXCITED_STRETCH; the hold
     columns over the hold after the move.
     """
@@ -168,11 +173,11 @@ def metrics(series: pd.DataFrame, move_time: float, window_start: float) -> dict
 
 
 def run_metrics(ts: pd.DataFrame, move_time: float) -> list[dict[str, float]]:
-    """Metrics of every estimator of one run, over their common converged window."""
+    """Metrics of every estimator of one run, over the fixed window t >= WINDOW_START."""
     groups = dict(tuple(ts.groupby("estimator", sort=False)))
-    start = max(convergence_time(groups[est], move_time) for est in WINDOW_ESTIMATORS)
     return [
-        {"estimator": est, "window_start": start, **metrics(g, move_time, start)} for est, g in groups.items()
+        {"estimator": est, "window_start": WINDOW_START, **metrics(g, move_time, WINDOW_START)}
+        for est, g in groups.items()
     ]
 
 
@@ -180,12 +185,14 @@ def run(
     out: Path, seeds: int = 10, scenarios: tuple[str, ...] = tuple(SCENARIOS), base_seed: int = 0
 ) -> pd.DataFrame:
     """Run every scenario and seed; write table2.csv, identification.csv and figures."""
-    series, rows = [], []
     jobs = [(s, base_seed + i) for s in scenarios for i in range(seeds)]
-    for name, seed in tqdm(jobs, desc="table2", unit="run"):
-        ts = run_scenario(SCENARIOS[name], seed)
-        move = TASKS["identification"].total_time
-        rows += [{"scenario": name, "seed": seed, **m} for m in run_metrics(ts, move)]
+    series, rows = [], []
+    for (name, seed), ts in zip(
+        jobs, run_jobs(run_scenario_by_name, jobs, "table2", unit="run"), strict=True
+    ):
+        rows += [
+            {"scenario": name, "seed": seed, **m} for m in run_metrics(ts, TASKS["identification"].total_time)
+        ]
         if seed == base_seed:
             series.append(ts)
     runs = pd.DataFrame(rows)

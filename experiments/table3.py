@@ -19,11 +19,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
-from tqdm import tqdm  # noqa: E402
 
 from controllers.policies import ConstantStiffness, Oracle, PaperAdaptive, StiffnessPolicy  # noqa: E402
 from experiments.episodes import episode_metrics, run_policy_episode  # noqa: E402
 from experiments.io import save_figure, write_table  # noqa: E402
+from experiments.parallel import run_jobs  # noqa: E402
 from experiments.stats import mean_ci  # noqa: E402
 from rehab_env.env import RehabArmEnv  # noqa: E402
 from rehab_env.human import sample_profile  # noqa: E402
@@ -54,15 +54,20 @@ def person(seed: int, participation: float = PARTICIPATION) -> dict:
     return sample_profile(np.random.default_rng([seed, 7]), participation).to_dict()
 
 
+def episode(name: str, seed: int) -> tuple[dict, pd.DataFrame]:
+    """One episode of policy ``name`` with the seed's person (builds its own env)."""
+    env = RehabArmEnv(**ENV_KWARGS)
+    df = run_policy_episode(env, policies(env)[name], seed, {"human": person(seed)})
+    return episode_metrics(df, env.k_min, env.k_max), df
+
+
 def run(out: Path, seeds: int = 10, base_seed: int = 0, write: bool = True) -> pd.DataFrame:
     """Run every policy on every seed's person; write table3.csv, table3_runs.csv, figure."""
-    env = RehabArmEnv(**ENV_KWARGS)
-    pols = policies(env)
+    names = list(policies(RehabArmEnv(**ENV_KWARGS)))
+    jobs = [(name, base_seed + i) for i in range(seeds) for name in names]
     rows, traces = [], {}
-    jobs = [(name, base_seed + i) for i in range(seeds) for name in pols]
-    for name, seed in tqdm(jobs, desc="table3", unit="episode"):
-        df = run_policy_episode(env, pols[name], seed, {"human": person(seed)})
-        rows.append({"policy": name, "seed": seed, **episode_metrics(df, env.k_min, env.k_max)})
+    for (name, seed), (metrics, df) in zip(jobs, run_jobs(episode, jobs, "table3"), strict=True):
+        rows.append({"policy": name, "seed": seed, **metrics})
         if seed == base_seed:
             traces[name] = df
     runs = pd.DataFrame(rows)

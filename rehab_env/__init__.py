@@ -20,4 +20,6 @@ __all__ = [
 
 ENV_ID = "rehab_env/RehabArm-v0"
 if ENV_ID not in gymnasium.registry:
-    gymnasium.register(id=ENV_ID, entry_point="rehab_env.env:RehabArmEnv", max_episode_steps=100)
+    # The creator wraps the env in a TimeLimit of task time x action rate, so the limit is
+    # right for any task or action_rate passed to gymnasium.make (100 steps by default).
+    gymnasium.register(id=ENV_ID, entry_point="rehab_env.env:make_rehab_arm", disable_env_checker=False)

@@ -46,7 +46,7 @@ class ControlChain:
         dt: float,
         admittance_mass: ArrayLike = 5.0,
         admittance_damping: ArrayLike = 50.0,
-        compensation_time_constant: float = 0.5,
+        compensation_time_constant: float = 1.0,
         elbow: int = 1,
     ) -> None:
         self.plant, self.task, self.dt, self.elbow = plant, task, dt, elbow

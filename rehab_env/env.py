@@ -16,10 +16,11 @@ from numpy.typing import NDArray
 
 from controllers.identification import ESTIMATORS, HandImpedanceIdentifier
 from controllers.observation import OBS_FIELDS, OBS_SIZE
+from controllers.passivity import StiffnessRateLimiter
 from controllers.stiffness import action_to_stiffness
 from controllers.trajectory import Task, get_task
 from rehab_env.chain import ControlChain
-from rehab_env.human import Human, HumanProfile, HumanState, profile_from_participation
+from rehab_env.human import Human, HumanProfile, HumanState, PersonDistribution, profile_from_participation
 from rehab_env.plant import RehabPlant, SensorNoise
 from rehab_env.simulation import substeps
 
@@ -60,8 +61,9 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     handle, the identification filters at rest, estimates at zero, K_r = k_max.
 
     ## Episode end
-    Truncated when the task's time is up (``task.total_time * action_rate`` steps; the
-    registered ``max_episode_steps = 100`` matches the defaults). Terminated only if the
+    Truncated when the task's time is up, after ``task.total_time * action_rate`` steps
+    (100 by default; the registered entry point wraps the env in a ``TimeLimit`` of that
+    many steps for whatever task and action rate it is made with). Terminated only if the
     simulation produces non-finite values.
 
     ## Arguments
@@ -81,7 +83,9 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     | sensor_noise | None | dict or :class:`~rehab_env.plant.SensorNoise`; None: defaults |
     | estimator | "FFRLS" | identification preset, a key of ``controllers.identification.ESTIMATORS`` |
     | filter_cutoff | 5.0 | state-variable filter cut-off (Hz) |
-    | compensation_time_constant | 0.5 | deflection-compensation low-pass (s) |
+    | compensation_time_constant | 1.0 | deflection-compensation low-pass (s) |
+    | passivity_filter | False | rate-bound and energy-tank filter on K_r (:mod:`controllers.passivity`) |
+    | human_distribution | None | draw a person at each reset: a ``human.DISTRIBUTIONS`` key or a dict |
     | render_mode | None | "rgb_array" or "human" |
     | width | 480 | render width (px) |
     | height | 480 | render height (px) |
@@ -107,7 +111,9 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         sensor_noise: SensorNoise | dict[str, Any] | None = None,
         estimator: str = "FFRLS",
         filter_cutoff: float = 5.0,
-        compensation_time_constant: float = 0.5,
+        compensation_time_constant: float = 1.0,
+        passivity_filter: bool = False,
+        human_distribution: str | dict[str, Any] | None = None,
         render_mode: str | None = None,
         width: int = 480,
         height: int = 480,
@@ -124,6 +130,11 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         _check_number("action_rate", action_rate, minimum=1e-6)
         if estimator not in ESTIMATORS:
             raise ValueError(f"estimator {estimator!r} is unknown; choose one of {sorted(ESTIMATORS)}")
+        for name, px in (("width", width), ("height", height)):
+            if not isinstance(px, int) or not 16 <= px <= 640:
+                raise ValueError(
+                    f"{name} must be an int in [16, 640] px (the MJCF's offscreen buffer), got {px!r}"
+                )
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode {render_mode!r} is not one of {self.metadata['render_modes']}")
         self.task = get_task(task)
@@ -150,6 +161,11 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             admittance_damping,
             compensation_time_constant,
         )
+        self.passivity = StiffnessRateLimiter(admittance_mass, admittance_damping, self.control_dt)
+        self.passivity_filter = bool(passivity_filter)
+        self.human_distribution = (
+            None if human_distribution is None else PersonDistribution.get(human_distribution)
+        )
         self.estimator_name = estimator
         self.identifier = HandImpedanceIdentifier(estimator, self.control_dt, filter_cutoff)
         self.render_mode, self.width, self.height = render_mode, int(width), int(height)
@@ -163,7 +179,12 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         options = dict(options or {})
-        profile = _profile(options.pop("human")) if "human" in options else self.default_human
+        if "human" in options:
+            profile = _profile(options.pop("human"))
+        elif self.human_distribution is not None:
+            profile = self.human_distribution.sample(self.np_random)
+        else:
+            profile = self.default_human
         if options:
             raise ValueError(f"unknown reset option(s) {sorted(options)}; the only option is 'human'")
         self.profile = profile
@@ -172,8 +193,12 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.plant.set_hand_mass(profile.mass)
         self.chain.reset()
         self.robot_stiffness = np.full(2, self.k_max)
+        self.requested_stiffness = self.robot_stiffness.copy()
+        self.passivity.reset(self.robot_stiffness)
         self.k = 0
         self._sense(first=True)
+        if self.render_mode == "human":
+            self.render()
         return self._observation(), self._info(0.0, 0.0)
 
     def step(self, action: NDArray[np.float32]):
@@ -182,9 +207,13 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         action = np.asarray(action, dtype=float)
         if action.shape != (2,) or not np.all(np.isfinite(action)):
             raise ValueError(f"action must be a finite array of shape (2,), got {action!r}")
-        self.robot_stiffness = action_to_stiffness(action, self.k_min, self.k_max)
+        self.requested_stiffness = action_to_stiffness(action, self.k_min, self.k_max)
         power = error = 0.0
         for _ in range(self.n_ctrl):
+            adm = self.chain.admittance
+            self.robot_stiffness = self.passivity(
+                self.requested_stiffness, adm.dx, adm.dv, self.passivity_filter
+            )
             self.chain.step(self.plant.time, self.meas, self.robot_stiffness)
             self.plant.step(self.n_sub)
             self._sense()
@@ -276,6 +305,8 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             "estimated_stiffness": self.theta[:, 0].copy(),
             "estimated_damping": self.theta[:, 1].copy(),
             "robot_stiffness": self.robot_stiffness.copy(),
+            "requested_stiffness": self.requested_stiffness.copy(),
+            "energy_margin": float(self.passivity.tank),
             "tracking_error": self.plan[0] - self.plant.handle_position(),
             "interaction_force": self.plant.interaction_force(),
             "handle_velocity": self.plant.handle_velocity(),
@@ -296,3 +327,14 @@ def _profile(human: HumanProfile | dict[str, Any] | None) -> HumanProfile:
     if isinstance(human, HumanProfile):
         return human
     return HumanProfile.from_dict(human)
+
+
+def make_rehab_arm(**kwargs: Any) -> gym.Env:
+    """Registered entry point: :class:`RehabArmEnv` in a ``TimeLimit`` of one task.
+
+    The limit is ``task.total_time * action_rate`` steps (100 for the defaults), computed
+    from the arguments, so ``gymnasium.make(ENV_ID, action_rate=100.0)`` runs the whole
+    10 s task (1000 steps) instead of being cut at a fixed count.
+    """
+    env = RehabArmEnv(**kwargs)
+    return gym.wrappers.TimeLimit(env, max_episode_steps=env.n_steps)

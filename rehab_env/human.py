@@ -161,7 +161,7 @@ class HumanProfile:
     Attributes:
         stiffness: end-point stiffness K_h (N/m), scalar or (x, y).
         damping: end-point damping B_h (N s/m), scalar or (x, y).
-        mass: hand-plus-forearm mass M_h (kg) coupled at the handle.
+        mass: hand-plus-forearm mass M_h (kg) coupled at the handle, scalar or (x, y).
         intent_gain: fraction of the planned displacement the person intends (1 follows
             the plan, 0 holds the start posture).
         intent_lead: time (s) by which the intent runs ahead of the plan (< 0 lags).
@@ -173,7 +173,7 @@ class HumanProfile:
 
     stiffness: tuple[float, float] = (300.0, 300.0)
     damping: tuple[float, float] = (15.0, 15.0)
-    mass: float = 1.5
+    mass: float | tuple[float, float] = 1.5
     intent_gain: float = 1.0
     intent_lead: float = 0.0
     intent_offset: tuple[float, float] = (0.0, 0.0)
@@ -195,7 +195,12 @@ class HumanProfile:
             _check_finite(f"damping[{axis}] (N s/m)", b, 0.0)
         for o in self.intent_offset:
             _check_finite("intent_offset (m)", o)
-        _check_finite("mass (kg)", self.mass, 1e-3)
+        if isinstance(self.mass, list | tuple | np.ndarray):
+            object.__setattr__(self, "mass", _pair(self.mass, "mass"))
+            for axis, mm in zip("xy", self.mass, strict=True):
+                _check_finite(f"mass[{axis}] (kg)", mm, 1e-3)
+        else:
+            _check_finite("mass (kg)", self.mass, 1e-3)
         _check_finite("intent_gain", self.intent_gain)
         _check_finite("intent_lead (s)", self.intent_lead)
         _check_finite("effort (N)", self.effort)
@@ -205,6 +210,8 @@ class HumanProfile:
         d = asdict(self)
         for name in ("stiffness", "damping", "intent_offset"):
             d[name] = list(d[name])
+        if isinstance(self.mass, tuple):
+            d["mass"] = list(self.mass)
         for name in ("stiffness_schedule", "damping_schedule"):
             d[name] = [dict(s) for s in d[name]]
         return d
@@ -295,3 +302,61 @@ def sample_profile(rng: np.random.Generator, participation: float, mass: float =
     effort = base.effort * rng.uniform(1 - PERSON_SPREAD["effort"], 1 + PERSON_SPREAD["effort"])
     lead = rng.uniform(*INTENT_LEAD_RANGE)
     return replace(base, stiffness=tuple(k), damping=tuple(b), effort=float(effort), intent_lead=float(lead))
+
+
+@dataclass(frozen=True)
+class PersonDistribution:
+    """A population of people to draw from at every episode (plain data).
+
+    Attributes:
+        participation: (low, high) of a uniform participation level.
+        fatigue_probability: chance that the effort fades over the episode.
+        fatigue_end: (low, high) of the effort factor reached at the episode's end.
+        effort_drop_probability: chance of a sudden drop of effort mid-movement.
+        effort_drop_time: (low, high) time (s) of that drop; effort_drop_to: factor after it.
+    Each person is then drawn by :func:`sample_profile` around the participation table.
+    """
+
+    participation: tuple[float, float] = (0.2, 1.0)
+    fatigue_probability: float = 0.3
+    fatigue_end: tuple[float, float] = (0.4, 1.0)
+    effort_drop_probability: float = 0.0
+    effort_drop_time: tuple[float, float] = (3.0, 7.0)
+    effort_drop_to: float = 0.0
+    horizon: float = 10.0
+
+    def sample(self, rng: np.random.Generator) -> HumanProfile:
+        """One person; all draws from ``rng``."""
+        prof = sample_profile(rng, float(rng.uniform(*self.participation)))
+        if rng.uniform() < self.fatigue_probability:
+            end = float(rng.uniform(*self.fatigue_end))
+            prof = replace(
+                prof,
+                effort_schedule=Schedule("ramp", value=1.0, end_value=end, t_end=self.horizon),
+                stiffness_schedule=Schedule("ramp", value=1.0, end_value=0.5 * (1 + end), t_end=self.horizon),
+            )
+        if rng.uniform() < self.effort_drop_probability:
+            t = float(rng.uniform(*self.effort_drop_time))
+            prof = replace(
+                prof, effort_schedule=Schedule("step", value=1.0, end_value=self.effort_drop_to, t_start=t)
+            )
+        return prof
+
+    @classmethod
+    def get(cls, spec: str | dict[str, Any]) -> PersonDistribution:
+        """A preset name of :data:`DISTRIBUTIONS` or a dict of fields (unknown keys raise)."""
+        if isinstance(spec, dict):
+            _reject_unknown(cls, spec, "person distribution")
+            return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in spec.items()})
+        if spec not in DISTRIBUTIONS:
+            raise ValueError(f"unknown person distribution {spec!r}; presets are {sorted(DISTRIBUTIONS)}")
+        return DISTRIBUTIONS[spec]
+
+
+#: The training distribution, and out-of-distribution populations for held-out tests.
+DISTRIBUTIONS: dict[str, PersonDistribution] = {
+    "train": PersonDistribution(),
+    "ood_low_participation": PersonDistribution(participation=(0.0, 0.15), fatigue_probability=0.0),
+    "ood_fast_fatigue": PersonDistribution(fatigue_probability=1.0, fatigue_end=(0.0, 0.2)),
+    "ood_effort_drop": PersonDistribution(fatigue_probability=0.0, effort_drop_probability=1.0),
+}

@@ -178,16 +178,30 @@ class RehabPlant:
         self.model.qpos_spring[self._qpos_hand] = x_h
         self.data.ctrl[self._act_effort] = f
 
-    def set_hand_mass(self, mass: float) -> None:
-        """Set M_h (kg); recomputes the model's derived constants (``mj_setConst``)."""
-        if not (math.isfinite(mass) and mass > 0):
-            raise ValueError(f"hand mass must be a positive number of kg, got {mass!r}")
-        if self.model.body_mass[self._hand_body] != mass:
-            self.model.body_mass[self._hand_body] = mass
+    def set_hand_mass(self, mass: float | ArrayLike) -> None:
+        """Set M_h (kg), scalar or per axis (x, y).
+
+        The hand body carries min(M_x, M_y); the slide joints' armature adds the rest per
+        axis (armature on a slide joint is inertia along it). Recomputes the model's derived
+        constants (``mj_setConst``) and keeps the current state.
+        """
+        m = np.broadcast_to(np.asarray(mass, dtype=float), (2,))
+        if not np.all(np.isfinite(m)) or np.any(m <= 0):
+            raise ValueError(f"hand mass must be positive kg (scalar or per axis), got {mass!r}")
+        body, extra = float(m.min()), m - m.min()
+        if self.model.body_mass[self._hand_body] != body or np.any(
+            self.model.dof_armature[self._dof_hand] != extra
+        ):
+            self.model.body_mass[self._hand_body] = body
+            self.model.dof_armature[self._dof_hand] = extra
             # mj_setConst works at qpos0 in the given MjData: keep the state, then refresh it.
             state = self.get_state()
             mujoco.mj_setConst(self.model, self.data)
             self.set_state(state)
+
+    def hand_mass(self) -> Array:
+        """Effective hand mass per axis (kg): body mass plus slide armature."""
+        return self.model.body_mass[self._hand_body] + self.model.dof_armature[self._dof_hand]
 
     def get_state(self) -> Array:
         """The full physics state (time, qpos, qvel, act, ...) as a flat array."""

@@ -44,6 +44,8 @@ def test_registered_and_made_with_a_time_limit():
         steps += 1
     assert (steps, truncated, terminated) == (100, True, False)  # 10 s at 10 Hz
     assert info["time"] == pytest.approx(10.0)
+    fast = gym.make(rehab_env.ENV_ID, action_rate=100.0)  # the limit follows the action rate
+    assert fast.spec.max_episode_steps == 1000
     e.close()
 
 
@@ -58,6 +60,19 @@ def test_reward_is_the_sum_of_its_named_terms(env):
         _, r, _, _, info = env.step(a)
         assert r == pytest.approx(info["reward_power"] + info["reward_error"], abs=1e-12)
         assert info["reward_error"] <= 0.0
+
+
+def test_reward_follows_eq8_from_the_reported_signals():
+    """At one control step per action, r = a1 F.V - a2^2 |e|^2 from info's own signals."""
+    env = RehabArmEnv(action_rate=100.0, power_reward_weight=7.0, error_cost_weight=3.0)
+    env.reset(seed=2)
+    powers = []
+    for a in np.random.default_rng(1).uniform(-1, 1, (60, 2)).astype(np.float32):
+        _, r, _, _, info = env.step(a)
+        f, v, e = info["interaction_force"], info["handle_velocity"], info["tracking_error"]
+        assert r == pytest.approx(7.0 * f @ v - 9.0 * e @ e, rel=1e-9, abs=1e-12)
+        powers.append(f @ v)
+    assert np.std(powers) > 0  # the power term is exercised, not identically zero
 
 
 def test_same_seed_gives_a_bit_identical_episode():

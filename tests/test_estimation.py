@@ -150,6 +150,18 @@ def test_robust_preset_bounds_trace_and_freezes_theta_when_unexcited() -> None:
     np.testing.assert_array_equal(theta, theta0)
 
 
+def test_robust_trace_bound_holds_under_noise_only_excitation_that_passes_the_gate() -> None:
+    rng = np.random.default_rng(6)
+    theta, P = THETA_TRUE.copy(), 1e2 * np.eye(N_PARAMS)
+    kw = {"excitation_threshold": 1e-14, "trace_max": 1e3, "lower": None, "upper": None}
+    traces = []
+    for phi in 1e-6 * rng.normal(size=(N_IDLE, N_PARAMS)):  # |phi|^2 ~ 3e-12 > gate: updates happen
+        theta, P = robust_rls_update(theta, P, phi, 0.0, LAM_1KHZ, **kw)
+        traces.append(np.trace(P))
+    assert max(traces) <= 1e3 * (1 + 1e-12)
+    assert max(traces) > 0.99e3  # the bound was reached, i.e. it did the work
+
+
 def test_robust_trace_bound_holds_without_gate_and_p_stays_symmetric_pd() -> None:
     theta, P = THETA_TRUE.copy(), 1e2 * np.eye(N_PARAMS)
     kw = {"excitation_threshold": 0.0, "trace_max": 1e3}  # gate off: the bound alone

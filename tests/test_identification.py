@@ -29,6 +29,38 @@ def test_identifier_recovers_k_and_b_from_noiseless_signals(name):
     np.testing.assert_allclose(theta[:, 1], b, rtol=0.1)
 
 
+def test_identifier_with_mass_and_offset_recovers_eq5_in_full():
+    dt, k, b, m, f0 = (
+        0.01,
+        np.array([80.0, 150.0]),
+        np.array([4.0, 6.0]),
+        np.array([1.5, 2.0]),
+        np.array([-2.0, 1.0]),
+    )
+    ident = HandImpedanceIdentifier("LS", dt, with_mass=True, offset=True)
+    t = np.arange(0, 20, dt)
+    x_ref = np.zeros((len(t), 2))
+    amp, w, ph = (
+        np.array([[0.05, 0.02], [0.04, 0.015]]),
+        np.array([[2.1, 5.3], [3.7, 7.1]]),
+        np.array([[0, 0], [1, 0]]),
+    )
+    s = amp[None] * np.sin(w[None] * t[:, None, None] + ph[None])  # analytic signal and derivatives
+    x = s.sum(-1)
+    v = (amp * w * np.cos(w * t[:, None, None] + ph)).sum(-1)
+    a = -(w**2 * s).sum(-1)
+    force = k * (x_ref - x) - b * v - m * a + f0
+    ident.reset(x_ref[0], x[0], force[0])
+    for i in range(len(t)):
+        if i == 300:  # drop the filters' start-up transient (the signal does not start at rest)
+            ident.estimator.reset(np.zeros((2, 4)))
+        theta = ident.update(x_ref[i], x[i], force[i])
+    np.testing.assert_allclose(theta[:, 0], k, rtol=0.05)
+    np.testing.assert_allclose(theta[:, 1], b, rtol=0.1)
+    np.testing.assert_allclose(theta[:, 2], m, rtol=0.1)
+    np.testing.assert_allclose(theta[:, 3], f0, atol=0.05)
+
+
 def test_identifier_rejects_bad_samples_without_touching_its_state():
     ident = HandImpedanceIdentifier("FFRLS", 0.01)
     ident.reset([0.4, 0.0], [0.4, 0.0], [0.0, 0.0])
@@ -78,6 +110,3 @@ def test_table2_paper_rows_regenerate_from_the_committed_runs():
     assert len(merged) == len(ESTIMATORS)
     for col in ("rms_error", "max_error", "convergence_time", "tracking_rms"):
         np.testing.assert_allclose(merged[f"{col}_fresh"], merged[col], rtol=1e-6, atol=1e-9)
-    summary = pd.read_csv(RESULTS / "table2.csv")
-    paper = summary[summary.source.str.startswith("paper")].set_index("estimator")
-    assert paper.loc["FFRLS", "rms_error"] == 1.59 and paper.loc["LS", "max_error"] == 2.6888

@@ -56,6 +56,20 @@ def test_motor_torque_never_exceeds_19_nm_even_when_overloaded(plant):
     assert np.max(np.abs(torques)) == pytest.approx(19.0)  # it did saturate
 
 
+def test_spring_torque_exceeds_19_nm_only_transiently(plant):
+    """The clamp is on the motor; the rotor's momentum can push the spring past it briefly,
+    but in steady state the spring carries what the motor delivers (README, plant table)."""
+    plant.reset([0.45, 0.15])
+    plant.set_human(stiffness=[0, 0], damping=[30, 30], intent=plant.handle_position(), effort=[50.0, 50.0])
+    plant.command_motors(plant.motor_setpoints(), 1.0)
+    spring = []
+    for _ in range(3000):
+        plant.step()
+        spring.append(np.abs(plant.joint_torque()))
+    spring = np.array(spring)
+    assert spring[-500:].mean(axis=0).max() <= 19.0 + 0.05
+
+
 def test_set_point_speed_honours_28_5_rpm(plant):
     plant.reset(TASKS["reach_ac"].start)
     plant.set_human([0, 0], [0, 0], plant.handle_position())
@@ -172,6 +186,19 @@ def test_held_arm_measures_k_h_times_intent_error(plant):
     assert np.all(np.abs(expected) > 0.5)
     np.testing.assert_allclose(samples.mean(axis=0), expected, atol=4 * 0.1 / np.sqrt(400))
     np.testing.assert_allclose(samples.std(axis=0), 0.1, rtol=0.15)
+
+
+def test_per_axis_hand_mass_sets_the_inertia_along_each_axis(plant):
+    """Free hand (grip and arm out of the way): a = F / M_h per axis."""
+    plant.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_EQUALITY
+    plant.reset([0.45, 0.1])
+    plant.set_hand_mass([2.0, 0.8])
+    np.testing.assert_allclose(plant.hand_mass(), [2.0, 0.8])
+    plant.set_human(stiffness=[0, 0], damping=[0, 0], intent=[0, 0], effort=[3.0, 3.0])
+    v0 = plant.data.qvel[plant._dof_hand].copy()
+    plant.step(100)
+    accel = (plant.data.qvel[plant._dof_hand] - v0) / (100 * plant.timestep)
+    np.testing.assert_allclose(accel, [3.0 / 2.0, 3.0 / 0.8], rtol=1e-6)
 
 
 def test_hand_mass_change_is_applied_with_set_const_and_keeps_the_state(plant):

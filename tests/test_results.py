@@ -15,3 +15,11 @@ def test_demo_movement_regenerates_the_committed_csv(tmp_path):
     committed = pd.read_csv(RESULTS / "demo_movement.csv")
     pd.testing.assert_frame_equal(fresh, committed, rtol=1e-6, atol=1e-9)
     assert (RESULTS / "demo_movement.png").stat().st_size > 10_000
+
+
+def test_readme_tables_are_the_committed_results():
+    from experiments.report import readme_blocks
+
+    readme = (RESULTS.parent / "README.md").read_text()
+    for name, table in readme_blocks(RESULTS).items():
+        assert f"<!-- {name} -->\n{table}\n<!-- /{name} -->" in readme, name

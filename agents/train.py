@@ -1,0 +1,82 @@
+"""Train a stiffness policy with stable-baselines3 (SAC or PPO) on ``rehab_env/RehabArm-v0``.
+
+A run directory holds ``model.zip``, ``config.json``, ``vecnormalize.pkl`` (if used),
+``monitor*.csv`` (Monitor), ``evaluations.npz`` and ``best_model.zip`` (EvalCallback) and
+TensorBoard logs (``tb/``). People are drawn from the environment's ``human_distribution``
+(default ``train``) at every reset, from the run's seed.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+from stable_baselines3 import PPO, SAC
+from stable_baselines3.common.callbacks import EvalCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+
+from agents.config import TrainConfig
+from rehab_env.env import RehabArmEnv
+
+ALGORITHMS = {"sac": SAC, "ppo": PPO}
+EVAL_SEED_OFFSET = 10_000  # evaluation people come from a different stream than training people
+
+
+def make_env(config: TrainConfig, seed: int, n_envs: int, log_dir: Path | None) -> VecEnv:
+    """Monitor-wrapped vector env, VecNormalize'd as the config says."""
+    venv = make_vec_env(
+        RehabArmEnv,
+        n_envs=n_envs,
+        seed=seed,
+        env_kwargs=config.env_kwargs,
+        monitor_dir=str(log_dir) if log_dir else None,
+    )
+    if config.normalize is not None:
+        venv = VecNormalize(venv, **config.normalize)
+    return venv
+
+
+def train(config: TrainConfig, out: Path, progress_bar: bool = True, verbose: int = 0) -> Path:
+    """Train, save everything into ``out``, return the path of ``model.zip``."""
+    torch.set_num_threads(1)
+    out.mkdir(parents=True, exist_ok=True)
+    venv = make_env(config, config.seed, config.n_envs, out)
+    eval_env = make_env(config, config.seed + EVAL_SEED_OFFSET, 1, None)
+    if isinstance(venv, VecNormalize):
+        eval_env.training, eval_env.norm_reward = False, False
+        eval_env.obs_rms = venv.obs_rms  # share the statistics
+    callback = EvalCallback(
+        eval_env,
+        n_eval_episodes=config.eval_episodes,
+        eval_freq=max(config.eval_freq // config.n_envs, 1),
+        best_model_save_path=str(out),
+        log_path=str(out),
+        deterministic=True,
+        verbose=verbose,
+    )
+    model = ALGORITHMS[config.algo](
+        config.policy,
+        venv,
+        seed=config.seed,
+        verbose=verbose,
+        tensorboard_log=str(out / "tb"),
+        device="cpu",
+        **config.algo_kwargs,
+    )
+    start = time.perf_counter()
+    model.learn(total_timesteps=config.n_timesteps, callback=callback, progress_bar=progress_bar)
+    wall = time.perf_counter() - start
+    model.save(out / "model.zip")
+    if isinstance(venv, VecNormalize):
+        venv.save(str(out / "vecnormalize.pkl"))
+    meta: dict[str, Any] = {
+        "config": config.to_dict(),
+        "wall_seconds": wall,
+        "steps_per_second": config.n_timesteps / wall,
+    }
+    (out / "config.json").write_text(json.dumps(meta, indent=2, default=str) + "\n")
+    return out / "model.zip"

@@ -1,0 +1,52 @@
+"""Run independent, seeded jobs on all cores with a progress bar; results in job order.
+
+Every job builds its own environment from its arguments, so results do not depend on the
+number of workers or the order in which they finish (tests compare 1 and 2 workers).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from typing import Any, TypeVar
+
+from tqdm import tqdm
+
+R = TypeVar("R")
+
+
+def default_workers() -> int:
+    """All cores (``REHAB_WORKERS`` overrides)."""
+    return int(os.environ.get("REHAB_WORKERS", os.cpu_count() or 1))
+
+
+def _init_worker() -> None:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:  # torch is optional for the analytic experiments
+        pass
+
+
+def run_jobs(
+    fn: Callable[..., R],
+    jobs: Sequence[tuple[Any, ...]],
+    desc: str,
+    workers: int | None = None,
+    unit: str = "episode",
+) -> list[R]:
+    """``[fn(*job) for job in jobs]``, on ``workers`` processes (1: in this process)."""
+    workers = min(workers or default_workers(), len(jobs)) or 1
+    if workers == 1:
+        return [fn(*job) for job in tqdm(jobs, desc=desc, unit=unit)]
+    results: list[Any] = [None] * len(jobs)
+    ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+    with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker) as pool:
+        futures = {pool.submit(fn, *job): i for i, job in enumerate(jobs)}
+        for fut in tqdm(as_completed(futures), total=len(jobs), desc=desc, unit=unit):
+            results[futures[fut]] = fut.result()
+    return results

@@ -1,0 +1,17 @@
+# rl_zoo3 layout: hyperparameters keyed by env id. Used by `rehab train --algo sac` and by
+# `rl_zoo3 train --algo sac --env rehab_env/RehabArm-v0 --gym-packages rehab_env --conf-file hyperparams/sac.yml`.
+rehab_env/RehabArm-v0:
+  n_timesteps: !!float 30000
+  policy: 'MlpPolicy'
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
+  env_kwargs:
+    human_distribution: train
+  learning_rate: !!float 1e-3
+  buffer_size: 100000
+  batch_size: 256
+  learning_starts: 1000
+  gamma: 0.98
+  tau: 0.02
+  train_freq: 1
+  gradient_steps: 1
+  policy_kwargs: "dict(net_arch=[64, 64])"
