@@ -14,7 +14,7 @@ $(PY):
 	$(PYTHON) -m venv $(VENV)
 
 $(VENV)/.installed: pyproject.toml constraints.txt | $(PY)
-	$(PIP) install -q -c constraints.txt -e ".[rl,dev]"
+	$(PIP) install -q -c constraints.txt -e ".[rl,dist,dev]"
 	touch $@
 
 demo: $(VENV)/.installed

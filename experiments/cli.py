@@ -81,6 +81,43 @@ def _evaluate(args: argparse.Namespace) -> None:
     print(compare.evaluate_model(Path(args.model_dir), episodes=args.seeds or 20).to_string(index=False))
 
 
+def _compare(args: argparse.Namespace) -> None:
+    from experiments import compare
+
+    compare.run(Path(args.out), people=args.seeds)
+
+
+def _sweep(args: argparse.Namespace) -> None:
+    from experiments import sweep
+
+    if args.target == "summarize":
+        if not args.directory:
+            raise ValueError("usage: rehab sweep summarize DIR (a sweep's results directory)")
+        summary = sweep.summarize(Path(args.directory))
+        print(f"wrote {Path(args.directory) / 'summary.csv'} ({len(summary)} rows)")
+        return
+    spec = sweep.load_spec(args.target)
+    out = Path(args.out or f"results/sweeps/{spec.name}")
+    runs, todo = spec.runs(), sweep.pending(spec, out)
+    if args.dry_run:
+        done = {r["run_id"] for r in runs} - {r["run_id"] for r in todo}
+        for r in runs:
+            fields = ", ".join(f"{k}={r[k]}" for k in spec.grid)
+            print(f"{r['run_id']}  {'done' if r['run_id'] in done else 'todo'}  {fields}")
+        print(f"{len(runs)} runs, {len(todo)} to run, into {out}")
+        return
+    try:
+        counts = sweep.run_sweep(spec, out, backend=args.backend, workers=args.workers, address=args.address)
+    except KeyboardInterrupt:
+        left = len(sweep.pending(spec, out))
+        print(f"interrupted: {len(runs) - left} of {len(runs)} runs are saved in {out}; rerun to finish")
+        raise SystemExit(130) from None
+    print(
+        f"{counts['ok']} ran, {counts['failed']} failed, {counts['skipped']} already done; results in {out}"
+    )
+    sweep.summarize(out)
+
+
 def _report(args: argparse.Namespace) -> None:
     from experiments import report
 
@@ -100,8 +137,8 @@ EXPERIMENTS: dict[str, Callable[[argparse.Namespace], None]] = {
     "participation": _participation,
     "variable_impedance": _variable_impedance,
     "sensitivity": _sensitivity,
-    "report": _report,
 }
+EXTRA = {"compare": _compare, "report": _report}  # compare needs trained models: not in reproduce
 HELP = {
     "demo": "a short simulated movement",
     "table2": "band stiffness identification: the paper's Table 2 and beyond",
@@ -110,13 +147,20 @@ HELP = {
     "participation": "high against low participation under the adaptive law (Fig. 12)",
     "variable_impedance": "the variable-impedance simulation of section 3.2 (Figs. 8-10)",
     "sensitivity": "where the adaptive law beats constant K = 100, over the person",
+    "compare": "learned against analytic policies on the held-out people (needs agents/models)",
     "report": "results/REPORT.md from the tables in results/",
     "reproduce": "the whole paper reproduction (every experiment, then the report)",
 }
 
 
 def _reproduce(args: argparse.Namespace) -> None:
-    for name, fn in EXPERIMENTS.items():
+    from experiments.compare import available_learned
+
+    steps = dict(EXPERIMENTS)
+    if available_learned():  # the shipped models in agents/models
+        steps["compare"] = _compare
+    steps["report"] = _report
+    for name, fn in steps.items():
         print(f"== {name}", flush=True)
         fn(args)
 
@@ -135,7 +179,18 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--model-dir", required=True, help="a run directory written by `rehab train`")
     ev.add_argument("--seeds", type=int, default=None, help="number of held-out people (default: 20)")
     ev.set_defaults(func=_evaluate)
-    for name, fn in [*EXPERIMENTS.items(), ("reproduce", _reproduce)]:
+    sw = sub.add_parser("sweep", help="run a sweep spec (YAML), or `rehab sweep summarize DIR`")
+    sw.add_argument("target", help="a spec file, or 'summarize'")
+    sw.add_argument("directory", nargs="?", help="with 'summarize': the sweep's results directory")
+    sw.add_argument("--out", default=None, help="results directory (default: results/sweeps/<name>)")
+    sw.add_argument("--backend", choices=("local", "ray"), default="local", help="local process pool or Ray")
+    sw.add_argument("--address", default=None, help="Ray cluster address (ray.init(address=...))")
+    sw.add_argument(
+        "--workers", type=int, default=None, help="local processes / Ray CPUs (default: all cores)"
+    )
+    sw.add_argument("--dry-run", action="store_true", help="list the runs and what is done; run nothing")
+    sw.set_defaults(func=_sweep)
+    for name, fn in [*EXPERIMENTS.items(), *EXTRA.items(), ("reproduce", _reproduce)]:
         p = sub.add_parser(name, help=HELP[name])
         p.add_argument("--out", default="results", help="output directory (default: results)")
         p.add_argument("--seed", type=int, default=0, help="base random seed (default: 0)")

@@ -36,6 +36,7 @@ def _row(reward: float, info: dict[str, Any], env: RehabArmEnv) -> dict[str, flo
         "y": x[1],
         "x_desired": env.plan[0][0],
         "y_desired": env.plan[0][1],
+        "energy_margin": info["energy_margin"],
     }
     for key in (
         "human_stiffness",
@@ -53,7 +54,10 @@ def _row(reward: float, info: dict[str, Any], env: RehabArmEnv) -> dict[str, flo
 
 def episode_metrics(df: pd.DataFrame, k_min: float, k_max: float) -> dict[str, float]:
     """Mean and max reward, tracking RMS (m), mean human power (W), peak force (N),
-    fraction of time at each clamp and stiffness switching rate (changes > 1 N/m per s)."""
+    fraction of time at each clamp and mean K_r (both axes averaged), stiffness switching
+    rate (steps per second whose K_r changed by > 1 N/m on either axis) and the lowest
+    energy-tank level (J; negative: the stiffness changes injected more energy than the
+    admittance damping had dissipated)."""
     k = df[["robot_stiffness_x", "robot_stiffness_y"]].to_numpy()
     dt = float(df.time.diff().median()) if len(df) > 1 else 1.0
     err = df[["tracking_error_x", "tracking_error_y"]].to_numpy()
@@ -72,4 +76,5 @@ def episode_metrics(df: pd.DataFrame, k_min: float, k_max: float) -> dict[str, f
         "at_k_max": float(np.mean(np.isclose(k, k_max))),
         "switching_rate": float(switches.any(axis=1).sum() / (len(df) * dt)),
         "mean_robot_stiffness": float(k.mean()),
+        "min_energy_margin": float(df.energy_margin.min()),
     }

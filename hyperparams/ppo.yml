@@ -1,7 +1,7 @@
 # rl_zoo3 layout: hyperparameters keyed by env id. Used by `rehab train --algo ppo` and by
 # `rl_zoo3 train --algo ppo --env rehab_env/RehabArm-v0 --gym-packages rehab_env --conf-file hyperparams/ppo.yml`.
 rehab_env/RehabArm-v0:
-  n_timesteps: !!float 150000
+  n_timesteps: !!float 80000
   policy: 'MlpPolicy'
   n_envs: 4
   normalize: "{'norm_obs': True, 'norm_reward': True}"

@@ -1,0 +1,187 @@
+"""Learned stiffness against the analytic policies, on people no policy trained on.
+
+Policies: constant K over a grid (and the best constant on *training* people), the
+paper's adaptive law, the oracle (privileged), and the shipped SAC and PPO models (and a
+SAC model trained with the passivity filter on). Every policy runs on every held-out
+person (:mod:`experiments.heldout`) with the passivity filter off and on, in the default
+environment (10 Hz actions, the training setting). Writes ``compare_runs.csv`` (one row
+per policy, filter, person) and ``compare.csv`` (mean, std, 95 % CI per policy, filter and
+group) and ``compare.png``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from controllers.policies import ConstantStiffness, Oracle, PaperAdaptive  # noqa: E402
+from experiments import heldout  # noqa: E402
+from experiments.episodes import episode_metrics, run_policy_episode  # noqa: E402
+from experiments.io import save_figure, write_table  # noqa: E402
+from experiments.parallel import run_jobs  # noqa: E402
+from experiments.stats import mean_ci  # noqa: E402
+from rehab_env.env import RehabArmEnv  # noqa: E402
+
+MODELS = Path(__file__).resolve().parents[1] / "agents" / "models"
+CONSTANT_GRID = (10.0, 30.0, 100.0, 200.0, 400.0)
+LEARNED = {"SAC": "sac", "PPO": "ppo", "SAC (trained with filter)": "sac_passive"}
+TRAINING_PEOPLE = 20  # people of the training stream used to pick the best constant
+METRICS = ("mean_reward", "tracking_rms", "human_power", "peak_force", "switching_rate", "min_energy_margin")
+
+
+def make_policy(name: str, env: RehabArmEnv):
+    """A policy by its table name, built for ``env`` (loads models from agents/models)."""
+    if name.startswith("constant K="):
+        return ConstantStiffness(float(name.split("=")[1]), env.k_min, env.k_max)
+    if name == "adaptive (paper)":
+        return PaperAdaptive.from_env(env)
+    if name == "oracle (privileged)":
+        return Oracle(env)
+    from agents.policy import SB3Policy
+
+    return SB3Policy(MODELS / LEARNED[name])
+
+
+def episode(name: str, filtered: bool, person: dict, seed: int) -> dict:
+    """One evaluation episode (a picklable job)."""
+    env = RehabArmEnv(passivity_filter=filtered)
+    df = run_policy_episode(env, make_policy(name, env), seed, {"human": person["profile"]})
+    return {
+        "policy": name,
+        "passivity_filter": filtered,
+        "person": person["id"],
+        "group": person["group"],
+        **episode_metrics(df, env.k_min, env.k_max),
+    }
+
+
+def best_constant(workers: int | None = None) -> float:
+    """The constant of the grid with the highest mean reward on training people."""
+    env = RehabArmEnv(human_distribution="train")
+    people = []
+    for s in range(TRAINING_PEOPLE):  # the same stream training draws from (seed s -> first person)
+        env.reset(seed=s)
+        people.append({"id": f"train-{s}", "group": "train", "profile": env.profile.to_dict()})
+    jobs = [(f"constant K={k:g}", False, p, i) for k in CONSTANT_GRID for i, p in enumerate(people)]
+    runs = pd.DataFrame(run_jobs(episode, jobs, "best constant (training people)", workers))
+    return float(runs.groupby("policy").mean_reward.mean().idxmax().split("=")[1])
+
+
+def available_learned() -> list[str]:
+    return [name for name, d in LEARNED.items() if (MODELS / d / "model.zip").exists()]
+
+
+def run(out: Path, workers: int | None = None, people: int | None = None) -> pd.DataFrame:
+    k_best = best_constant(workers)
+    names = [f"constant K={k:g}" for k in CONSTANT_GRID] + ["adaptive (paper)", "oracle (privileged)"]
+    names += available_learned()
+    heldout_people = heldout.load()[: people or None]
+    jobs = [(n, f, p, i) for n in names for f in (False, True) for i, p in enumerate(heldout_people)]
+    runs = pd.DataFrame(run_jobs(episode, jobs, "compare", workers))
+    runs["best_constant_on_training"] = runs.policy == f"constant K={k_best:g}"
+    summary = summarize(runs)
+    cfg = {
+        "constant_grid": CONSTANT_GRID,
+        "best_constant": k_best,
+        "people": len(heldout_people),
+        "learned": available_learned(),
+        "training_people": TRAINING_PEOPLE,
+    }
+    write_table(runs, out / "compare_runs.csv", cfg)
+    write_table(summary, out / "compare.csv", cfg)
+    save_figure(plot(summary), out / "compare.png")
+    return summary
+
+
+def summarize(runs: pd.DataFrame) -> pd.DataFrame:
+    """Mean, std and 95 % CI per policy, filter and group ('in_distribution', OOD groups, 'ood_all')."""
+    ood = runs[runs.group != "in_distribution"].assign(group="ood_all")
+    rows = []
+    for (pol, filt, group), g in pd.concat([runs, ood]).groupby(
+        ["policy", "passivity_filter", "group"], sort=False
+    ):
+        row = {
+            "policy": pol,
+            "passivity_filter": filt,
+            "group": group,
+            "n_people": len(g),
+            "best_constant_on_training": bool(g.best_constant_on_training.any()),
+        }
+        for col in METRICS:
+            m, lo, hi = mean_ci(g[col].to_numpy())
+            row.update(
+                {col: m, f"{col}_std": float(g[col].std(ddof=1)), f"{col}_ci_low": lo, f"{col}_ci_high": hi}
+            )
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def verdict(summary: pd.DataFrame, group: str, filtered: bool = False) -> dict[str, str]:
+    """For each learned policy: does it beat the paper's law and the oracle with non-overlapping CIs?"""
+    s = summary[(summary.group == group) & (summary.passivity_filter == filtered)].set_index("policy")
+    out = {}
+    for name in [n for n in LEARNED if n in s.index]:
+        parts = []
+        for ref in ("adaptive (paper)", "oracle (privileged)"):
+            beats = s.loc[name, "mean_reward_ci_low"] > s.loc[ref, "mean_reward_ci_high"]
+            parts.append(f"{'beats' if beats else 'does not beat'} {ref}")
+        out[name] = ", ".join(parts)
+    return out
+
+
+def plot(summary: pd.DataFrame) -> plt.Figure:
+    groups = ["in_distribution", "ood_all"]
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5), sharey=True)
+    for ax, group in zip(axes, groups, strict=True):
+        s = summary[summary.group == group]
+        names = list(dict.fromkeys(s.policy))
+        x = np.arange(len(names))
+        for j, filt in enumerate((False, True)):
+            g = s[s.passivity_filter == filt].set_index("policy").loc[names]
+            err = np.vstack([g.mean_reward - g.mean_reward_ci_low, g.mean_reward_ci_high - g.mean_reward])
+            ax.bar(
+                x + (j - 0.5) * 0.38,
+                g.mean_reward,
+                0.38,
+                yerr=err,
+                capsize=2,
+                label="passivity filter on" if filt else "filter off",
+            )
+        ax.set_xticks(x, names, rotation=60, ha="right", fontsize=8)
+        ax.set_title(f"held-out people: {group}")
+        ax.axhline(0, color="k", lw=0.5)
+        ax.grid(alpha=0.3, axis="y")
+    axes[0].set_ylabel("episode-mean reward (eq. 8), mean and 95 % CI")
+    axes[0].legend()
+    return fig
+
+
+def evaluate_model(model_dir: Path, episodes: int = 20) -> pd.DataFrame:
+    """A trained model on the first ``episodes`` in-distribution held-out people."""
+    from agents.policy import SB3Policy
+
+    people = [p for p in heldout.load() if p["group"] == "in_distribution"][:episodes]
+    pol = SB3Policy(model_dir)
+    rows = []
+    for i, person in enumerate(people):
+        env = RehabArmEnv(**{k: v for k, v in pol.env_kwargs.items() if k != "human_distribution"})
+        df = run_policy_episode(env, pol, i, {"human": person["profile"]})
+        rows.append(episode_metrics(df, env.k_min, env.k_max))
+    runs = pd.DataFrame(rows)
+    return pd.DataFrame(
+        [
+            {
+                "metric": c,
+                "mean": runs[c].mean(),
+                "ci_low": mean_ci(runs[c])[1],
+                "ci_high": mean_ci(runs[c])[2],
+            }
+            for c in METRICS
+        ]
+    )

@@ -1,0 +1,400 @@
+"""Batch sweeps: a grid spec -> runs with stable ids -> one Parquet file per finished run.
+
+A spec (YAML) names a grid; every combination is a run whose id is a hash of its full
+configuration. Runs execute on a local process pool (default) or as Ray tasks on an
+existing cluster; each finished run is written atomically (temporary file, then rename)
+to ``OUT/runs/<run_id>.parquet`` as tidy long rows (run id, every config field, metrics,
+git commit, package versions; a run that raised is recorded with its error). Rerunning a
+spec skips finished runs and retries failed ones, so a sweep killed half-way and started
+again loses nothing and duplicates nothing.
+
+Spec::
+
+    name: reward_vs_participation
+    grid:                       # lists: every combination is run
+      policy: [constant:100, adaptive, oracle, model:agents/models/sac]
+      participation: [0.0, 0.5, 1.0]
+      seed: [0, 1, 2]
+    fixed:                      # single values for every run (optional)
+      a1: 10.0
+
+Keys (grid or fixed): policy (``constant:K``, ``adaptive``, ``adaptive_kmax``, ``oracle``,
+``model:PATH``), participation (0-1) or human (a profile dict), a1, a2, k_min, k_max,
+estimator (a preset name) or lam (FFRLS forgetting factor at the control rate), task,
+action_rate, passivity_filter, seed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import os
+import signal
+import tempfile
+import traceback
+from collections.abc import Iterator
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import yaml
+from tqdm import tqdm
+
+ROOT = Path(__file__).resolve().parents[1]
+FIELDS: dict[str, tuple[type, ...]] = {
+    "policy": (str,),
+    "participation": (int, float),
+    "human": (dict,),
+    "a1": (int, float),
+    "a2": (int, float),
+    "k_min": (int, float),
+    "k_max": (int, float),
+    "estimator": (str,),
+    "lam": (int, float),
+    "task": (str,),
+    "action_rate": (int, float),
+    "passivity_filter": (bool,),
+    "seed": (int,),
+}
+DEFAULTS: dict[str, Any] = {
+    "policy": "adaptive",
+    "participation": 1.0,
+    "human": None,
+    "a1": 10.0,
+    "a2": 2.0,
+    "k_min": 10.0,
+    "k_max": 400.0,
+    "estimator": "FFRLS",
+    "lam": None,
+    "task": "reach_ac",
+    "action_rate": 10.0,
+    "passivity_filter": False,
+    "seed": 0,
+}
+POLICY_KINDS = ("constant:", "adaptive", "adaptive_kmax", "oracle", "model:")
+
+
+class SpecError(ValueError):
+    """An invalid sweep spec: raised before any run starts."""
+
+
+@dataclass(frozen=True)
+class Spec:
+    name: str
+    grid: dict[str, list[Any]]
+    fixed: dict[str, Any]
+
+    def runs(self) -> list[dict[str, Any]]:
+        """Every run's full configuration, in grid order, each with its ``run_id``."""
+        keys = list(self.grid)
+        out = []
+        for values in itertools.product(*(self.grid[k] for k in keys)):
+            cfg = {**DEFAULTS, **self.fixed, **dict(zip(keys, values, strict=True))}
+            out.append({"run_id": run_id(cfg), **cfg})
+        return out
+
+
+def run_id(config: dict[str, Any]) -> str:
+    """A stable id: the first 16 hex digits of SHA-1 of the canonical JSON config."""
+    return hashlib.sha1(json.dumps(config, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def _check_value(key: str, value: Any, where: str) -> None:
+    if key not in FIELDS:
+        raise SpecError(f"unknown key {key!r} in {where}; valid keys are {sorted(FIELDS)}")
+    types = FIELDS[key]
+    if isinstance(value, bool) and bool not in types or not isinstance(value, types):
+        raise SpecError(
+            f"{where}.{key} = {value!r} has type {type(value).__name__}; expected "
+            f"{' or '.join(t.__name__ for t in types)}"
+        )
+    if key == "policy":
+        if not value.startswith(POLICY_KINDS):
+            raise SpecError(
+                f"{where}.policy = {value!r}: use one of constant:K, adaptive, adaptive_kmax, "
+                "oracle, model:PATH"
+            )
+        if value.startswith("model:") and not (_model_dir(value) / "model.zip").exists():
+            raise SpecError(f"{where}.policy = {value!r}: no model.zip in {_model_dir(value)}")
+        if value.startswith("constant:"):
+            try:
+                float(value.split(":", 1)[1])
+            except ValueError as exc:
+                raise SpecError(f"{where}.policy = {value!r}: constant:K needs a number K (N/m)") from exc
+    if key == "participation" and not 0 <= value <= 1:
+        raise SpecError(f"{where}.participation = {value!r} must be in [0, 1]")
+
+
+def _model_dir(policy: str) -> Path:
+    path = Path(policy.split(":", 1)[1])
+    return path if path.is_absolute() else ROOT / path
+
+
+def load_spec(path: str | Path) -> Spec:
+    """Parse and validate a spec; every problem raises :class:`SpecError` naming the key."""
+    path = Path(path)
+    if not path.exists():
+        raise SpecError(f"sweep spec {path} does not exist")
+    data = yaml.safe_load(path.read_text()) or {}
+    if not isinstance(data, dict):
+        raise SpecError(f"{path}: a spec is a mapping with 'name', 'grid' and optional 'fixed'")
+    if unknown := set(data) - {"name", "grid", "fixed"}:
+        raise SpecError(
+            f"unknown top-level key(s) {sorted(unknown)}; valid keys are ['fixed', 'grid', 'name']"
+        )
+    grid, fixed = data.get("grid") or {}, data.get("fixed") or {}
+    if not isinstance(grid, dict) or not grid:
+        raise SpecError("'grid' must be a non-empty mapping of key -> list of values")
+    for key, values in grid.items():
+        if not isinstance(values, list) or not values:
+            raise SpecError(f"grid.{key} must be a non-empty list, got {values!r}")
+        for v in values:
+            _check_value(key, v, "grid")
+    for key, value in fixed.items():
+        _check_value(key, value, "fixed")
+    if overlap := set(grid) & set(fixed):
+        raise SpecError(f"key(s) {sorted(overlap)} are in both grid and fixed")
+    spec = Spec(str(data.get("name", path.stem)), grid, fixed)
+    for cfg in spec.runs():  # cross-field checks (e.g. k_min < k_max) before anything runs
+        if not cfg["k_min"] < cfg["k_max"]:
+            raise SpecError(f"k_min ({cfg['k_min']}) must be below k_max ({cfg['k_max']})")
+    return spec
+
+
+# ---------------------------------------------------------------------------- one run
+def _policy(name: str, env: Any) -> Any:
+    from controllers.policies import ConstantStiffness, Oracle, PaperAdaptive
+
+    if name.startswith("constant:"):
+        return ConstantStiffness(float(name.split(":", 1)[1]), env.k_min, env.k_max)
+    if name == "adaptive":
+        return PaperAdaptive.from_env(env)
+    if name == "adaptive_kmax":
+        return PaperAdaptive.from_env(env, nonpositive="k_max")
+    if name == "oracle":
+        return Oracle(env)
+    from agents.policy import SB3Policy
+
+    return SB3Policy(_model_dir(name))
+
+
+def execute(config: dict[str, Any]) -> pd.DataFrame:
+    """Run one configuration; tidy long rows (one per metric). Never raises: a failure
+    becomes a row with ``status = 'failed'`` and the error."""
+    from controllers.identification import ESTIMATORS
+    from experiments.episodes import episode_metrics, run_policy_episode
+    from experiments.io import git_sha, versions
+    from rehab_env.env import RehabArmEnv
+    from rehab_env.human import profile_from_participation
+
+    base = {
+        **{k: json.dumps(v) if isinstance(v, dict) else v for k, v in config.items()},
+        "git_sha": git_sha(),
+        "versions": json.dumps(versions(), sort_keys=True),
+    }
+    try:
+        if config["lam"] is not None:
+            ESTIMATORS[f"FFRLS-lam{config['lam']}"] = {"kind": "ffrls", "lam": float(config["lam"])}
+        estimator = config["estimator"] if config["lam"] is None else f"FFRLS-lam{config['lam']}"
+        env = RehabArmEnv(
+            task=config["task"],
+            power_reward_weight=config["a1"],
+            error_cost_weight=config["a2"],
+            k_min=config["k_min"],
+            k_max=config["k_max"],
+            estimator=estimator,
+            action_rate=config["action_rate"],
+            passivity_filter=config["passivity_filter"],
+        )
+        person = config["human"] or profile_from_participation(config["participation"]).to_dict()
+        df = run_policy_episode(env, _policy(config["policy"], env), config["seed"], {"human": person})
+        metrics = episode_metrics(df, env.k_min, env.k_max)
+        rows = [
+            {**base, "status": "ok", "error": "", "metric": k, "value": float(v)} for k, v in metrics.items()
+        ]
+    except Exception as exc:  # recorded, retried on the next run of the spec
+        rows = [
+            {
+                **base,
+                "status": "failed",
+                "error": f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}",
+                "metric": "",
+                "value": np.nan,
+            }
+        ]
+    return pd.DataFrame(rows)
+
+
+# ---------------------------------------------------------------------------- storage
+def _path(out: Path, rid: str) -> Path:
+    return out / "runs" / f"{rid}.parquet"
+
+
+def write_run(out: Path, rid: str, rows: pd.DataFrame) -> None:
+    """Atomically write one run (temporary file in the same folder, then rename)."""
+    folder = out / "runs"
+    folder.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{rid}.", suffix=".tmp")
+    os.close(fd)
+    rows.to_parquet(tmp, index=False)
+    os.replace(tmp, _path(out, rid))
+
+
+def status(out: Path, rid: str) -> str | None:
+    """'ok', 'failed' or None (not run, or unreadable)."""
+    path = _path(out, rid)
+    if not path.exists():
+        return None
+    try:
+        return str(pd.read_parquet(path, columns=["status"]).status.iloc[0])
+    except Exception:  # a corrupt file is treated as not run
+        return None
+
+
+def pending(spec: Spec, out: Path) -> list[dict[str, Any]]:
+    """Runs of the spec not finished yet (never run, failed, or unreadable)."""
+    for tmp in (out / "runs").glob(".*.tmp"):  # leftovers of a killed writer
+        tmp.unlink(missing_ok=True)
+    return [cfg for cfg in spec.runs() if status(out, cfg["run_id"]) != "ok"]
+
+
+# ---------------------------------------------------------------------------- backends
+def _local(runs: list[dict[str, Any]], workers: int) -> Iterator[tuple[dict[str, Any], pd.DataFrame]]:
+    from experiments.parallel import _init_worker
+
+    pool = ProcessPoolExecutor(workers, initializer=_init_worker)
+    futures = {pool.submit(execute, cfg): cfg for cfg in runs}
+    try:
+        while futures:
+            done, _ = wait(futures, return_when=FIRST_COMPLETED)
+            for fut in done:
+                yield futures.pop(fut), fut.result()
+    finally:  # Ctrl-C: drop what has not started, keep what finished
+        pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _ray(
+    runs: list[dict[str, Any]], address: str | None, workers: int
+) -> Iterator[tuple[dict[str, Any], pd.DataFrame]]:
+    import ray
+
+    if not ray.is_initialized():
+        ray.init(address=address) if address else ray.init(num_cpus=workers)
+    remote = ray.remote(num_cpus=1, max_retries=3, retry_exceptions=False)(execute)
+    refs = {remote.remote(cfg): cfg for cfg in runs}
+    try:
+        while refs:
+            done, _ = ray.wait(list(refs), num_returns=1)
+            for ref in done:
+                yield refs.pop(ref), ray.get(ref)
+    finally:
+        for ref in refs:
+            ray.cancel(ref, force=True)
+
+
+def run_sweep(
+    spec: Spec,
+    out: Path,
+    backend: str = "local",
+    workers: int | None = None,
+    address: str | None = None,
+    progress: bool = True,
+) -> dict[str, int]:
+    """Run the spec's pending runs, writing each as it finishes. Returns counts."""
+    from experiments.parallel import default_workers
+
+    todo = pending(spec, out)
+    total = len(spec.runs())
+    workers = workers or default_workers()
+    counts = {"total": total, "skipped": total - len(todo), "ok": 0, "failed": 0}
+    if not todo:
+        return counts
+    stream = _local(todo, workers) if backend == "local" else _ray(todo, address, workers)
+    bar = tqdm(total=len(todo), desc=f"sweep {spec.name}", unit="run", disable=not progress)
+    previous = signal.getsignal(signal.SIGTERM)
+    signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops as cleanly as Ctrl-C
+    try:
+        for cfg, rows in stream:
+            write_run(out, cfg["run_id"], rows)
+            counts[str(rows.status.iloc[0])] += 1
+            bar.set_postfix(failed=counts["failed"])
+            bar.update()
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        bar.close()
+    return counts
+
+
+# ---------------------------------------------------------------------------- summary
+def load_results(out: Path) -> pd.DataFrame:
+    """All finished runs of a results directory, long format."""
+    files = sorted((out / "runs").glob("*.parquet"))
+    if not files:
+        raise ValueError(f"no runs in {out / 'runs'}; run `rehab sweep SPEC --out {out}` first")
+    return pd.concat([pd.read_parquet(f) for f in files], ignore_index=True)
+
+
+def summarize(out: Path) -> pd.DataFrame:
+    """Mean and 95 % CI over seeds per condition and metric -> OUT/summary.csv and plots."""
+    from experiments.io import save_figure, write_table
+    from experiments.stats import mean_ci
+
+    long = load_results(out)
+    ok = long[long.status == "ok"]
+    conditions = [k for k in FIELDS if k != "seed" and k in ok.columns and ok[k].astype(str).nunique() > 1]
+    rows = []
+    for key, g in ok.groupby(conditions + ["metric"], sort=True, dropna=False):
+        m, lo, hi = mean_ci(g.value.to_numpy())
+        rows.append(
+            {
+                **dict(zip(conditions + ["metric"], key, strict=True)),
+                "n_seeds": len(g),
+                "mean": m,
+                "ci_low": lo,
+                "ci_high": hi,
+            }
+        )
+    summary = pd.DataFrame(rows)
+    write_table(
+        summary,
+        out / "summary.csv",
+        {
+            "conditions": conditions,
+            "failed_runs": int((long.drop_duplicates("run_id").status == "failed").sum()),
+        },
+    )
+    if "participation" in conditions and "policy" in conditions:
+        save_figure(plot_participation(summary), out / "summary.png")
+    return summary
+
+
+def plot_participation(summary: pd.DataFrame) -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    s = summary[summary.metric == "mean_reward"]
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for pol, g in s.groupby("policy"):
+        g = g.sort_values("participation")
+        ax.errorbar(
+            g.participation,
+            g["mean"],
+            yerr=[g["mean"] - g.ci_low, g.ci_high - g["mean"]],
+            capsize=3,
+            marker="o",
+            label=pol,
+        )
+    ax.set(
+        xlabel="participation p",
+        ylabel="episode-mean reward (eq. 8), mean and 95 % CI",
+        title="Reward against participation, per policy",
+    )
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig

@@ -1,0 +1,147 @@
+"""Sweeps: spec validation, stable ids, local and Ray backends, resume after SIGKILL."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import yaml
+
+from experiments import sweep
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def write_spec(path: Path, grid: dict, fixed: dict | None = None, name: str = "t") -> Path:
+    path.write_text(yaml.safe_dump({"name": name, "grid": grid, "fixed": fixed or {}}))
+    return path
+
+
+def rows(out: Path) -> pd.DataFrame:
+    return sweep.load_results(out).sort_values(["run_id", "metric"]).reset_index(drop=True)
+
+
+@pytest.mark.parametrize(
+    "grid, fixed, match",
+    [
+        ({"policy": ["adaptive"], "colour": ["red"]}, {}, "unknown key 'colour'"),
+        ({"policy": ["adaptive"]}, {"seed": 1.5}, r"fixed.seed = 1.5 has type float"),
+        ({"policy": []}, {}, "grid.policy must be a non-empty list"),
+        ({"policy": ["model:agents/models/nope"]}, {}, "no model.zip"),
+        ({"policy": ["fuzzy"]}, {}, "use one of constant:K"),
+        ({"participation": [1.5]}, {}, r"participation = 1.5 must be in \[0, 1\]"),
+        ({"seed": [0]}, {"k_min": 500.0}, "k_min"),
+    ],
+)
+def test_invalid_specs_fail_before_running_naming_the_key(tmp_path, grid, fixed, match):
+    spec = write_spec(tmp_path / "s.yaml", grid, fixed)
+    with pytest.raises(sweep.SpecError, match=match):
+        sweep.load_spec(spec)
+    assert not (tmp_path / "runs").exists()
+
+
+def test_cli_reports_a_bad_spec_without_a_traceback(tmp_path):
+    spec = write_spec(tmp_path / "s.yaml", {"polcy": ["adaptive"]})
+    res = subprocess.run(
+        [sys.executable, "-m", "experiments", "sweep", str(spec), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
+    assert res.returncode == 2 and "unknown key 'polcy'" in res.stderr and "Traceback" not in res.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_run_ids_are_stable_hashes_of_the_full_config(tmp_path):
+    spec = sweep.load_spec(
+        write_spec(tmp_path / "s.yaml", {"policy": ["adaptive", "oracle"], "seed": [0, 1]})
+    )
+    runs = spec.runs()
+    assert len(runs) == 4 and len({r["run_id"] for r in runs}) == 4
+    assert [r["run_id"] for r in runs] == [r["run_id"] for r in spec.runs()]
+    changed = dict(runs[0], a1=11.0)
+    changed.pop("run_id")
+    assert sweep.run_id(changed) != runs[0]["run_id"]
+
+
+def test_local_and_ray_backends_give_identical_rows(tmp_path):
+    ray = pytest.importorskip("ray")
+    spec = sweep.load_spec(
+        write_spec(
+            tmp_path / "s.yaml",
+            {"policy": ["constant:100", "adaptive"], "seed": [0, 1]},
+            {"participation": 0.5},
+        )
+    )
+    sweep.run_sweep(spec, tmp_path / "local", "local", workers=2, progress=False)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        sweep.run_sweep(spec, tmp_path / "ray", "ray", workers=2, progress=False)
+    finally:
+        ray.shutdown()
+    a, b = rows(tmp_path / "local"), rows(tmp_path / "ray")
+    assert len(a) > 0 and (a.status == "ok").all()
+    pd.testing.assert_frame_equal(a, b)
+
+
+def test_failed_runs_are_recorded_and_retried(tmp_path):
+    spec = sweep.load_spec(
+        write_spec(tmp_path / "s.yaml", {"human": [{"stiffness": -5.0}, {"stiffness": 100.0}]})
+    )
+    counts = sweep.run_sweep(spec, tmp_path, workers=1, progress=False)
+    assert counts == {"total": 2, "skipped": 0, "ok": 1, "failed": 1}
+    long = sweep.load_results(tmp_path)
+    failed = long[long.status == "failed"]
+    assert len(failed) == 1 and "stiffness[x]" in failed.error.iloc[0]
+    again = sweep.run_sweep(spec, tmp_path, workers=1, progress=False)
+    assert again == {"total": 2, "skipped": 1, "ok": 0, "failed": 1}  # retried, still fails
+
+
+def test_sigkill_midway_then_resume_loses_and_duplicates_nothing(tmp_path):
+    spec_path = write_spec(
+        tmp_path / "s.yaml", {"policy": ["constant:10", "constant:100", "constant:400"], "seed": [0, 1, 2]}
+    )
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "experiments", "sweep", str(spec_path), "--out", str(out), "--workers", "1"]
+    proc = subprocess.Popen(
+        cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+    )
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((out / "runs").glob("*.parquet"))) < 2:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)  # the whole process group, workers included
+    proc.wait()
+    done_before = {p.name for p in (out / "runs").glob("*.parquet")}
+    assert 2 <= len(done_before) < 9
+    res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert f"{len(done_before)} already done" in res.stdout
+    long = sweep.load_results(out)
+    per_run = long.groupby("run_id").metric.apply(list)
+    expected = {r["run_id"] for r in sweep.load_spec(spec_path).runs()}
+    assert set(per_run.index) == expected  # every run present
+    assert all(len(m) == len(set(m)) for m in per_run)  # none duplicated
+    assert (long.status == "ok").all()
+    assert not list((out / "runs").glob(".*.tmp"))
+
+
+def test_summarize_aggregates_over_seeds(tmp_path):
+    spec = sweep.load_spec(
+        write_spec(
+            tmp_path / "s.yaml",
+            {"policy": ["constant:100", "adaptive"], "participation": [0.0, 1.0], "seed": [0, 1]},
+        )
+    )
+    sweep.run_sweep(spec, tmp_path, workers=2, progress=False)
+    summary = sweep.summarize(tmp_path)
+    reward = summary[summary.metric == "mean_reward"]
+    assert len(reward) == 4 and (reward.n_seeds == 2).all()
+    long = sweep.load_results(tmp_path)
+    one = long[(long.metric == "mean_reward") & (long.policy == "adaptive") & (long.participation == 1.0)]
+    row = reward[(reward.policy == "adaptive") & (reward.participation == 1.0)]
+    assert row["mean"].iloc[0] == pytest.approx(one.value.mean())
+    assert (tmp_path / "summary.png").exists()
