@@ -106,8 +106,11 @@ class Task:
     def evaluate(self, t: ArrayLike) -> tuple[Array, Array, Array]:
         """Desired position, velocity and acceleration at time(s) ``t`` (s).
 
-        Outputs have shape ``t.shape + (2,)``.
+        Outputs have shape ``t.shape + (2,)``. A scalar ``t`` takes a fast path of plain
+        float arithmetic (the control loop calls this every step).
         """
+        if np.ndim(t) == 0:
+            return self._evaluate_scalar(float(t))  # type: ignore[arg-type]
         t = np.asarray(t, dtype=float)
         wp = np.asarray(self.waypoints)
         pos = np.broadcast_to(wp[0], t.shape + (2,)).copy()
@@ -123,6 +126,27 @@ class Task:
             acc = np.where(active, a, acc)
             t0 += duration
         return pos, vel, acc
+
+    def _evaluate_scalar(self, t: float) -> tuple[Array, Array, Array]:
+        """:meth:`evaluate` for one time (s), same numbers without array machinery."""
+        wp, t0 = self.waypoints, self.hold_start
+        for k, duration in enumerate(self.durations):
+            if t0 <= t < t0 + duration:
+                s = (t - t0) / duration
+                s2 = s * s
+                p = s2 * s * (10.0 - 15.0 * s + 6.0 * s2)
+                v = 30.0 * s2 * (1.0 - 2.0 * s + s2) / duration
+                a = 60.0 * s * (1.0 - 3.0 * s + 2.0 * s2) / (duration * duration)
+                (x0, y0), (x1, y1) = wp[k], wp[k + 1]
+                hx, hy = x1 - x0, y1 - y0
+                return (
+                    np.array([x0 + hx * p, y0 + hy * p]),
+                    np.array([hx * v, hy * v]),
+                    np.array([hx * a, hy * a]),
+                )
+            t0 += duration
+        rest = wp[0] if t < self.hold_start else wp[-1]
+        return np.array(rest, dtype=float), np.zeros(2), np.zeros(2)
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)

@@ -118,6 +118,12 @@ def _sweep(args: argparse.Namespace) -> None:
     sweep.summarize(out)
 
 
+def _bench(args: argparse.Namespace) -> None:
+    from experiments import bench
+
+    bench.print_table(bench.run(Path(args.out), repeats=args.seeds or 5))
+
+
 def _report(args: argparse.Namespace) -> None:
     from experiments import report
 
@@ -138,7 +144,11 @@ EXPERIMENTS: dict[str, Callable[[argparse.Namespace], None]] = {
     "variable_impedance": _variable_impedance,
     "sensitivity": _sensitivity,
 }
-EXTRA = {"compare": _compare, "report": _report}  # compare needs trained models: not in reproduce
+EXTRA = {
+    "compare": _compare,
+    "bench": _bench,
+    "report": _report,
+}  # compare needs trained models: not in reproduce
 HELP = {
     "demo": "a short simulated movement",
     "table2": "band stiffness identification: the paper's Table 2 and beyond",
@@ -148,6 +158,7 @@ HELP = {
     "variable_impedance": "the variable-impedance simulation of section 3.2 (Figs. 8-10)",
     "sensitivity": "where the adaptive law beats constant K = 100, over the person",
     "compare": "learned against analytic policies on the held-out people (needs agents/models)",
+    "bench": "speed: RehabArm-v0 against raw MuJoCo and Reacher-v5 (--seeds = repeats)",
     "report": "results/REPORT.md from the tables in results/",
     "reproduce": "the whole paper reproduction (every experiment, then the report)",
 }

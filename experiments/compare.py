@@ -31,6 +31,7 @@ from rehab_env.env import RehabArmEnv  # noqa: E402
 MODELS = Path(__file__).resolve().parents[1] / "agents" / "models"
 CONSTANT_GRID = (10.0, 30.0, 100.0, 200.0, 400.0)
 LEARNED = {"SAC": "sac", "PPO": "ppo", "SAC (trained with filter)": "sac_passive"}
+MODEL_FILE = "best_model.zip"  # EvalCallback's pick on validation people (training stream, seed + 10000)
 TRAINING_PEOPLE = 20  # people of the training stream used to pick the best constant
 METRICS = ("mean_reward", "tracking_rms", "human_power", "peak_force", "switching_rate", "min_energy_margin")
 
@@ -45,7 +46,7 @@ def make_policy(name: str, env: RehabArmEnv):
         return Oracle(env)
     from agents.policy import SB3Policy
 
-    return SB3Policy(MODELS / LEARNED[name])
+    return SB3Policy(MODELS / LEARNED[name], MODEL_FILE)
 
 
 def episode(name: str, filtered: bool, person: dict, seed: int) -> dict:
@@ -74,7 +75,7 @@ def best_constant(workers: int | None = None) -> float:
 
 
 def available_learned() -> list[str]:
-    return [name for name, d in LEARNED.items() if (MODELS / d / "model.zip").exists()]
+    return [name for name, d in LEARNED.items() if (MODELS / d / MODEL_FILE).exists()]
 
 
 def run(out: Path, workers: int | None = None, people: int | None = None) -> pd.DataFrame:

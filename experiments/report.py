@@ -292,7 +292,14 @@ def readme_blocks(results: Path) -> dict[str, str]:
         .reset_index()
     )
     comp = pd.read_csv(results / "deflection_compensation.csv")
-    return {
+    extra = {}
+    if (results / "compare.csv").exists():
+        extra["compare"] = compare_markdown(pd.read_csv(results / "compare.csv"))
+    if (results / "bench.csv").exists():
+        extra["bench"] = bench_markdown(pd.read_csv(results / "bench.csv"))
+    if (results / "sweeps" / "participation" / "summary.csv").exists():
+        extra["sweep"] = sweep_markdown(pd.read_csv(results / "sweeps" / "participation" / "summary.csv"))
+    return extra | {
         "table2": table2_markdown(t2),
         "scenarios": scenarios_markdown(scen),
         "table3": table3_markdown(pd.read_csv(results / "table3.csv")),
@@ -316,3 +323,62 @@ def update_readme(readme: Path, results: Path) -> bool:
     if text != old:
         readme.write_text(text)
     return text != old
+
+
+def compare_markdown(summary: pd.DataFrame) -> str:
+    """Episode-mean reward per policy on held-out people, in distribution and out of it."""
+    rows = []
+    for (pol, filt), g in summary.groupby(["policy", "passivity_filter"], sort=False):
+        g = g.set_index("group")
+        row = {
+            "policy": pol + (" (best on training)" if g.best_constant_on_training.any() else ""),
+            "filter": "on" if filt else "off",
+        }
+        for group, label in (("in_distribution", "in distribution"), ("ood_all", "out of distribution")):
+            row[label] = with_ci(g.loc[[group]], "mean_reward", 3).iloc[0]
+        d = g.loc["in_distribution"]
+        row["tracking RMS (mm)"] = f"{1000 * d.tracking_rms:.1f}"
+        row["peak force (N)"] = f"{d.peak_force:.1f}"
+        row["switches / s"] = f"{d.switching_rate:.2f}"
+        row["min energy margin (J)"] = f"{d.min_energy_margin:.3f}"
+        rows.append(row)
+    return markdown_table(pd.DataFrame(rows))
+
+
+def bench_markdown(bench: pd.DataFrame) -> str:
+    df = bench.copy()
+    cols = [
+        "environment",
+        "raw_physics_steps_per_s",
+        "raw_sim_s_per_wall_s",
+        "env_steps_per_s",
+        "env_sim_s_per_wall_s",
+        "env_over_raw",
+    ]
+    return markdown_table(
+        df,
+        cols,
+        digits=2,
+        headers=[
+            "environment",
+            "raw mj_step steps/s",
+            "raw sim s / wall s",
+            "env steps/s",
+            "env sim s / wall s",
+            "env / raw",
+        ],
+    )
+
+
+def sweep_markdown(summary: pd.DataFrame) -> str:
+    s = summary[summary.metric == "mean_reward"].copy()
+    s["reward"] = with_ci(
+        s.rename(
+            columns={"mean": "mean_reward", "ci_low": "mean_reward_ci_low", "ci_high": "mean_reward_ci_high"}
+        ),
+        "mean_reward",
+        3,
+    )
+    wide = s.pivot(index="policy", columns="participation", values="reward").reset_index()
+    wide.columns = ["policy"] + [f"p = {c:g}" for c in wide.columns[1:]]
+    return markdown_table(wide)

@@ -111,3 +111,16 @@ def test_paper_presets_and_task_round_trip():
         Task.from_dict({**task.to_dict(), "speed": 1})
     with pytest.raises(ValueError, match="duration"):
         Task(waypoints=((0.5, 0.0), (0.2, 0.0)), durations=(-1.0,))
+
+
+def test_scalar_fast_path_equals_the_array_path():
+    task = Task(
+        waypoints=((0.5, 0.0), (0.3, 0.2), (0.2, 0.0)), durations=(2.0, 3.0), hold_start=0.5, hold_end=1.0
+    )
+    ts = np.concatenate([np.linspace(-1, 8, 901), [0.5, 2.5, 5.5, 6.5]])
+    p, v, a = task.evaluate(ts)
+    for i, t in enumerate(ts):
+        ps, vs, as_ = task.evaluate(float(t))
+        np.testing.assert_allclose(ps, p[i], rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(vs, v[i], rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(as_, a[i], rtol=1e-12, atol=1e-13)
