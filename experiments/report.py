@@ -297,6 +297,8 @@ def readme_blocks(results: Path) -> dict[str, str]:
         extra["compare"] = compare_markdown(pd.read_csv(results / "compare.csv"))
     if (results / "bench.csv").exists():
         extra["bench"] = bench_markdown(pd.read_csv(results / "bench.csv"))
+    if (results / "sweep_bench.csv").exists():
+        extra["sweep_bench"] = markdown_table(pd.read_csv(results / "sweep_bench.csv"), digits=2)
     if (results / "sweeps" / "participation" / "summary.csv").exists():
         extra["sweep"] = sweep_markdown(pd.read_csv(results / "sweeps" / "participation" / "summary.csv"))
     return extra | {

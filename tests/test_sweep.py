@@ -145,3 +145,20 @@ def test_summarize_aggregates_over_seeds(tmp_path):
     row = reward[(reward.policy == "adaptive") & (reward.participation == 1.0)]
     assert row["mean"].iloc[0] == pytest.approx(one.value.mean())
     assert (tmp_path / "summary.png").exists()
+
+
+def test_ctrl_c_stops_cleanly_and_keeps_what_finished(tmp_path):
+    spec_path = write_spec(
+        tmp_path / "s.yaml", {"policy": ["constant:10", "constant:100"], "seed": [0, 1, 2, 3]}
+    )
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "experiments", "sweep", str(spec_path), "--out", str(out), "--workers", "1"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((out / "runs").glob("*.parquet"))) < 1:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    stdout, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and "interrupted" in stdout and "rerun to finish" in stdout
+    saved = len(list((out / "runs").glob("*.parquet")))
+    assert 1 <= saved < 8 and saved == len(sweep.load_results(out).run_id.unique())
