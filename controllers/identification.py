@@ -58,6 +58,7 @@ class HandImpedanceIdentifier:
         with_mass: also estimate the hand mass M (kg) from the filtered acceleration,
             ``F = K e - B x' - M x''`` (eq. 5 with its inertia term).
         offset: also estimate a constant force F0 (N), e.g. an active effort.
+        batch_shape: leading dimensions for N arms at once (signals of shape (..., 2)).
     """
 
     def __init__(
@@ -68,12 +69,14 @@ class HandImpedanceIdentifier:
         theta0: ArrayLike | None = None,
         with_mass: bool = False,
         offset: bool = False,
+        batch_shape: tuple[int, ...] = (),
     ) -> None:
         spec = dict(ESTIMATORS[estimator]) if isinstance(estimator, str) else dict(estimator)
         kind = spec.pop("kind")
         if spec.get("memory_time") is not None:
             spec["dt"] = dt
         self.with_mass, self.offset = bool(with_mass), bool(offset)
+        self.shape = tuple(batch_shape) + (2,)  # (..., axis)
         n = 2 + self.with_mass + self.offset
         for bound in ("lower", "upper"):  # presets give bounds for [K, B]; extra columns are free
             if spec.get(bound) is not None and len(spec[bound]) < n:
@@ -85,12 +88,15 @@ class HandImpedanceIdentifier:
         if self.theta0.shape != (n,):
             raise ValueError(f"theta0 must have {n} entries for this regressor, got {self.theta0.shape}")
         self.estimator: Estimator = make_estimator(
-            kind, n, theta0=np.tile(self.theta0, (2, 1)), batch_shape=(2,), **spec
+            kind, n, theta0=self._theta_init(), batch_shape=self.shape, **spec
         )
-        self.error_filter = StateVariableFilter(cutoff_hz, dt, batch_shape=(2,))
-        self.ref_filter = StateVariableFilter(cutoff_hz, dt, batch_shape=(2,))
-        self.force_filter = StateVariableFilter(cutoff_hz, dt, batch_shape=(2,))
-        self.velocity = np.zeros(2)
+        self.error_filter = StateVariableFilter(cutoff_hz, dt, batch_shape=self.shape)
+        self.ref_filter = StateVariableFilter(cutoff_hz, dt, batch_shape=self.shape)
+        self.force_filter = StateVariableFilter(cutoff_hz, dt, batch_shape=self.shape)
+        self.velocity = np.zeros(self.shape)
+
+    def _theta_init(self) -> Array:
+        return np.broadcast_to(self.theta0, self.shape + self.theta0.shape).copy()
 
     def reset(self, x_ref: ArrayLike, x: ArrayLike, force: ArrayLike) -> None:
         """Start the filters at rest on the current signals and the estimate at theta0."""
@@ -98,8 +104,8 @@ class HandImpedanceIdentifier:
         self.error_filter.reset(x_ref - x)
         self.ref_filter.reset(x_ref)
         self.force_filter.reset(np.asarray(force, dtype=float))
-        self.estimator.reset(np.tile(self.theta0, (2, 1)))
-        self.velocity = np.zeros(2)
+        self.estimator.reset(self._theta_init())
+        self.velocity = np.zeros(self.shape)
 
     def update(self, x_ref: ArrayLike, x: ArrayLike, force: ArrayLike) -> Array:
         """Feed one sample (m, m, N per axis); returns the estimate, shape (2 axes, [K, B]).
@@ -110,8 +116,8 @@ class HandImpedanceIdentifier:
         x_ref, x = np.asarray(x_ref, dtype=float), np.asarray(x, dtype=float)
         force = np.asarray(force, dtype=float)
         for name, v in (("x_ref", x_ref), ("x", x), ("force", force)):
-            if v.shape != (2,) or not np.all(np.isfinite(v)):
-                raise ValueError(f"{name} must be a finite (x, y) pair, got {v!r}; sample skipped")
+            if v.shape != self.shape or not np.all(np.isfinite(v)):
+                raise ValueError(f"{name} must be finite with shape {self.shape}, got {v!r}; sample skipped")
         e_f, de_f, dde_f = self.error_filter.update(x_ref - x)
         _, dref_f, ddref_f = self.ref_filter.update(x_ref)
         f_f, _, _ = self.force_filter.update(force)

@@ -57,13 +57,13 @@ class StiffnessRateLimiter:
         self.reset(np.zeros(2))
 
     def reset(self, stiffness: ArrayLike) -> None:
-        """Start from the stiffness in force and a tank at its initial level."""
+        """Start from the stiffness in force, shape (..., 2), and a tank at its initial level."""
         self.stiffness = np.array(stiffness, dtype=float)
-        self.tank = self.tank_initial
+        self.tank = np.full(self.stiffness.shape[:-1], self.tank_initial)
 
     def __call__(self, requested: ArrayLike, dx: ArrayLike, dv: ArrayLike, enforce: bool = True) -> Array:
         """The stiffness (N/m) to apply this control step, given the request and the
-        admittance state dx (m), dv (m/s) before the step.
+        admittance state dx (m), dv (m/s) before the step; all of shape (..., 2) for a batch.
 
         With ``enforce=False`` the request passes unchanged and the tank only keeps
         account: it goes negative when the stiffness changes inject more energy than the
@@ -71,16 +71,22 @@ class StiffnessRateLimiter:
         """
         req = np.asarray(requested, dtype=float)
         dx2 = np.asarray(dx, dtype=float) ** 2
+        dv2 = np.asarray(dv, dtype=float) ** 2
         # fill: energy dissipated by the admittance damping, B_r |dx'|^2 dt
-        self.tank = min(
-            self.tank + self.damping * float(np.sum(np.asarray(dv) ** 2)) * self.dt, self.tank_max
+        self.tank = np.minimum(
+            self.tank + self.damping * (dv2[..., 0] + dv2[..., 1]) * self.dt, self.tank_max
         )
         k = np.minimum(req, self.stiffness * self.growth) if enforce else req  # rate bound; decreases pass
         rise = np.maximum(k - self.stiffness, 0.0)
-        total = float(np.sum(0.5 * rise * dx2))  # drain: 1/2 dK dx^2 injected by each rise
-        if enforce and total > max(self.tank, 0.0):  # pay what the tank can, scaling the rises
-            k = self.stiffness + rise * (max(self.tank, 0.0) / total)
-            total = max(self.tank, 0.0)
-        self.tank -= total
-        self.stiffness = k.copy()
-        return k.copy()
+        cost = 0.5 * rise * dx2  # drain: 1/2 dK dx^2 injected by each rise
+        total = cost[..., 0] + cost[..., 1]
+        if enforce:  # pay what the tank can, scaling the rises
+            budget = np.maximum(self.tank, 0.0)
+            short = total > budget
+            if np.any(short):
+                scale = np.where(short, budget / np.where(short, total, 1.0), 1.0)
+                k = np.where(short[..., None], self.stiffness + rise * scale[..., None], k)
+                total = np.where(short, budget, total)
+        self.tank = self.tank - total
+        self.stiffness = np.array(k, dtype=float)
+        return self.stiffness.copy()
