@@ -18,7 +18,7 @@ import pandas as pd  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from controllers.trajectory import TASKS  # noqa: E402
-from experiments.io import save_figure, write_table  # noqa: E402
+from experiments.io import label_time_axes, save_figure, write_table  # noqa: E402
 from rehab_env.human import profile_from_participation  # noqa: E402
 from rehab_env.simulation import simulate_position_control  # noqa: E402
 
@@ -73,10 +73,4 @@ def plot(table: pd.DataFrame) -> plt.Figure:
         axes[2].plot(df.time, df.torque_2, "--", label=f"tau_2, {name}")
     axes[0].plot(df.time, df.x_desired, "k:", label="plan x_d")
     labels = ["handle x (m)", "interaction force x (N)", "joint torque (N m)"]
-    for ax, label in zip(axes, labels, strict=True):
-        ax.set_ylabel(label)
-        ax.legend(fontsize=8)
-        ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("time (s)")
-    fig.suptitle("Position control A (0.5, 0) -> C (0.2, 0), person attached")
-    return fig
+    return label_time_axes(fig, axes, labels, "Position control A (0.5, 0) -> C (0.2, 0), person attached")

@@ -72,3 +72,15 @@ def save_figure(fig: Any, path: Path) -> Path:
 
     plt.close(fig)
     return path
+
+
+def label_time_axes(fig: Any, axes: Any, labels: list[str], title: str, legend_size: int | None = 8) -> Any:
+    """Y labels and grids for a column of time-series panels, time on the last x axis."""
+    for ax, label in zip(axes, labels, strict=True):
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        if legend_size:
+            ax.legend(fontsize=legend_size)
+    axes[-1].set_xlabel("time (s)")
+    fig.suptitle(title)
+    return fig

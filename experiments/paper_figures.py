@@ -16,7 +16,7 @@ from controllers.kinematics import inverse_kinematics  # noqa: E402
 from controllers.policies import PaperAdaptive  # noqa: E402
 from controllers.trajectory import TASKS  # noqa: E402
 from experiments.episodes import run_policy_episode  # noqa: E402
-from experiments.io import save_figure, write_table  # noqa: E402
+from experiments.io import label_time_axes, save_figure, write_table  # noqa: E402
 from rehab_env.env import RehabArmEnv  # noqa: E402
 from rehab_env.human import HumanProfile, HumanState, profile_from_participation  # noqa: E402
 from rehab_env.plant import RehabPlant  # noqa: E402
@@ -105,17 +105,8 @@ def _plot_variable(log: pd.DataFrame) -> plt.Figure:
         axes[3].plot(log.time, log[f"torque_{i}"], ls, label=f"tau_{i} (Fig. 10)")
     for v in (PAPER_ERROR_BOUND, -PAPER_ERROR_BOUND):
         axes[1].axhline(v, color="k", ls=":", lw=0.8)
-    for ax, lab in zip(
-        axes,
-        ["stiffness (N/m)", "joint error (rad)", "error rate (rad/s)", "joint torque (N m)"],
-        strict=True,
-    ):
-        ax.set_ylabel(lab)
-        ax.legend(fontsize=8)
-        ax.grid(alpha=0.3)
-    axes[-1].set_xlabel("time (s)")
-    fig.suptitle("Variable impedance (eq. 17) under the load of eq. 18")
-    return fig
+    labels = ["stiffness (N/m)", "joint error (rad)", "error rate (rad/s)", "joint torque (N m)"]
+    return label_time_axes(fig, axes, labels, "Variable impedance (eq. 17) under the load of eq. 18")
 
 
 def participation(out: Path, seed: int = 0) -> pd.DataFrame:
@@ -148,10 +139,5 @@ def _plot_participation(table: pd.DataFrame) -> plt.Figure:
             ax.plot(df.time, df[col], color=color, label=f"{name} participation")
         axes[2].plot(df.time, df.human_stiffness_x, ":", color=color, label=f"true K_h, {name}")
         axes[3].plot(df.time, df.human_damping_x, ":", color=color, label=f"true B_h, {name}")
-    for ax, (_, lab) in zip(axes, panels, strict=True):
-        ax.set_ylabel(lab)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-    axes[-1].set_xlabel("time (s)")
-    fig.suptitle("Adaptive law, high vs low participation (cf. Fig. 12)")
-    return fig
+    labels = [lab for _, lab in panels]
+    return label_time_axes(fig, axes, labels, "Adaptive law, high vs low participation (cf. Fig. 12)", 7)

@@ -22,7 +22,7 @@ import pandas as pd  # noqa: E402
 
 from controllers.policies import ConstantStiffness, Oracle, PaperAdaptive, StiffnessPolicy  # noqa: E402
 from experiments.episodes import episode_metrics, run_policy_episode  # noqa: E402
-from experiments.io import save_figure, write_table  # noqa: E402
+from experiments.io import label_time_axes, save_figure, write_table  # noqa: E402
 from experiments.parallel import run_jobs  # noqa: E402
 from experiments.stats import mean_ci  # noqa: E402
 from rehab_env.env import RehabArmEnv  # noqa: E402
@@ -116,14 +116,9 @@ def plot(traces: dict[str, pd.DataFrame]) -> plt.Figure:
         axes[2].plot(df.time, df.robot_stiffness_x, label=name)
         axes[3].plot(df.time, df.reward, label=name, lw=0.8)
     axes[0].plot(df.time, df.x_desired, "k:", label="plan")
-    for ax, lab in zip(
-        axes,
-        ["handle x (m)", "interaction force x (N)", "robot stiffness K_r,x (N/m)", "reward (eq. 8)"],
-        strict=True,
-    ):
-        ax.set_ylabel(lab)
-        ax.grid(alpha=0.3)
+    labels = ["handle x (m)", "interaction force x (N)", "robot stiffness K_r,x (N/m)", "reward (eq. 8)"]
+    label_time_axes(
+        fig, axes, labels, "A (0.5, 0) -> C (0.2, 0), high participation, seed 0", legend_size=None
+    )
     axes[0].legend(fontsize=7)
-    axes[-1].set_xlabel("time (s)")
-    fig.suptitle("A (0.5, 0) -> C (0.2, 0), high participation, seed 0")
     return fig

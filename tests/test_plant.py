@@ -140,34 +140,32 @@ def test_small_oscillation_frequency_matches_the_model(plant):
     assert 10 < omega < 60
 
 
-def test_energy_is_conserved_without_damping_or_actuation(plant):
+def _free_energy(plant, steps):
+    """Initial energy and its trace over ``steps`` of the deflected, undamped, unactuated arm."""
     _free_arm(plant)
-    plant.model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
     plant.reset([0.5, 0.1])
     plant.data.qpos[plant._qpos_defl] = [0.01, -0.02]
     mujoco.mj_forward(plant.model, plant.data)
     e0 = plant.data.energy.sum()
     energy = []
-    for _ in range(10_000):  # 10 s
+    for _ in range(steps):
         plant.step()
         energy.append(plant.data.energy.sum())
+    return e0, np.array(energy)
+
+
+def test_energy_is_conserved_without_damping_or_actuation(plant):
+    plant.model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    e0, energy = _free_energy(plant, 10_000)  # 10 s
     assert e0 > 0
-    assert np.max(np.abs(np.array(energy) - e0)) / e0 < 1e-3
+    assert np.max(np.abs(energy - e0)) / e0 < 1e-3
 
 
 def test_default_integrator_energy_error_is_bounded(plant):
     """implicitfast (the default, 1 ms) is first order: on the undamped chain its energy
     error oscillates with an amplitude ~ omega*dt (about 2 %), with no secular growth."""
-    _free_arm(plant)
-    plant.reset([0.5, 0.1])
-    plant.data.qpos[plant._qpos_defl] = [0.01, -0.02]
-    mujoco.mj_forward(plant.model, plant.data)
-    e0 = plant.data.energy.sum()
-    energy = []
-    for _ in range(20_000):  # 20 s
-        plant.step()
-        energy.append(plant.data.energy.sum())
-    rel = np.array(energy) / e0 - 1.0
+    e0, energy = _free_energy(plant, 20_000)  # 20 s
+    rel = energy / e0 - 1.0
     assert np.max(np.abs(rel)) < 0.03
     assert abs(rel[-5000:].mean() - rel[:5000].mean()) < 0.01
 
