@@ -20,6 +20,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import mujoco
+import numpy as np
 import pandas as pd
 
 import rehab_env
@@ -102,6 +103,63 @@ def end_to_end(repeats: int) -> dict[str, float]:
     return out
 
 
+def batched(n_envs: int, repeats: int, steps: int = 10) -> dict[str, float]:
+    """Simulated seconds per wall second of N arms (loop and rollout physics) against the
+    two-thread raw limit: the same MJCF stepped open loop by ``mujoco.rollout``."""
+    from mujoco import rollout
+
+    from rehab_env.vector import BatchedRehabArm
+
+    out: dict[str, float] = {}
+    for physics in ("loop", "rollout"):
+        venv = BatchedRehabArm(n_envs, physics=physics)
+        venv.seed(0)
+        venv.reset()
+        actions = np.zeros((n_envs, 2), np.float32)
+
+        def run(venv=venv, actions=actions) -> int:
+            for _ in range(steps):
+                venv.step(actions)
+            return steps * n_envs
+
+        out[f"batched{n_envs}_{physics}_sim_s_per_wall_s"] = (
+            _median_rate(run, repeats) * venv.envs[0].action_dt
+        )
+        venv.close()
+    plant = rehab_env.RehabPlant()
+    plant.reset([0.5, 0.0])
+    state = np.tile(plant.get_state(), (n_envs, 1))
+    nstep = 1000
+    ctrl = np.zeros((n_envs, nstep, plant.model.nu))
+    with rollout.Rollout(nthread=2) as r:
+        datas = [mujoco.MjData(plant.model) for _ in range(2)]
+
+        def raw() -> int:
+            r.rollout(plant.model, datas, state, ctrl, nstep=nstep)
+            return n_envs * nstep
+
+        out["rollout_2_threads_raw_sim_s_per_wall_s"] = _median_rate(raw, repeats) * plant.model.opt.timestep
+    for physics in ("loop", "rollout"):
+        out[f"batched{n_envs}_{physics}_over_raw"] = (
+            out[f"batched{n_envs}_{physics}_sim_s_per_wall_s"] / out["rollout_2_threads_raw_sim_s_per_wall_s"]
+        )
+    return out
+
+
+def ppo_batched_throughput(n_envs: int = 16, steps: int = 2048) -> float:
+    from stable_baselines3 import PPO
+
+    from rehab_env.vector import BatchedRehabArm
+
+    venv = BatchedRehabArm(n_envs, physics="rollout")
+    model = PPO("MlpPolicy", venv, n_steps=steps // n_envs, batch_size=256, seed=0, device="cpu")
+    start = time.perf_counter()
+    model.learn(steps)
+    rate = steps / (time.perf_counter() - start)
+    venv.close()
+    return rate
+
+
 def run(out: Path, repeats: int = 5, env_steps: int = 300, physics_steps: int = 20000) -> pd.DataFrame:
     ours = rehab_env.RehabPlant().model
     reacher = gym.make("Reacher-v5").unwrapped.model
@@ -127,6 +185,8 @@ def run(out: Path, repeats: int = 5, env_steps: int = 300, physics_steps: int = 
         )
     table = pd.DataFrame(rows)
     e2e = end_to_end(max(1, repeats // 2))
+    e2e |= batched(64, max(1, repeats // 2))
+    e2e["ppo_train_steps_per_s_batched16"] = ppo_batched_throughput()
     for key, value in e2e.items():
         table[key] = value
     write_table(
@@ -147,5 +207,12 @@ def print_table(table: pd.DataFrame) -> None:
     print(f"Table 3 (two policies, one seed): {r.table3_two_policies_one_seed_s:.2f} s wall")
     print(
         f"SB3 training, single env: SAC {r.sac_train_steps_per_s_single_env:.0f} steps/s, "
-        f"PPO {r.ppo_train_steps_per_s_single_env:.0f} steps/s"
+        f"PPO {r.ppo_train_steps_per_s_single_env:.0f} steps/s; PPO on 16 batched arms "
+        f"{r.ppo_train_steps_per_s_batched16:.0f} steps/s"
+    )
+    print(
+        f"64 batched arms: {r.batched64_loop_sim_s_per_wall_s:.0f} (loop) and "
+        f"{r.batched64_rollout_sim_s_per_wall_s:.0f}"
+        f" (rollout) sim s / wall s against a 2-thread raw limit of {r.rollout_2_threads_raw_sim_s_per_wall_s:.0f}: "
+        f"{r.batched64_loop_over_raw:.2f} and {r.batched64_rollout_over_raw:.2f} of it"
     )
