@@ -212,7 +212,7 @@ def print_table(table: pd.DataFrame) -> None:
     )
     print(
         f"64 batched arms: {r.batched64_loop_sim_s_per_wall_s:.0f} (loop) and "
-        f"{r.batched64_rollout_sim_s_per_wall_s:.0f}"
-        f" (rollout) sim s / wall s against a 2-thread raw limit of {r.rollout_2_threads_raw_sim_s_per_wall_s:.0f}: "
+        f"{r.batched64_rollout_sim_s_per_wall_s:.0f} (rollout) sim s / wall s against a 2-thread raw limit "
+        f"of {r.rollout_2_threads_raw_sim_s_per_wall_s:.0f}: "
         f"{r.batched64_loop_over_raw:.2f} and {r.batched64_rollout_over_raw:.2f} of it"
     )
