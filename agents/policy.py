@@ -36,7 +36,19 @@ class SB3Policy:
         self.algo, self.env_kwargs = config["algo"], config.get("env_kwargs", {})
         self.model = ALGORITHMS[self.algo].load(path, device="cpu")
         self.obs_rms = None
-        norm_path = model_dir / "vecnormalize.pkl"
+        # the statistics saved with this model: best_model.zip pairs with best_vecnormalize.pkl
+        norm_path = model_dir / (
+            "best_vecnormalize.pkl" if model_file.startswith("best") else "vecnormalize.pkl"
+        )
+        if (
+            model_file.startswith("best")
+            and not norm_path.exists()
+            and (model_dir / "vecnormalize.pkl").exists()
+        ):
+            raise ValueError(
+                f"{path} has no best_vecnormalize.pkl beside it; use model.zip (its statistics are "
+                "vecnormalize.pkl) or retrain with this version of agents.train"
+            )
         if norm_path.exists():
             with norm_path.open("rb") as f:
                 vn = pickle.load(f)  # noqa: S301 - our own file

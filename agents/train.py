@@ -15,7 +15,7 @@ from typing import Any
 
 import torch
 from stable_baselines3 import PPO, SAC
-from stable_baselines3.common.callbacks import EvalCallback
+from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
@@ -40,6 +40,21 @@ def make_env(config: TrainConfig, seed: int, n_envs: int, log_dir: Path | None) 
     return venv
 
 
+class SaveVecNormalizeOnBest(BaseCallback):
+    """With EvalCallback's ``callback_on_new_best``: save ``best_vecnormalize.pkl`` beside
+    ``best_model.zip`` so the best model is always paired with its own statistics."""
+
+    def __init__(self, path: Path) -> None:
+        super().__init__()
+        self.path = path
+
+    def _on_step(self) -> bool:
+        venv = self.model.get_vec_normalize_env()
+        if venv is not None:
+            venv.save(str(self.path))
+        return True
+
+
 def train(config: TrainConfig, out: Path, progress_bar: bool = True, verbose: int = 0) -> Path:
     """Train, save everything into ``out``, return the path of ``model.zip``."""
     torch.set_num_threads(1)
@@ -49,6 +64,9 @@ def train(config: TrainConfig, out: Path, progress_bar: bool = True, verbose: in
     if isinstance(venv, VecNormalize):
         eval_env.training, eval_env.norm_reward = False, False
         eval_env.obs_rms = venv.obs_rms  # share the statistics
+    on_best = (
+        SaveVecNormalizeOnBest(out / "best_vecnormalize.pkl") if isinstance(venv, VecNormalize) else None
+    )
     callback = EvalCallback(
         eval_env,
         n_eval_episodes=config.eval_episodes,
@@ -57,6 +75,7 @@ def train(config: TrainConfig, out: Path, progress_bar: bool = True, verbose: in
         log_path=str(out),
         deterministic=True,
         verbose=verbose,
+        callback_on_new_best=on_best,
     )
     model = ALGORITHMS[config.algo](
         config.policy,

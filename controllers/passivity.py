@@ -85,7 +85,8 @@ class StiffnessRateLimiter:
             short = total > budget
             if np.any(short):
                 scale = np.where(short, budget / np.where(short, total, 1.0), 1.0)
-                k = np.where(short[..., None], self.stiffness + rise * scale[..., None], k)
+                # cut the rises only; an axis whose request falls keeps its decrease
+                k = np.where(short[..., None], np.minimum(k, self.stiffness) + rise * scale[..., None], k)
                 total = np.where(short, budget, total)
         self.tank = self.tank - total
         self.stiffness = np.array(k, dtype=float)

@@ -31,7 +31,7 @@ from rehab_env.env import RehabArmEnv  # noqa: E402
 MODELS = Path(__file__).resolve().parents[1] / "agents" / "models"
 CONSTANT_GRID = (10.0, 30.0, 100.0, 200.0, 400.0)
 LEARNED = {"SAC": "sac", "PPO": "ppo", "SAC (trained with filter)": "sac_passive"}
-MODEL_FILE = "best_model.zip"  # EvalCallback's pick on validation people (training stream, seed + 10000)
+MODEL_FILE = "model.zip"  # the final model, the one its vecnormalize.pkl belongs to
 TRAINING_PEOPLE = 20  # people of the training stream used to pick the best constant
 METRICS = ("mean_reward", "tracking_rms", "human_power", "peak_force", "switching_rate", "min_energy_margin")
 

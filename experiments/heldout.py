@@ -5,7 +5,8 @@
 (participation below the training range, faster fatigue, a sudden drop of effort
 mid-movement). Training draws people from the environment's generator seeded by the run
 seed (0, 1, ...) and evaluation inside training from seed + 10000; the held-out people
-come from ``numpy.random.default_rng([HELDOUT_SEED, group, i])``, a different stream.
+come from ``numpy.random.default_rng([HELDOUT_SEED, 1 + group, 1 + i])``, a different
+stream (non-zero tags: numpy drops trailing zeros of a seed list, so [S, 0, 0] would be S).
 Regenerate with ``python -m experiments.heldout`` (the file is committed).
 """
 
@@ -33,13 +34,13 @@ def generate() -> list[dict[str, Any]]:
     people = []
     for g, (name, (dist, n)) in enumerate(GROUPS.items()):
         for i in range(n):
-            rng = np.random.default_rng([HELDOUT_SEED, g, i])
+            rng = np.random.default_rng([HELDOUT_SEED, 1 + g, 1 + i])
             people.append(
                 {
                     "id": f"{name}-{i:02d}",
                     "group": name,
                     "distribution": dist,
-                    "seed": [HELDOUT_SEED, g, i],
+                    "seed": [HELDOUT_SEED, 1 + g, 1 + i],
                     "profile": DISTRIBUTIONS[dist].sample(rng).to_dict(),
                 }
             )

@@ -35,6 +35,7 @@ import tempfile
 import traceback
 from collections.abc import Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -256,10 +257,25 @@ def status(out: Path, rid: str) -> str | None:
 
 
 def pending(spec: Spec, out: Path) -> list[dict[str, Any]]:
-    """Runs of the spec not finished yet (never run, failed, or unreadable)."""
-    for tmp in (out / "runs").glob(".*.tmp"):  # leftovers of a killed writer
-        tmp.unlink(missing_ok=True)
+    """Runs of the spec not finished yet (never run, failed, or unreadable). Read-only."""
     return [cfg for cfg in spec.runs() if status(out, cfg["run_id"]) != "ok"]
+
+
+def _failed(config: dict[str, Any], exc: BaseException) -> pd.DataFrame:
+    """The row of a run whose worker died (or whose task Ray gave up on)."""
+    return pd.DataFrame(
+        [
+            {
+                **{k: json.dumps(v) if isinstance(v, dict) else v for k, v in config.items()},
+                "git_sha": "",
+                "versions": "",
+                "status": "failed",
+                "error": f"worker failed: {type(exc).__name__}: {exc}",
+                "metric": "",
+                "value": np.nan,
+            }
+        ]
+    )
 
 
 # ---------------------------------------------------------------------------- backends
@@ -272,7 +288,12 @@ def _local(runs: list[dict[str, Any]], workers: int) -> Iterator[tuple[dict[str,
         while futures:
             done, _ = wait(futures, return_when=FIRST_COMPLETED)
             for fut in done:
-                yield futures.pop(fut), fut.result()
+                cfg = futures.pop(fut)
+                try:
+                    rows = fut.result()
+                except BrokenProcessPool as exc:  # a worker died (killed, out of memory, segfault)
+                    rows = _failed(cfg, exc)  # every run of the dead pool lands here; rerun retries them
+                yield cfg, rows
     finally:  # Ctrl-C: drop what has not started, keep what finished
         pool.shutdown(wait=False, cancel_futures=True)
 
@@ -283,14 +304,24 @@ def _ray(
     import ray
 
     if not ray.is_initialized():
-        ray.init(address=address) if address else ray.init(num_cpus=workers)
+        if address:  # a real cluster: ship this checkout (code and models) to its nodes
+            ray.init(
+                address=address,
+                runtime_env={"working_dir": str(ROOT), "excludes": [".venv", "results", "runs", ".git"]},
+            )
+        else:
+            ray.init(num_cpus=workers)
     remote = ray.remote(num_cpus=1, max_retries=3, retry_exceptions=False)(execute)
     refs = {remote.remote(cfg): cfg for cfg in runs}
     try:
         while refs:
             done, _ = ray.wait(list(refs), num_returns=1)
             for ref in done:
-                yield refs.pop(ref), ray.get(ref)
+                cfg = refs.pop(ref)
+                try:
+                    yield cfg, ray.get(ref)
+                except ray.exceptions.RayError as exc:  # retries exhausted: record it
+                    yield cfg, _failed(cfg, exc)
     finally:
         for ref in refs:
             ray.cancel(ref, force=True)
@@ -307,6 +338,8 @@ def run_sweep(
     """Run the spec's pending runs, writing each as it finishes. Returns counts."""
     from experiments.parallel import default_workers
 
+    for tmp in (out / "runs").glob(".*.tmp"):  # leftovers of a killed writer (one sweep per folder)
+        tmp.unlink(missing_ok=True)
     todo = pending(spec, out)
     total = len(spec.runs())
     workers = workers or default_workers()
@@ -324,6 +357,7 @@ def run_sweep(
             bar.set_postfix(failed=counts["failed"])
             bar.update()
     finally:
+        stream.close()
         signal.signal(signal.SIGTERM, previous)
         bar.close()
     return counts

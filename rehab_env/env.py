@@ -124,6 +124,10 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         _check_number("k_max", k_max, minimum=0.0)
         if k_max <= k_min:
             raise ValueError(f"k_max ({k_max}) must exceed k_min ({k_min}); both in N/m")
+        if passivity_filter and k_min <= 0:
+            raise ValueError(
+                f"passivity_filter needs k_min > 0 (the rate bound multiplies K), got k_min={k_min}"
+            )
         _check_number("admittance_mass", admittance_mass, minimum=1e-6)
         _check_number("admittance_damping", admittance_damping, minimum=0.0)
         _check_number("control_rate", control_rate, minimum=1e-6)

@@ -1,6 +1,7 @@
 """Learned policies: training smoke runs, save/load, the shared interface, the passivity filter."""
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -96,6 +97,19 @@ def test_passivity_filter_bounds_rises_and_never_blocks_a_decrease(requests, dx)
         k_prev = k
 
 
+def test_passivity_filter_keeps_a_decrease_on_one_axis_while_cutting_a_rise_on_the_other():
+    f = StiffnessRateLimiter(5.0, 50.0, 0.01, tank_initial=0.0)
+    f.reset([400.0, 10.0])
+    k = f([10.0, 400.0], [0.05, 0.05], [0.0, 0.0])  # x falls, y would rise; the tank is empty
+    assert k[0] == 10.0  # the decrease is never blocked
+    assert k[1] == pytest.approx(10.0)  # the unpaid rise is cut
+
+
+def test_passivity_filter_needs_positive_k_min():
+    with pytest.raises(ValueError, match="k_min > 0"):
+        RehabArmEnv(k_min=0.0, passivity_filter=True)
+
+
 def test_passivity_bound_follows_kronander_billard():
     f = StiffnessRateLimiter(5.0, 50.0, 0.01, alpha_fraction=0.9, tank_initial=1e9, tank_max=1e9)
     assert f.alpha == pytest.approx(0.9 * 50.0 / 5.0)
@@ -120,6 +134,17 @@ def test_unfiltered_flipping_drains_the_energy_margin_and_the_filter_keeps_it():
 
 def test_heldout_people_are_data_and_disjoint_from_training_streams():
     people = heldout.load()
+    held = {json.dumps(p["profile"], sort_keys=True) for p in people}
+    env = RehabArmEnv(human_distribution="train")
+    for seed in [
+        *range(8),
+        *range(10_000, 10_008),
+        heldout.HELDOUT_SEED,
+    ]:  # training, eval, and the bare seed
+        env.reset(seed=seed)
+        for _ in range(3):  # the first people of each stream
+            assert json.dumps(env.profile.to_dict(), sort_keys=True) not in held
+            env.reset()
     groups = {p["group"] for p in people}
     assert groups == set(heldout.GROUPS)
     assert len({p["id"] for p in people}) == len(people) == sum(n for _, n in heldout.GROUPS.values())

@@ -129,6 +129,22 @@ def test_sigkill_midway_then_resume_loses_and_duplicates_nothing(tmp_path):
     assert not list((out / "runs").glob(".*.tmp"))
 
 
+def test_dry_run_writes_and_deletes_nothing(tmp_path):
+    spec_path = write_spec(tmp_path / "s.yaml", {"policy": ["constant:100"], "seed": [0, 1]})
+    out = tmp_path / "out"
+    (out / "runs").mkdir(parents=True)
+    stray = out / "runs" / ".abc.tmp"
+    stray.write_text("a writer in progress")
+    res = subprocess.run(
+        [sys.executable, "-m", "experiments", "sweep", str(spec_path), "--out", str(out), "--dry-run"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
+    assert res.returncode == 0 and "2 runs, 2 to run" in res.stdout
+    assert stray.exists() and not list((out / "runs").glob("*.parquet"))
+
+
 def test_summarize_aggregates_over_seeds(tmp_path):
     spec = sweep.load_spec(
         write_spec(
@@ -153,11 +169,13 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_finished(tmp_path):
     )
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "experiments", "sweep", str(spec_path), "--out", str(out), "--workers", "1"]
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    proc = subprocess.Popen(
+        cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, start_new_session=True
+    )
     deadline = time.time() + 120
     while time.time() < deadline and len(list((out / "runs").glob("*.parquet"))) < 1:
         time.sleep(0.05)
-    proc.send_signal(signal.SIGINT)
+    os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole process group
     stdout, _ = proc.communicate(timeout=120)
     assert proc.returncode == 130 and "interrupted" in stdout and "rerun to finish" in stdout
     saved = len(list((out / "runs").glob("*.parquet")))
