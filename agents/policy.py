@@ -11,6 +11,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from stable_baselines3 import PPO, SAC
 
+from controllers.observation import OBS_SIZE
+
 ALGORITHMS = {"sac": SAC, "ppo": PPO}
 
 
@@ -67,6 +69,10 @@ class SB3Policy:
     def act(self, obs: ArrayLike) -> NDArray[np.float32]:
         """Deterministic action for one observation (19,) or a batch (n, 19)."""
         o = np.asarray(obs, dtype=float)
+        if o.shape[-1:] != (OBS_SIZE,):
+            raise ValueError(
+                f"observation must have {OBS_SIZE} entries in its last axis, got shape {o.shape}"
+            )
         action, _ = self.model.predict(self._normalize(o), deterministic=True)
         return np.asarray(action, dtype=np.float32)
 

@@ -128,6 +128,26 @@ def _check_value(key: str, value: Any, where: str) -> None:
                 raise SpecError(f"{where}.policy = {value!r}: constant:K needs a number K (N/m)") from exc
     if key == "participation" and not 0 <= value <= 1:
         raise SpecError(f"{where}.participation = {value!r} must be in [0, 1]")
+    _check_named(key, value, where)
+
+
+def _check_named(key: str, value: Any, where: str) -> None:
+    """Names and data that must resolve: estimator presets, tasks, profiles, lambda."""
+    from controllers.identification import ESTIMATORS
+    from controllers.trajectory import TASKS
+    from rehab_env.human import HumanProfile
+
+    if key == "estimator" and value not in ESTIMATORS:
+        raise SpecError(f"{where}.estimator = {value!r} is unknown; presets are {sorted(ESTIMATORS)}")
+    if key == "task" and value not in TASKS:
+        raise SpecError(f"{where}.task = {value!r} is unknown; presets are {sorted(TASKS)}")
+    if key == "lam" and not 0 < value <= 1:
+        raise SpecError(f"{where}.lam = {value!r} must be in (0, 1]")
+    if key == "human":
+        try:
+            HumanProfile.from_dict(value)
+        except ValueError as exc:
+            raise SpecError(f"{where}.human: {exc}") from exc
 
 
 def _model_dir(policy: str) -> Path:

@@ -51,9 +51,21 @@ def test_save_then_load_gives_identical_deterministic_actions(trained):
     a, b = SB3Policy(out), SB3Policy(out)
     obs = np.random.default_rng(0).normal(size=(16, OBS_SIZE)).astype(np.float32)
     np.testing.assert_array_equal(a.act(obs), b.act(obs))
-    # and the same as the in-memory model on the normalised observation
-    raw = a.model.predict(a._normalize(obs.astype(float)), deterministic=True)[0]
-    np.testing.assert_array_equal(a.act(obs), raw)
+
+
+def test_sb3_policy_normalises_exactly_as_stable_baselines3_does(trained):
+    """Our wrapper against SB3's own load path: VecNormalize.load + model.predict."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    algo, out, _ = trained
+    venv = VecNormalize.load(str(out / "vecnormalize.pkl"), make_vec_env(RehabArmEnv, n_envs=1))
+    venv.training = False
+    model = {"sac": __import__("stable_baselines3").SAC, "ppo": __import__("stable_baselines3").PPO}[
+        algo
+    ].load(out / "model.zip", device="cpu")
+    obs = np.random.default_rng(1).normal(scale=0.3, size=(8, OBS_SIZE))
+    expected = model.predict(venv.normalize_obs(obs), deterministic=True)[0]
+    np.testing.assert_allclose(SB3Policy(out).act(obs), expected, rtol=1e-6, atol=1e-6)
 
 
 def test_sb3_policy_passes_the_shared_interface_and_evaluate_policy(trained):
@@ -63,7 +75,9 @@ def test_sb3_policy_passes_the_shared_interface_and_evaluate_policy(trained):
     single = pol.act(np.zeros(OBS_SIZE))
     batch, state = pol.predict(np.zeros((4, OBS_SIZE)), state=None, episode_start=np.ones(4, bool))
     assert single.shape == (2,) and batch.shape == (4, 2) and state is None
-    assert np.all(np.abs(batch) <= 1.0)
+    assert single.dtype == np.float32 and np.all(np.abs(batch) <= 1.0)
+    with pytest.raises(ValueError, match="observation must have"):
+        pol.act(np.zeros(5))
     venv = make_vec_env(RehabArmEnv, n_envs=2, seed=0)
     mean, std = evaluate_policy(pol, venv, n_eval_episodes=2)
     assert np.isfinite(mean)

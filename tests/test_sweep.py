@@ -35,6 +35,10 @@ def rows(out: Path) -> pd.DataFrame:
         ({"policy": ["fuzzy"]}, {}, "use one of constant:K"),
         ({"participation": [1.5]}, {}, r"participation = 1.5 must be in \[0, 1\]"),
         ({"seed": [0]}, {"k_min": 500.0}, "k_min"),
+        ({"estimator": ["kalman"]}, {}, "estimator = 'kalman' is unknown"),
+        ({"task": ["nowhere"]}, {}, "task = 'nowhere' is unknown"),
+        ({"lam": [1.5]}, {}, r"lam = 1.5 must be in \(0, 1\]"),
+        ({"human": [{"stiffnes": 100}]}, {}, "grid.human: unknown human profile key"),
     ],
 )
 def test_invalid_specs_fail_before_running_naming_the_key(tmp_path, grid, fixed, match):
@@ -89,14 +93,20 @@ def test_local_and_ray_backends_give_identical_rows(tmp_path):
 
 
 def test_failed_runs_are_recorded_and_retried(tmp_path):
-    spec = sweep.load_spec(
-        write_spec(tmp_path / "s.yaml", {"human": [{"stiffness": -5.0}, {"stiffness": 100.0}]})
-    )
+    broken = tmp_path / "broken_model"  # exists (the spec accepts it) but cannot be loaded
+    broken.mkdir()
+    (broken / "model.zip").write_bytes(b"not a zip")
+    (broken / "config.json").write_text('{"config": {"algo": "sac", "env_kwargs": {}}}')
+    spec = sweep.load_spec(write_spec(tmp_path / "s.yaml", {"policy": ["constant:100", f"model:{broken}"]}))
     counts = sweep.run_sweep(spec, tmp_path, workers=1, progress=False)
     assert counts == {"total": 2, "skipped": 0, "ok": 1, "failed": 1}
     long = sweep.load_results(tmp_path)
     failed = long[long.status == "failed"]
-    assert len(failed) == 1 and "stiffness[x]" in failed.error.iloc[0]
+    assert (
+        len(failed) == 1
+        and "Error" in failed.error.iloc[0]
+        and failed.policy.iloc[0].endswith("broken_model")
+    )
     again = sweep.run_sweep(spec, tmp_path, workers=1, progress=False)
     assert again == {"total": 2, "skipped": 1, "ok": 0, "failed": 1}  # retried, still fails
 

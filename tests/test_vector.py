@@ -76,3 +76,27 @@ def test_bad_arguments():
         BatchedRehabArm(2, physics="gpu")
     with pytest.raises(ValueError, match="n_envs"):
         BatchedRehabArm(0)
+
+
+def test_one_arm_resets_alone_and_the_others_go_on():
+    venv = BatchedRehabArm(N)
+    venv.seed(7)
+    venv.reset()
+    a = np.zeros((N, 2), np.float32)
+    for _ in range(5):
+        venv.step(a)
+    before = venv._observation()
+    venv._seeds = [None, 11, None]
+    venv._reset_rows(np.array([1]))
+    after = venv._observation()
+    fresh = RehabArmEnv()
+    obs0, _ = fresh.reset(seed=11)
+    np.testing.assert_array_equal(after[1], obs0)  # the reset arm starts like a fresh env
+    np.testing.assert_array_equal(after[[0, 2]], before[[0, 2]])  # the others are untouched
+    assert venv.k.tolist() == [5, 0, 5]
+    # and the reset arm then runs exactly like a fresh single env
+    for _ in range(3):
+        obs, *_ = venv.step(a)
+        single, *_ = fresh.step(a[1])
+    np.testing.assert_array_equal(obs[1], single)
+    venv.close()
