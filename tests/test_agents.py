@@ -60,9 +60,7 @@ def test_sb3_policy_normalises_exactly_as_stable_baselines3_does(trained):
     algo, out, _ = trained
     venv = VecNormalize.load(str(out / "vecnormalize.pkl"), make_vec_env(RehabArmEnv, n_envs=1))
     venv.training = False
-    model = {"sac": __import__("stable_baselines3").SAC, "ppo": __import__("stable_baselines3").PPO}[
-        algo
-    ].load(out / "model.zip", device="cpu")
+    model = {"sac": SAC, "ppo": PPO}[algo].load(out / "model.zip", device="cpu")
     obs = np.random.default_rng(1).normal(scale=0.3, size=(8, OBS_SIZE))
     expected = model.predict(venv.normalize_obs(obs), deterministic=True)[0]
     np.testing.assert_allclose(SB3Policy(out).act(obs), expected, rtol=1e-6, atol=1e-6)
