@@ -368,8 +368,10 @@ def run_sweep(
         return counts
     stream = _local(todo, workers) if backend == "local" else _ray(todo, address, workers)
     bar = tqdm(total=len(todo), desc=f"sweep {spec.name}", unit="run", disable=not progress)
-    previous = signal.getsignal(signal.SIGTERM)
-    signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops as cleanly as Ctrl-C
+    # Ctrl-C and SIGTERM stop cleanly, even where SIGINT was inherited as ignored (background jobs)
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    for sig in previous:
+        signal.signal(sig, signal.default_int_handler)
     try:
         for cfg, rows in stream:
             write_run(out, cfg["run_id"], rows)
@@ -378,7 +380,8 @@ def run_sweep(
             bar.update()
     finally:
         stream.close()
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         bar.close()
     return counts
 
