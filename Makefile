@@ -20,11 +20,12 @@ $(VENV)/.installed: pyproject.toml constraints.txt | $(PY)
 demo: $(VENV)/.installed
 	$(VENV)/bin/rehab reproduce --out results
 
-# Headless rendering (tests render rgb_array through EGL): install Mesa's EGL if missing.
+# Headless rendering: the tests render rgb_array through Mesa's EGL, and open the "human"
+# viewer on a virtual X display (Xvfb); install what is missing (skipped tests otherwise).
 headless-gl:
-	@ldconfig -p | grep -q libEGL_mesa || { command -v apt-get >/dev/null && \
-	  (apt-get update -qq && apt-get install -y -qq libegl1 libegl-mesa0 libgl1-mesa-dri) \
-	  || echo "warning: no Mesa EGL; rendering tests will fail (install libegl-mesa0)"; }
+	@{ ldconfig -p | grep -q libEGL_mesa && command -v xvfb-run >/dev/null; } || { command -v apt-get >/dev/null && \
+	  (apt-get update -qq && apt-get install -y -qq libegl1 libegl-mesa0 libgl1-mesa-dri xvfb xauth >/dev/null) \
+	  || echo "warning: could not install Mesa EGL / Xvfb; rendering tests will fail or skip"; }
 
 test: $(VENV)/.installed headless-gl
 	$(VENV)/bin/ruff check rehab_env controllers agents experiments tests

@@ -6,6 +6,7 @@ import importlib
 import math
 import os
 import sys
+import time
 from typing import Any
 
 import gymnasium as gym
@@ -257,7 +258,11 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self._renderer.close()
             self._renderer = None
         if self._viewer is not None:
-            self._viewer.close()
+            self._viewer.close()  # asynchronous: wait for the viewer thread to let go of GLFW
+            deadline = time.monotonic() + 2.0
+            while self._viewer.is_running() and time.monotonic() < deadline:
+                time.sleep(0.01)
+            time.sleep(0.2)
             self._viewer = None
 
     def true_impedance(self) -> tuple[Array, Array]:

@@ -167,3 +167,36 @@ def test_human_render_without_a_display_refuses_instead_of_crashing(monkeypatch)
     with pytest.raises(RuntimeError, match="needs a display"):
         env.reset(seed=0)
         env.step(np.zeros(2, np.float32))
+
+
+HUMAN_SCRIPT = """
+import numpy as np
+from rehab_env.env import RehabArmEnv
+env = RehabArmEnv(render_mode="human")
+env.reset(seed=0)
+for _ in range(3):
+    env.step(np.zeros(2, np.float32))
+print("viewer running:", env._viewer.is_running())
+env.close()
+"""
+
+
+def test_human_render_opens_mujocos_viewer_on_a_display(tmp_path):
+    import shutil
+    import subprocess
+    import sys
+
+    if shutil.which("xvfb-run") is None:
+        pytest.skip("no xvfb-run: `make test` installs Xvfb where apt-get works")
+    script = tmp_path / "human.py"
+    script.write_text(HUMAN_SCRIPT)
+    env = {**os.environ, "MUJOCO_GL": "glfw"}
+    res = subprocess.run(
+        ["xvfb-run", "-a", "-s", "-screen 0 800x600x24", sys.executable, str(script)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert "viewer running: True" in res.stdout
