@@ -202,6 +202,7 @@ def write_report(results: Path) -> Path:
         "## Robot admittance defaults",
         "",
         markdown_table(stab, digits=3),
+        *_learned_section(results),
     ]
     path = results / "REPORT.md"
     path.write_text("\n".join(lines) + "\n")
@@ -384,3 +385,35 @@ def sweep_markdown(summary: pd.DataFrame) -> str:
     wide = s.pivot(index="policy", columns="participation", values="reward").reset_index()
     wide.columns = ["policy"] + [f"p = {c:g}" for c in wide.columns[1:]]
     return markdown_table(wide)
+
+
+def _learned_section(results: Path) -> list[str]:
+    """Beyond the paper: learned policies on held-out people, and the participation sweep."""
+    lines: list[str] = []
+    if (results / "compare.csv").exists():
+        from experiments.compare import verdict
+
+        summary = pd.read_csv(results / "compare.csv")
+        lines += [
+            "",
+            "## Beyond the paper: learned stiffness on held-out people",
+            "",
+            compare_markdown(summary),
+            "",
+            "![compare](compare.png)",
+            "",
+        ]
+        for group in ("in_distribution", "ood_all"):
+            for name, text in verdict(summary, group).items():
+                lines.append(f"- {group}, filter off: {name} {text}.")
+    sweep = results / "sweeps" / "participation" / "summary.csv"
+    if sweep.exists():
+        lines += [
+            "",
+            "## Sweep: reward against participation",
+            "",
+            sweep_markdown(pd.read_csv(sweep)),
+            "",
+            "![sweep](sweeps/participation/summary.png)",
+        ]
+    return lines
