@@ -20,6 +20,8 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from controllers.config import reject_unknown_keys
+
 FloatArray = NDArray[np.float64]
 PRESETS = ("paper", "robust")
 
@@ -148,10 +150,7 @@ class RLSConfig:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> RLSConfig:
         """Build from a plain dict; unknown keys raise ValueError."""
-        valid = [f.name for f in dataclasses.fields(cls)]
-        for key in data:
-            if key not in valid:
-                raise ValueError(f"unknown RLSConfig key {key!r}; valid keys: {valid}")
+        reject_unknown_keys(cls, data, "RLSConfig")
         return cls(**data)
 
     def to_dict(self) -> dict[str, Any]:

@@ -41,6 +41,16 @@ def reachable_annulus(l1: float, l2: float) -> tuple[float, float]:
     return abs(l1 - l2), l1 + l2
 
 
+def clamp_to_annulus(p: ArrayLike, r_min: float, r_max: float) -> Array:
+    """Scale each point (m), shape (..., 2), radially into r_min <= |p| <= r_max.
+
+    Points already inside are returned unchanged (their scale is exactly r / r = 1).
+    """
+    p = np.asarray(p, dtype=float)
+    r = np.hypot(p[..., 0], p[..., 1])
+    return p * (np.clip(r, r_min, r_max) / np.maximum(r, 1e-12))[..., None]
+
+
 def inverse_kinematics(p: ArrayLike, l1: float, l2: float, elbow: int = 1) -> Array:
     """Joint angles (rad) that put the handle at ``p`` (m), eqs. (3)-(4).
 

@@ -18,6 +18,9 @@ Every policy, analytic or learned, sees the same float32 vector. Units SI.
 
 from __future__ import annotations
 
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
 OBS_FIELDS: dict[str, slice] = {
     "position": slice(0, 2),
     "velocity": slice(2, 4),
@@ -31,3 +34,31 @@ OBS_FIELDS: dict[str, slice] = {
     "estimated_damping": slice(17, 19),
 }
 OBS_SIZE = 19
+
+
+def build_observation(
+    position: ArrayLike,
+    velocity: ArrayLike,
+    desired_position: ArrayLike,
+    desired_velocity: ArrayLike,
+    force: ArrayLike,
+    phase: ArrayLike,
+    robot_stiffness: ArrayLike,
+    estimate: ArrayLike,
+) -> NDArray[np.float32]:
+    """The float32 observation(s), shape (..., OBS_SIZE), from signals of shape (..., 2),
+    ``phase`` of shape (...) and the estimate ``[K, B, ...]`` per axis, shape (..., 2, n)."""
+    position, desired_position = np.asarray(position), np.asarray(desired_position)
+    estimate = np.asarray(estimate)
+    obs = np.empty(position.shape[:-1] + (OBS_SIZE,), dtype=np.float32)
+    obs[..., OBS_FIELDS["position"]] = position
+    obs[..., OBS_FIELDS["velocity"]] = velocity
+    obs[..., OBS_FIELDS["desired_position"]] = desired_position
+    obs[..., OBS_FIELDS["desired_velocity"]] = desired_velocity
+    obs[..., OBS_FIELDS["tracking_error"]] = desired_position - position
+    obs[..., OBS_FIELDS["interaction_force"]] = force
+    obs[..., OBS_FIELDS["phase"]] = np.minimum(np.asarray(phase, dtype=float), 1.0)[..., None]
+    obs[..., OBS_FIELDS["robot_stiffness"]] = robot_stiffness
+    obs[..., OBS_FIELDS["estimated_stiffness"]] = estimate[..., 0]
+    obs[..., OBS_FIELDS["estimated_damping"]] = estimate[..., 1]
+    return obs

@@ -11,11 +11,13 @@ A :class:`Task` chains such segments through waypoints, optionally with holds.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from controllers.config import reject_unknown_keys
 
 Array = NDArray[np.float64]
 
@@ -157,10 +159,7 @@ class Task:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Task:
         """Build a task from plain data; unknown keys raise ``ValueError``."""
-        known = {f.name for f in fields(cls)}
-        unknown = set(data) - known
-        if unknown:
-            raise ValueError(f"unknown task key(s) {sorted(unknown)}; valid keys are {sorted(known)}")
+        reject_unknown_keys(cls, data, "task")
         d = dict(data)
         d["waypoints"] = tuple(tuple(w) for w in d.get("waypoints", ()))
         d["durations"] = tuple(d.get("durations", ()))

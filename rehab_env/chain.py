@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from controllers.admittance import AdmittanceFilter
 from controllers.joint_control import DeflectionCompensator
-from controllers.kinematics import inverse_kinematics, reachable_annulus
+from controllers.kinematics import clamp_to_annulus, inverse_kinematics, reachable_annulus
 from controllers.trajectory import Task
 from rehab_env.plant import Measurement, RehabPlant
 
@@ -69,13 +69,7 @@ class ControlChain:
         """
         x_d = self.task.evaluate(t + self.dt)[0]
         dx = np.zeros(2) if stiffness is None else self.admittance.step(meas.interaction_force, stiffness)
-        self.reference = self._clamp_to_workspace(x_d + dx)
+        self.reference = clamp_to_annulus(x_d + dx, self._r_min, self._r_max)
         q_r = inverse_kinematics(self.reference, *self.plant.link_lengths, elbow=self.elbow)
         self.plant.command_motors(self.compensator(q_r, meas.joint_torque), self.dt)
         return self.reference
-
-    def _clamp_to_workspace(self, x: Array) -> Array:
-        r = float(np.hypot(x[0], x[1]))
-        if self._r_min <= r <= self._r_max:
-            return x
-        return x * (min(max(r, self._r_min), self._r_max) / max(r, 1e-12))

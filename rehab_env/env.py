@@ -16,7 +16,7 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from controllers.identification import ESTIMATORS, HandImpedanceIdentifier
-from controllers.observation import OBS_FIELDS, OBS_SIZE
+from controllers.observation import OBS_SIZE, build_observation
 from controllers.passivity import StiffnessRateLimiter
 from controllers.stiffness import action_to_stiffness
 from controllers.trajectory import Task, get_task
@@ -290,19 +290,17 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         return self.a1 * float(force @ velocity), -float(np.sum((self.a2 * e) ** 2))
 
     def _observation(self) -> NDArray[np.float32]:
-        obs = np.empty(OBS_SIZE, dtype=np.float32)
         x_d, v_d, _ = self.plan
-        obs[OBS_FIELDS["position"]] = self.meas.handle_position
-        obs[OBS_FIELDS["velocity"]] = self.identifier.velocity
-        obs[OBS_FIELDS["desired_position"]] = x_d
-        obs[OBS_FIELDS["desired_velocity"]] = v_d
-        obs[OBS_FIELDS["tracking_error"]] = x_d - self.meas.handle_position
-        obs[OBS_FIELDS["interaction_force"]] = self.meas.interaction_force
-        obs[OBS_FIELDS["phase"]] = min(self.plant.time / self.task.total_time, 1.0)
-        obs[OBS_FIELDS["robot_stiffness"]] = self.robot_stiffness
-        obs[OBS_FIELDS["estimated_stiffness"]] = self.theta[:, 0]
-        obs[OBS_FIELDS["estimated_damping"]] = self.theta[:, 1]
-        return obs
+        return build_observation(
+            self.meas.handle_position,
+            self.identifier.velocity,
+            x_d,
+            v_d,
+            self.meas.interaction_force,
+            self.plant.time / self.task.total_time,
+            self.robot_stiffness,
+            self.theta,
+        )
 
     def _info(self, power: float, error: float) -> dict[str, Any]:
         return {

@@ -37,18 +37,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from controllers.config import reject_unknown_keys
 from controllers.trajectory import Task
 
 Array = NDArray[np.float64]
 
 SCHEDULE_KINDS = ("constant", "step", "ramp", "sinusoid", "random")
-
-
-def _reject_unknown(cls: type, data: dict[str, Any], what: str) -> None:
-    known = {f.name for f in fields(cls)}
-    unknown = set(data) - known
-    if unknown:
-        raise ValueError(f"unknown {what} key(s) {sorted(unknown)}; valid keys are {sorted(known)}")
 
 
 def _check_finite(name: str, value: float, minimum: float | None = None) -> None:
@@ -107,7 +101,7 @@ class Schedule:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Schedule:
-        _reject_unknown(cls, data, "schedule")
+        reject_unknown_keys(cls, data, "schedule")
         return cls(**data)
 
 
@@ -224,9 +218,9 @@ class HumanProfile:
         data = dict(data)
         if "participation" in data:
             base = profile_from_participation(data.pop("participation"))
-            _reject_unknown(cls, data, "human profile")
+            reject_unknown_keys(cls, data, "human profile")
             return replace(base, **data)
-        _reject_unknown(cls, data, "human profile")
+        reject_unknown_keys(cls, data, "human profile")
         return cls(**data)
 
 
@@ -346,7 +340,7 @@ class PersonDistribution:
     def get(cls, spec: str | dict[str, Any]) -> PersonDistribution:
         """A preset name of :data:`DISTRIBUTIONS` or a dict of fields (unknown keys raise)."""
         if isinstance(spec, dict):
-            _reject_unknown(cls, spec, "person distribution")
+            reject_unknown_keys(cls, spec, "person distribution")
             return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in spec.items()})
         if spec not in DISTRIBUTIONS:
             raise ValueError(f"unknown person distribution {spec!r}; presets are {sorted(DISTRIBUTIONS)}")

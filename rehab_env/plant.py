@@ -27,6 +27,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from controllers.config import reject_unknown_keys
 from controllers.kinematics import forward_kinematics, inverse_kinematics
 
 Array = NDArray[np.float64]
@@ -62,9 +63,7 @@ class SensorNoise:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> SensorNoise:
-        known = {f.name for f in fields(cls)}
-        if unknown := set(data) - known:
-            raise ValueError(f"unknown noise key(s) {sorted(unknown)}; valid keys are {sorted(known)}")
+        reject_unknown_keys(cls, data, "noise")
         return cls(**data)
 
 

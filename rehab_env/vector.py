@@ -30,8 +30,8 @@ from mujoco import rollout as mj_rollout
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from controllers.identification import HandImpedanceIdentifier
-from controllers.kinematics import inverse_kinematics
-from controllers.observation import OBS_FIELDS, OBS_SIZE
+from controllers.kinematics import clamp_to_annulus, inverse_kinematics
+from controllers.observation import build_observation
 from controllers.stiffness import action_to_stiffness
 from rehab_env.env import RehabArmEnv
 
@@ -200,9 +200,7 @@ class BatchedRehabArm(VecEnv):
         """The chain for every arm at once: admittance, clamp, IK, compensated motor targets."""
         x_d = self.task.evaluate(self.times + self.dt)[0]
         dx = self.admittance.step(self.meas_force, stiffness)
-        x_r = x_d + dx
-        r = np.hypot(x_r[:, 0], x_r[:, 1])
-        x_r = x_r * (np.clip(r, self._r_min, self._r_max) / np.maximum(r, 1e-12))[:, None]
+        x_r = clamp_to_annulus(x_d + dx, self._r_min, self._r_max)
         q_r = inverse_kinematics(x_r, *self.link_lengths, elbow=self.envs[0].chain.elbow)
         theta = self.compensator(q_r, self.meas_torque)
         for i, e in enumerate(self.envs):
@@ -250,19 +248,17 @@ class BatchedRehabArm(VecEnv):
         return e0.a1 * np.sum(force * vel, axis=1), -np.sum((e0.a2 * err) ** 2, axis=1)
 
     def _observation(self) -> np.ndarray:
-        obs = np.empty((self.num_envs, OBS_SIZE), dtype=np.float32)
         x_d, v_d, _ = self.plan
-        obs[:, OBS_FIELDS["position"]] = self.meas_pos
-        obs[:, OBS_FIELDS["velocity"]] = self.identifier.velocity
-        obs[:, OBS_FIELDS["desired_position"]] = x_d
-        obs[:, OBS_FIELDS["desired_velocity"]] = v_d
-        obs[:, OBS_FIELDS["tracking_error"]] = x_d - self.meas_pos
-        obs[:, OBS_FIELDS["interaction_force"]] = self.meas_force
-        obs[:, OBS_FIELDS["phase"]] = np.minimum(self.times / self.task.total_time, 1.0)[:, None]
-        obs[:, OBS_FIELDS["robot_stiffness"]] = self.stiffness
-        obs[:, OBS_FIELDS["estimated_stiffness"]] = self.theta[:, :, 0]
-        obs[:, OBS_FIELDS["estimated_damping"]] = self.theta[:, :, 1]
-        return obs
+        return build_observation(
+            self.meas_pos,
+            self.identifier.velocity,
+            x_d,
+            v_d,
+            self.meas_force,
+            self.times / self.task.total_time,
+            self.stiffness,
+            self.theta,
+        )
 
     def _info(self, i: int, power: float, error: float) -> dict[str, Any]:
         e = self.envs[i]
