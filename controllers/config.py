@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import fields
 from typing import Any
 
@@ -11,3 +12,11 @@ def reject_unknown_keys(cls: type, data: dict[str, Any], what: str) -> None:
     known = {f.name for f in fields(cls)}
     if unknown := set(data) - known:
         raise ValueError(f"unknown {what} key(s) {sorted(unknown)}; valid keys are {sorted(known)}")
+
+
+def check_number(name: str, value: float, minimum: float | None = None) -> None:
+    """Raise ``ValueError`` naming ``name`` unless ``value`` is a finite number >= ``minimum``."""
+    if not isinstance(value, int | float) or not math.isfinite(value):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    if minimum is not None and value < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value!r}")

@@ -15,6 +15,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from controllers.config import check_number
 from controllers.identification import ESTIMATORS, HandImpedanceIdentifier
 from controllers.observation import OBS_SIZE, build_observation
 from controllers.passivity import StiffnessRateLimiter
@@ -119,20 +120,20 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         width: int = 480,
         height: int = 480,
     ) -> None:
-        _check_number("power_reward_weight", power_reward_weight, minimum=0.0)
-        _check_number("error_cost_weight", error_cost_weight, minimum=0.0)
-        _check_number("k_min", k_min, minimum=0.0)
-        _check_number("k_max", k_max, minimum=0.0)
+        check_number("power_reward_weight", power_reward_weight, minimum=0.0)
+        check_number("error_cost_weight", error_cost_weight, minimum=0.0)
+        check_number("k_min", k_min, minimum=0.0)
+        check_number("k_max", k_max, minimum=0.0)
         if k_max <= k_min:
             raise ValueError(f"k_max ({k_max}) must exceed k_min ({k_min}); both in N/m")
         if passivity_filter and k_min <= 0:
             raise ValueError(
                 f"passivity_filter needs k_min > 0 (the rate bound multiplies K), got k_min={k_min}"
             )
-        _check_number("admittance_mass", admittance_mass, minimum=1e-6)
-        _check_number("admittance_damping", admittance_damping, minimum=0.0)
-        _check_number("control_rate", control_rate, minimum=1e-6)
-        _check_number("action_rate", action_rate, minimum=1e-6)
+        check_number("admittance_mass", admittance_mass, minimum=1e-6)
+        check_number("admittance_damping", admittance_damping, minimum=0.0)
+        check_number("control_rate", control_rate, minimum=1e-6)
+        check_number("action_rate", action_rate, minimum=1e-6)
         if estimator not in ESTIMATORS:
             raise ValueError(f"estimator {estimator!r} is unknown; choose one of {sorted(ESTIMATORS)}")
         for name, px in (("width", width), ("height", height)):
@@ -319,13 +320,6 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             "handle_velocity": self.plant.handle_velocity(),
             "joint_torque": self.plant.joint_torque(),
         }
-
-
-def _check_number(name: str, value: float, minimum: float | None = None) -> None:
-    if not isinstance(value, int | float) or not math.isfinite(value):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
-    if minimum is not None and value < minimum:
-        raise ValueError(f"{name} must be >= {minimum}, got {value!r}")
 
 
 def _profile(human: HumanProfile | dict[str, Any] | None) -> HumanProfile:

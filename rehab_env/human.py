@@ -37,19 +37,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from controllers.config import reject_unknown_keys
+from controllers.config import check_number, reject_unknown_keys
 from controllers.trajectory import Task
 
 Array = NDArray[np.float64]
 
 SCHEDULE_KINDS = ("constant", "step", "ramp", "sinusoid", "random")
-
-
-def _check_finite(name: str, value: float, minimum: float | None = None) -> None:
-    if not isinstance(value, int | float) or not math.isfinite(value):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
-    if minimum is not None and value < minimum:
-        raise ValueError(f"{name} must be >= {minimum}, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -86,7 +79,7 @@ class Schedule:
             raise ValueError(f"schedule kind {self.kind!r} is unknown; use one of {SCHEDULE_KINDS}")
         for f in fields(self):
             if f.name != "kind":
-                _check_finite(f"schedule {f.name}", getattr(self, f.name))
+                check_number(f"schedule {f.name}", getattr(self, f.name))
         if self.kind == "ramp" and self.t_end <= self.t_start:
             raise ValueError(f"ramp needs t_end > t_start, got t_start={self.t_start}, t_end={self.t_end}")
         if self.kind == "random" and (self.period <= 0 or self.high < self.low):
@@ -184,20 +177,20 @@ class HumanProfile:
         if isinstance(self.effort_schedule, dict):
             object.__setattr__(self, "effort_schedule", Schedule.from_dict(self.effort_schedule))
         for axis, k in zip("xy", self.stiffness, strict=True):
-            _check_finite(f"stiffness[{axis}] (N/m)", k, 0.0)
+            check_number(f"stiffness[{axis}] (N/m)", k, 0.0)
         for axis, b in zip("xy", self.damping, strict=True):
-            _check_finite(f"damping[{axis}] (N s/m)", b, 0.0)
+            check_number(f"damping[{axis}] (N s/m)", b, 0.0)
         for o in self.intent_offset:
-            _check_finite("intent_offset (m)", o)
+            check_number("intent_offset (m)", o)
         if isinstance(self.mass, list | tuple | np.ndarray):
             object.__setattr__(self, "mass", _pair(self.mass, "mass"))
             for axis, mm in zip("xy", self.mass, strict=True):
-                _check_finite(f"mass[{axis}] (kg)", mm, 1e-3)
+                check_number(f"mass[{axis}] (kg)", mm, 1e-3)
         else:
-            _check_finite("mass (kg)", self.mass, 1e-3)
-        _check_finite("intent_gain", self.intent_gain)
-        _check_finite("intent_lead (s)", self.intent_lead)
-        _check_finite("effort (N)", self.effort)
+            check_number("mass (kg)", self.mass, 1e-3)
+        check_number("intent_gain", self.intent_gain)
+        check_number("intent_lead (s)", self.intent_lead)
+        check_number("effort (N)", self.effort)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able data; ``from_dict(to_dict())`` round-trips."""
@@ -235,7 +228,7 @@ PARTICIPATION_TABLE: tuple[tuple[float, float, float, float, float], ...] = (
 
 def profile_from_participation(p: float, mass: float = 1.5) -> HumanProfile:
     """A :class:`HumanProfile` for participation ``p`` in [0, 1] (see module docstring)."""
-    _check_finite("participation", p)
+    check_number("participation", p)
     if not 0.0 <= p <= 1.0:
         raise ValueError(f"participation must be in [0, 1], got {p!r}")
     table = np.asarray(PARTICIPATION_TABLE)
