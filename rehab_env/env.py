@@ -15,13 +15,17 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from controllers.admittance import AdmittanceFilter
 from controllers.config import check_number
 from controllers.identification import ESTIMATORS, HandImpedanceIdentifier
+from controllers.joint_control import DeflectionCompensator
+from controllers.kinematics import reachable_annulus
 from controllers.observation import OBS_SIZE, build_observation
 from controllers.passivity import StiffnessRateLimiter
 from controllers.stiffness import action_to_stiffness
 from controllers.trajectory import Task, get_task
-from rehab_env.chain import ControlChain
+from rehab_env.chain import WORKSPACE_MARGIN
+from rehab_env.hotpath import NOISE_PER_STEP, ChainState, CompiledChain, TrueSignals, true_signals
 from rehab_env.human import Human, HumanProfile, HumanState, PersonDistribution, profile_from_participation
 from rehab_env.plant import RehabPlant, SensorNoise
 from rehab_env.simulation import substeps
@@ -159,13 +163,12 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.n_ctrl = substeps(action_rate, self.control_dt)
         self.action_dt = self.n_ctrl * self.control_dt
         self.n_steps = int(round(self.task.total_time / self.action_dt))
-        self.chain = ControlChain(
-            self.plant,
-            self.task,
-            self.control_dt,
-            admittance_mass,
-            admittance_damping,
-            compensation_time_constant,
+        self.elbow = 1
+        # The chain's parts as the numpy reference objects of controllers/ (they validate
+        # their arguments); the compiled hot path reads its parameters from them.
+        self.admittance = AdmittanceFilter(admittance_mass, admittance_damping, self.control_dt)
+        self.compensator = DeflectionCompensator(
+            self.plant.spring_stiffness, self.control_dt, compensation_time_constant
         )
         self.passivity = StiffnessRateLimiter(admittance_mass, admittance_damping, self.control_dt)
         self.passivity_filter = bool(passivity_filter)
@@ -174,6 +177,29 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         )
         self.estimator_name = estimator
         self.identifier = HandImpedanceIdentifier(estimator, self.control_dt, filter_cutoff)
+        r_in, r_out = reachable_annulus(*self.plant.link_lengths)
+        self.compiled = CompiledChain(
+            self.plant,
+            self.control_dt,
+            self.n_ctrl,
+            self.admittance,
+            self.compensator,
+            self.passivity,
+            self.identifier,
+            r_in + WORKSPACE_MARGIN,
+            r_out - WORKSPACE_MARGIN,
+            self.elbow,
+            self.passivity_filter,
+            self.a1,
+            self.a2,
+            self.noise.encoder_std,
+            self.noise.force_std,
+        )
+        self.chain_state = ChainState.zeros(1)  # the single env is a batch of one arm
+        d = self.plant.data
+        self._sensordata, self._ctrl, self._act = (a.reshape(1, -1) for a in (d.sensordata, d.ctrl, d.act))
+        self._plan = np.zeros((0, 4))
+        self._person = np.zeros((1, 0, 6))
         self.render_mode, self.width, self.height = render_mode, int(width), int(height)
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32)
@@ -195,14 +221,16 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             raise ValueError(f"unknown reset option(s) {sorted(options)}; the only option is 'human'")
         self.profile = profile
         self.human = Human(profile, self.task, self.np_random)
-        self.plant.reset(self.task.start, elbow=self.chain.elbow)
+        self.plant.reset(self.task.start, elbow=self.elbow)
         self.plant.set_hand_mass(profile.mass)
-        self.chain.reset()
-        self.robot_stiffness = np.full(2, self.k_max)
-        self.requested_stiffness = self.robot_stiffness.copy()
-        self.passivity.reset(self.robot_stiffness)
+        self._plan = np.zeros((0, 4))
+        self._ensure_tables(self.n_steps * self.n_ctrl + 2)
+        self.compiled.reset_rows(self.chain_state, np.array([0]), self.k_max)
+        noise = self.np_random.standard_normal((1, 1, NOISE_PER_STEP))
+        self.compiled.sense(
+            self.chain_state, self._sensordata, noise, 0, self._plan, advance=False, reset=True
+        )
         self.k = 0
-        self._sense(first=True)
         if self.render_mode == "human":
             self.render()
         return self._observation(), self._info(0.0, 0.0)
@@ -213,25 +241,24 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         action = np.asarray(action, dtype=float)
         if action.shape != (2,) or not np.all(np.isfinite(action)):
             raise ValueError(f"action must be a finite array of shape (2,), got {action!r}")
-        self.requested_stiffness = action_to_stiffness(action, self.k_min, self.k_max)
-        power = error = 0.0
-        for _ in range(self.n_ctrl):
-            adm = self.chain.admittance
-            self.robot_stiffness = self.passivity(
-                self.requested_stiffness, adm.dx, adm.dv, self.passivity_filter
-            )
-            self.chain.step(self.plant.time, self.meas, self.robot_stiffness)
-            self.plant.step(self.n_sub)
-            self._sense()
-            p, e = self._reward_terms()
-            power, error = power + p / self.n_ctrl, error + e / self.n_ctrl
+        st, chain = self.chain_state, self.compiled
+        st.requested[0] = action_to_stiffness(action, self.k_min, self.k_max)
+        st.reward[0] = 0.0
+        self._ensure_tables(int(st.step[0]) + self.n_ctrl + 2)
+        noise = self.np_random.standard_normal((1, self.n_ctrl, NOISE_PER_STEP))
+        model, data, n_sub = self.plant.model, self.plant.data, self.n_sub
+        for j in range(self.n_ctrl):
+            chain.command(st, self._plan, self._person, self._act, self._ctrl)
+            mujoco.mj_step(model, data, nstep=n_sub)
+            chain.sense(st, self._sensordata, noise, j, self._plan)
         self.k += 1
+        power, error = float(st.reward[0, 0]), float(st.reward[0, 1])
         obs = self._observation()
-        terminated = not (np.all(np.isfinite(obs)) and math.isfinite(power + error))
+        terminated = bool(st.bad[0]) or not (np.all(np.isfinite(obs)) and math.isfinite(power + error))
         truncated = self.k >= self.n_steps
         if self.render_mode == "human":
             self.render()
-        return obs, float(power + error), bool(terminated), bool(truncated), self._info(power, error)
+        return obs, power + error, terminated, bool(truncated), self._info(power, error)
 
     def render(self):
         if self.render_mode == "rgb_array":
@@ -268,58 +295,123 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     def true_impedance(self) -> tuple[Array, Array]:
         """Privileged ground truth: the person's K_h (N/m) and B_h (N s/m) now."""
-        return self.state.stiffness.copy(), self.state.damping.copy()
+        person = self._person[0, self.chain_state.step[0]]
+        return person[0:2].copy(), person[2:4].copy()
+
+    @property
+    def time(self) -> float:
+        """Time on the control grid (s): control steps taken times the control period."""
+        return float(self.chain_state.step[0]) * self.control_dt
+
+    @property
+    def robot_stiffness(self) -> Array:
+        """K_r in force (N/m), per axis."""
+        return self.chain_state.stiffness[0].copy()
+
+    @property
+    def theta(self) -> Array:
+        """The estimate [K_h (N/m), B_h (N s/m)] per axis, shape (2, 2)."""
+        return self.chain_state.theta[0].copy()
+
+    @property
+    def plan(self) -> tuple[Array, Array, Array]:
+        """The plan X_d now: position (m), velocity (m/s), acceleration (m/s^2)."""
+        return self.task.evaluate(self.time)
+
+    @property
+    def state(self) -> HumanState:
+        """The person's parameters now."""
+        if self.human is None:
+            raise RuntimeError("call reset() first")
+        return self.human.state(self.time)
 
     # ------------------------------------------------------------------ internals
-    def _sense(self, first: bool = False) -> None:
-        """Apply the person's parameters for now, read the sensors, update the estimator."""
-        t = self.plant.time
-        self.state: HumanState = self.human.state(t)  # type: ignore[union-attr]
-        self.plant.set_human(self.state.stiffness, self.state.damping, self.state.intent, self.state.effort)
-        self.meas = self.plant.measure(self.np_random, self.noise)
-        self.plan = self.task.evaluate(t)
-        if first:
-            self.identifier.reset(self.plan[0], self.meas.handle_position, self.meas.interaction_force)
-        self.theta = self.identifier.update(
-            self.plan[0], self.meas.handle_position, self.meas.interaction_force
-        )
-
-    def _reward_terms(self) -> tuple[float, float]:
-        """Eq. 8 from the true signals: a1 F.V and -||a2 e||^2."""
-        force, velocity = self.plant.interaction_force(), self.plant.handle_velocity()
-        e = self.plan[0] - self.plant.handle_position()
-        return self.a1 * float(force @ velocity), -float(np.sum((self.a2 * e) ** 2))
+    def _ensure_tables(self, rows: int) -> None:
+        """Plan and person on the control grid t_m = m dt for m < ``rows`` (at least)."""
+        if self._plan.shape[0] >= rows:
+            return
+        rows = max(rows, 2 * self._plan.shape[0])
+        self._plan, person = episode_tables(self.task, self.human, rows, self.control_dt)  # type: ignore[arg-type]
+        self._person = person[None]
 
     def _observation(self) -> NDArray[np.float32]:
-        x_d, v_d, _ = self.plan
-        return build_observation(
-            self.meas.handle_position,
-            self.identifier.velocity,
-            x_d,
-            v_d,
-            self.meas.interaction_force,
-            self.plant.time / self.task.total_time,
-            self.robot_stiffness,
-            self.theta,
-        )
+        return chain_observation(self.chain_state, self._plan, self.control_dt, self.task.total_time)[0]
 
     def _info(self, power: float, error: float) -> dict[str, Any]:
-        return {
-            "time": self.plant.time,
-            "reward_power": power,
-            "reward_error": error,
-            "human_stiffness": self.state.stiffness.copy(),
-            "human_damping": self.state.damping.copy(),
-            "estimated_stiffness": self.theta[:, 0].copy(),
-            "estimated_damping": self.theta[:, 1].copy(),
-            "robot_stiffness": self.robot_stiffness.copy(),
-            "requested_stiffness": self.requested_stiffness.copy(),
-            "energy_margin": float(self.passivity.tank),
-            "tracking_error": self.plan[0] - self.plant.handle_position(),
-            "interaction_force": self.plant.interaction_force(),
-            "handle_velocity": self.plant.handle_velocity(),
-            "joint_torque": self.plant.joint_torque(),
+        signals = true_signals(self._sensordata, self.compiled.layout, self.plant.spring_stiffness)
+        return chain_infos(
+            self.chain_state,
+            self._plan,
+            self._person,
+            signals,
+            self.control_dt,
+            np.array([power]),
+            np.array([error]),
+        )[0]
+
+
+def chain_observation(st: ChainState, plan: Array, dt: float, total_time: float) -> NDArray[np.float32]:
+    """Observations (N, 19) of N arms from their chain state and the plan table."""
+    m = st.step
+    return build_observation(
+        st.measured[:, 0],
+        st.velocity,
+        plan[m, 0:2],
+        plan[m, 2:4],
+        st.measured[:, 1],
+        m * dt / total_time,
+        st.stiffness,
+        st.theta,
+    )
+
+
+def chain_infos(
+    st: ChainState,
+    plan: Array,
+    person: Array,
+    signals: TrueSignals,
+    dt: float,
+    power: Array,
+    error: Array,
+) -> list[dict[str, Any]]:
+    """The ``info`` dicts of N arms (person tables ``person``, (N, M, 6); ``power`` and
+    ``error`` (N,)). Every array is fresh: rows are views of per-call copies."""
+    m, rows = st.step, np.arange(len(st.step))
+    here = person[rows, m]  # (N, 6)
+    fields_ = {
+        "human_stiffness": here[:, 0:2],
+        "human_damping": here[:, 2:4],
+        "estimated_stiffness": st.theta[:, :, 0].copy(),
+        "estimated_damping": st.theta[:, :, 1].copy(),
+        "robot_stiffness": st.stiffness.copy(),
+        "requested_stiffness": st.requested.copy(),
+        "tracking_error": plan[m, 0:2] - signals.position,
+        "interaction_force": signals.force,
+        "handle_velocity": signals.velocity,
+        "joint_torque": signals.joint_torque,
+    }
+    times, tank = (m * dt).tolist(), st.tank.tolist()
+    power_, error_ = np.asarray(power, dtype=float).tolist(), np.asarray(error, dtype=float).tolist()
+    return [
+        {
+            "time": times[i],
+            "reward_power": power_[i],
+            "reward_error": error_[i],
+            **{key: value[i] for key, value in fields_.items()},
+            "energy_margin": tank[i],
         }
+        for i in rows
+    ]
+
+
+def episode_tables(task: Task, human: Human, rows: int, dt: float) -> tuple[Array, Array]:
+    """The plan (rows, 4: x_d, y_d, vx_d, vy_d) and the person (rows, 6: K_h x, y; B_h x, y;
+    K_h x_h + f_effort x, y) on the control grid t_m = m ``dt``, vectorised."""
+    t = np.arange(rows) * dt
+    x_d, v_d, _ = task.evaluate(t)
+    hs = human.trajectory(t)
+    person = np.concatenate([hs.stiffness, hs.damping, hs.stiffness * hs.intent + hs.effort], axis=1)
+    return np.ascontiguousarray(np.concatenate([x_d, v_d], axis=1)), np.ascontiguousarray(person)
 
 
 def _profile(human: HumanProfile | dict[str, Any] | None) -> HumanProfile:

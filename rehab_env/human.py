@@ -35,7 +35,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from controllers.config import check_number, reject_unknown_keys
 from controllers.trajectory import Task
@@ -118,6 +118,21 @@ class RealizedSchedule:
             return s.value + s.amplitude * math.sin(s.frequency * t + s.phase)
         idx = min(max(int(t // s.period), 0), len(self.draws) - 1)
         return float(self.draws[idx])
+
+    def values(self, t: ArrayLike) -> Array:
+        """The factor at every time of ``t`` (s) at once, same shape as ``t``."""
+        s, t = self.schedule, np.asarray(t, dtype=float)
+        if s.kind == "constant":
+            return np.full(t.shape, s.value)
+        if s.kind == "step":
+            return np.where(t >= s.t_start, s.end_value, s.value)
+        if s.kind == "ramp":
+            w = np.clip((t - s.t_start) / (s.t_end - s.t_start), 0.0, 1.0)
+            return s.value + w * (s.end_value - s.value)
+        if s.kind == "sinusoid":
+            return s.value + s.amplitude * np.sin(s.frequency * t + s.phase)
+        idx = np.clip(np.floor_divide(t, s.period), 0, len(self.draws) - 1).astype(int)
+        return self.draws[idx]
 
 
 def _pair(value: Any, name: str) -> tuple[float, float]:
@@ -266,6 +281,17 @@ class Human:
         planned = self.task.evaluate(t + p.intent_lead)[0]
         intent = self.task.start + p.intent_gain * (planned - self.task.start) + p.intent_offset
         effort = p.effort * self._e(t) * self._direction
+        return HumanState(np.maximum(k, 0.0), np.maximum(b, 0.0), intent, effort)
+
+    def trajectory(self, times: ArrayLike) -> HumanState:
+        """:meth:`state` at every time of ``times`` (s, shape (n,)) at once: fields of
+        shape (n, 2). The environment evaluates a whole episode this way at reset."""
+        p, t = self.profile, np.asarray(times, dtype=float)
+        k = np.stack([p.stiffness[i] * self._k[i].values(t) for i in range(2)], axis=-1)
+        b = np.stack([p.damping[i] * self._b[i].values(t) for i in range(2)], axis=-1)
+        planned = self.task.evaluate(t + p.intent_lead)[0]
+        intent = self.task.start + p.intent_gain * (planned - self.task.start) + np.asarray(p.intent_offset)
+        effort = p.effort * self._e.values(t)[:, None] * self._direction
         return HumanState(np.maximum(k, 0.0), np.maximum(b, 0.0), intent, effort)
 
 

@@ -116,7 +116,9 @@ class RehabPlant:
         self._dof_hand = np.array([m.jnt_dofadr[jid["hand_x"]], m.jnt_dofadr[jid["hand_y"]]])
         self._jnt_hand = np.array([jid["hand_x"], jid["hand_y"]])
         self._act_servo = np.array([m.actuator("servo_1").id, m.actuator("servo_2").id])
-        self._act_effort = np.array([m.actuator("effort_x").id, m.actuator("effort_y").id])
+        self._act_hand_stiffness = np.array([m.actuator(f"hand_stiffness_{a}").id for a in "xy"])
+        self._act_hand_damping = np.array([m.actuator(f"hand_damping_{a}").id for a in "xy"])
+        self._act_hand_force = np.array([m.actuator(f"hand_force_{a}").id for a in "xy"])
         self._act_state = np.array([m.actuator_actadr[i] for i in self._act_servo])
         self._hand_body = m.body("hand").id
         self._handle_site = m.site("handle").id
@@ -152,7 +154,6 @@ class RehabPlant:
         self.data.qpos[self._qpos_motor] = q
         self.data.act[self._act_state] = q
         self.data.qpos[self._qpos_hand] = forward_kinematics(q, *self.link_lengths)
-        self.model.qpos_spring[self._qpos_hand] = self.data.qpos[self._qpos_hand]
         mujoco.mj_forward(self.model, self.data)
 
     # ------------------------------------------------------------------ commands
@@ -164,7 +165,10 @@ class RehabPlant:
         effort: ArrayLike = (0.0, 0.0),
     ) -> None:
         """Set the person's K_h (N/m), B_h (N s/m), intended position x_h (m) and
-        active effort force (N), per axis. Takes effect at the next step."""
+        active effort force (N), per axis. Takes effect at the next step.
+
+        They are the controls of the hand actuators (see the MJCF): ``K_h``, ``B_h`` and
+        ``K_h x_h + f_effort``, so the hand feels ``K_h (x_h - x) - B_h x' + f_effort``."""
         k, b = np.asarray(stiffness, dtype=float), np.asarray(damping, dtype=float)
         x_h, f = np.asarray(intent, dtype=float), np.asarray(effort, dtype=float)
         for name, v in (("stiffness", k), ("damping", b), ("intent", x_h), ("effort", f)):
@@ -172,10 +176,9 @@ class RehabPlant:
                 raise ValueError(f"human {name} must be a finite (x, y) pair, got {v!r}")
         if np.any(k < 0) or np.any(b < 0):
             raise ValueError(f"human stiffness and damping must be >= 0, got K={k}, B={b}")
-        self.model.jnt_stiffness[self._jnt_hand] = k
-        self.model.dof_damping[self._dof_hand] = b
-        self.model.qpos_spring[self._qpos_hand] = x_h
-        self.data.ctrl[self._act_effort] = f
+        self.data.ctrl[self._act_hand_stiffness] = k
+        self.data.ctrl[self._act_hand_damping] = b
+        self.data.ctrl[self._act_hand_force] = k * x_h + f
 
     def set_hand_mass(self, mass: float | ArrayLike) -> None:
         """Set M_h (kg), scalar or per axis (x, y).
@@ -277,9 +280,9 @@ class RehabPlant:
         rot = self.data.site_xmat[self._handle_site].reshape(3, 3)
         return -(rot @ self._s("ft_force"))[:2]
 
-    def human_passive_force(self) -> Array:
-        """K_h (x_h - x) - B_h x' of the hand joints (N): the person's spring-damper."""
-        return self.data.qfrc_passive[self._dof_hand].copy()
+    def human_force(self) -> Array:
+        """K_h (x_h - x) - B_h x' + f_effort on the hand (N): the person's own force."""
+        return self.data.qfrc_actuator[self._dof_hand].copy()
 
     # ------------------------------------------------------------------ sensors
     def measure(self, rng: np.random.Generator, noise: SensorNoise) -> Measurement:

@@ -1,19 +1,27 @@
-"""N arms at once: a stable-baselines3 ``VecEnv`` with the control chain vectorised in numpy.
+"""N arms at once: a stable-baselines3 ``VecEnv`` on the compiled chain and batched physics.
 
 :class:`BatchedRehabArm` steps ``n_envs`` copies of :class:`~rehab_env.env.RehabArmEnv`'s
-task. The control chain (admittance filter, workspace clamp, inverse kinematics,
-deflection compensation, passivity filter, identification, reward, observation) runs
-once per control step on arrays of shape (n_envs, 2). Only what is per arm by nature
-stays a loop: the person's state, the writes of their parameters into each arm's MjModel,
-the sensor noise (each arm's own seeded generator, drawn in the single env's order) and the
-motor commands. Physics:
+task. The control chain runs as one compiled call per control step for a whole group of
+arms (:mod:`rehab_env.hotpath`, the code the single environment runs as a batch of one),
+and the physics is stepped for the group at once:
 
-    physics="loop"     one ``mj_step(nstep)`` per arm, in this thread: every number equals
-                       the single environment's for the same seeds (a test)
-    physics="rollout"  ``mujoco.rollout`` over all arms on ``threads`` native threads (the
-                       Python bindings' ``mj_step`` holds the GIL, rollout does not); the
-                       constraint solver's warm start is not carried between control
-                       steps, so results differ from the single env at the 1e-6 level
+    physics="rollout"  the arms are split into ``threads`` groups; each group runs the
+                       whole action period (every control step: chain, then
+                       ``mujoco.rollout`` of its arms) on its own thread. The compiled
+                       chain and rollout both release the GIL, and the threads meet once
+                       per action instead of once per control step (a thread pool's
+                       wake-up costs ~0.3 ms, a fifth of a control step of 64 arms)
+    physics="loop"     one ``mj_step(nstep)`` per arm, in this thread (the reference)
+
+Both give every number of N single environments with the same seeds, bit for bit (a
+test): the MJCF disables the solver's warm start, so the physics state is exactly
+``mjSTATE_FULLPHYSICS`` and rollout's restart from it each control step changes nothing.
+
+Per arm, and only at reset: the person (each arm's own seeded generator), the plan and
+person tables, the hand mass (each arm keeps its own ``MjModel``). Per agent step, each
+arm draws its sensor noise from its own generator in the single env's order. The arms'
+:class:`RehabArmEnv` objects in ``envs`` serve resets, random streams and rendering; with
+rollout physics their plants are brought up to date by :meth:`BatchedRehabArm.sync_plants`.
 
 Episodes are all the same length, so arms finish together; an arm that ends early is
 reset on its own (SB3's auto-reset, ``terminal_observation`` in its info).
@@ -21,7 +29,8 @@ reset on its own (SB3's auto-reset, ``terminal_observation`` in its info).
 
 from __future__ import annotations
 
-import copy
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, fields
 from typing import Any
 
 import mujoco
@@ -29,13 +38,32 @@ import numpy as np
 from mujoco import rollout as mj_rollout
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from controllers.identification import HandImpedanceIdentifier
-from controllers.kinematics import clamp_to_annulus, inverse_kinematics
-from controllers.observation import build_observation
 from controllers.stiffness import action_to_stiffness
-from rehab_env.env import RehabArmEnv
+from rehab_env.env import RehabArmEnv, chain_infos, chain_observation
+from rehab_env.hotpath import NOISE_PER_STEP, ChainState, true_signals
 
 STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+@dataclass
+class _Group:
+    """Arms ``lo:hi`` and the views of the batch's arrays they own (for one thread)."""
+
+    lo: int
+    hi: int
+    state: ChainState
+    person: np.ndarray
+    noise: np.ndarray
+    ctrl: np.ndarray
+    act: np.ndarray
+    sens: np.ndarray
+    phys: np.ndarray
+    models: list
+    rollout: Any = None
+    data: list | None = None
+    control: np.ndarray | None = None
+    state_out: np.ndarray | None = None
+    sens_out: np.ndarray | None = None
 
 
 class BatchedRehabArm(VecEnv):
@@ -43,40 +71,79 @@ class BatchedRehabArm(VecEnv):
 
     Args:
         n_envs: number of arms.
-        physics: ``"loop"`` (exact, one thread) or ``"rollout"`` (native threads).
-        threads: native threads for ``physics="rollout"``.
+        physics: ``"rollout"`` (``threads`` groups of arms in parallel) or ``"loop"``
+            (one thread, one ``mj_step`` per arm).
+        threads: threads for ``physics="rollout"`` (at most ``n_envs``).
         **env_kwargs: arguments of :class:`~rehab_env.env.RehabArmEnv`, the same for every arm.
     """
 
-    def __init__(self, n_envs: int = 64, physics: str = "loop", threads: int = 2, **env_kwargs: Any) -> None:
+    def __init__(
+        self, n_envs: int = 64, physics: str = "rollout", threads: int = 2, **env_kwargs: Any
+    ) -> None:
         if physics not in ("loop", "rollout"):
             raise ValueError(f"physics must be 'loop' or 'rollout', got {physics!r}")
         if int(n_envs) != n_envs or n_envs < 1:
             raise ValueError(f"n_envs must be a positive integer, got {n_envs!r}")
+        if int(threads) != threads or threads < 1:
+            raise ValueError(f"threads must be a positive integer, got {threads!r}")
         self.envs = [RehabArmEnv(**env_kwargs) for _ in range(n_envs)]
         e = self.envs[0]
         super().__init__(n_envs, e.observation_space, e.action_space)
-        self.physics, self.threads = physics, int(threads)
-        self.task, self.dt, self.n_sub, self.n_ctrl = e.task, e.control_dt, e.n_sub, e.n_ctrl
-        self.link_lengths = e.plant.link_lengths
-        self.admittance = copy.deepcopy(e.chain.admittance)
-        self.admittance.batch_shape = (n_envs,)
-        self.compensator = copy.deepcopy(e.chain.compensator)
-        self.limiter = copy.deepcopy(e.passivity)
-        spec = e.identifier
-        self.identifier = HandImpedanceIdentifier(
-            e.estimator_name, self.dt, spec.error_filter.cutoff_hz, batch_shape=(n_envs,)
+        self.physics = physics
+        self.threads = 1 if physics == "loop" else min(int(threads), n_envs)
+        self.chain = e.compiled  # the same parameters for every arm
+        self.dt, self.n_sub, self.n_ctrl, self.n_steps = e.control_dt, e.n_sub, e.n_ctrl, e.n_steps
+        model = e.plant.model
+        rows = self.n_steps * self.n_ctrl + 2  # the tables' length, as the single env's reset makes them
+        self.state = ChainState.zeros(n_envs)
+        self.k = np.zeros(n_envs, dtype=int)
+        self.ctrl = np.zeros((n_envs, model.nu))
+        self._plan = np.zeros((rows, 4))
+        self._person = np.zeros((n_envs, rows, 6))
+        self._noise = np.zeros((n_envs, self.n_ctrl, NOISE_PER_STEP))
+        nstate = mujoco.mj_stateSize(model, STATE)
+        act0 = mujoco.mj_stateSize(
+            model, mujoco.mjtState.mjSTATE_TIME | mujoco.mjtState.mjSTATE_QPOS | mujoco.mjtState.mjSTATE_QVEL
         )
-        self._r_min, self._r_max = e.chain._r_min, e.chain._r_max
+        self._phys = np.zeros((n_envs, nstate))  # physics state of every arm
+        if physics == "rollout":
+            self._sens_out = np.zeros((n_envs, self.n_sub, model.nsensordata))
+            self._act = self._phys[:, act0 : act0 + model.na]  # views: what the chain reads
+            self._sens = self._sens_out[:, -1]
+        else:
+            self._act = np.zeros((n_envs, model.na))
+            self._sens = np.zeros((n_envs, model.nsensordata))
+        bounds = np.linspace(0, n_envs, self.threads + 1).round().astype(int)
+        self._groups = [self._group(lo, hi) for lo, hi in zip(bounds[:-1], bounds[1:], strict=True)]
+        self._pool = ThreadPoolExecutor(self.threads - 1) if self.threads > 1 else None
         self._seeds: list[int | None] = [None] * n_envs
         self._options_list: list[dict | None] = [None] * n_envs
         self._actions = np.zeros((n_envs, 2))
-        self._rollout: mj_rollout.Rollout | None = None
-        self._thread_data: list[mujoco.MjData] = []
-        if physics == "rollout":
-            self._rollout = mj_rollout.Rollout(nthread=self.threads)
-            self._thread_data = [mujoco.MjData(e.plant.model) for _ in range(self.threads)]
+        self._plants_synced = True
         self.reset_infos = [{} for _ in range(n_envs)]
+
+    def _group(self, lo: int, hi: int) -> _Group:
+        view = ChainState(**{f.name: getattr(self.state, f.name)[lo:hi] for f in fields(ChainState)})
+        g = _Group(
+            lo,
+            hi,
+            view,
+            self._person[lo:hi],
+            self._noise[lo:hi],
+            self.ctrl[lo:hi],
+            self._act[lo:hi],
+            self._sens[lo:hi],
+            self._phys[lo:hi],
+            [e.plant.model for e in self.envs[lo:hi]],
+        )
+        if self.physics == "rollout":
+            model = self.envs[0].plant.model
+            g.rollout = mj_rollout.Rollout(nthread=0)  # runs on the calling thread, GIL released
+            g.data = [mujoco.MjData(model)]
+            g.control = np.zeros((hi - lo, self.n_sub, model.nu))
+            g.state_out = np.zeros((hi - lo, self.n_sub, self._phys.shape[1]))
+            g.sens_out = self._sens_out[lo:hi]
+        return g
 
     # ------------------------------------------------------------------ VecEnv API
     def seed(self, seed: int | None = None) -> list[int | None]:
@@ -92,28 +159,35 @@ class BatchedRehabArm(VecEnv):
         return self._observation()
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions, dtype=float).reshape(self.num_envs, 2)
+        actions = np.asarray(actions, dtype=float).reshape(self.num_envs, 2)
+        if not np.all(np.isfinite(actions)):
+            raise ValueError(f"actions must be finite, got {actions!r}")
+        self._actions = actions
 
     def step_wait(self):
-        requested = action_to_stiffness(self._actions, self.envs[0].k_min, self.envs[0].k_max)
-        power, error = np.zeros(self.num_envs), np.zeros(self.num_envs)
-        for _ in range(self.n_ctrl):
-            self.stiffness = self.limiter(
-                requested, self.admittance.dx, self.admittance.dv, self.envs[0].passivity_filter
-            )
-            self._command(self.stiffness)
-            self._physics()
-            self._sense()
-            p, err = self._reward_terms()
-            power, error = power + p / self.n_ctrl, error + err / self.n_ctrl
-        self.requested = requested
+        st, e0 = self.state, self.envs[0]
+        st.requested[:] = action_to_stiffness(self._actions, e0.k_min, e0.k_max)
+        st.reward[:] = 0.0
+        for i, e in enumerate(self.envs):  # each arm's own stream, in the single env's order
+            e.np_random.standard_normal(out=self._noise[i])
+        if self._pool is None:
+            for g in self._groups:
+                self._run_group(g)
+        else:
+            futures = [self._pool.submit(self._run_group, g) for g in self._groups[1:]]
+            self._run_group(self._groups[0])
+            for f in futures:
+                f.result()
         self.k += 1
+        self._plants_synced = self.physics == "loop"
         obs = self._observation()
+        power, error = st.reward[:, 0].copy(), st.reward[:, 1].copy()
         rewards = (power + error).astype(np.float32)
-        terminated = ~np.all(np.isfinite(obs), axis=1) | ~np.isfinite(power + error)
-        truncated = self.k >= self.envs[0].n_steps
+        terminated = (st.bad != 0) | ~np.all(np.isfinite(obs), axis=1) | ~np.isfinite(power + error)
+        truncated = self.k >= self.n_steps
         dones = terminated | truncated
-        infos = [self._info(i, power[i], error[i]) for i in range(self.num_envs)]
+        signals = true_signals(self._sens, self.chain.layout, e0.plant.spring_stiffness)
+        infos = chain_infos(st, self._plan, self._person, signals, self.dt, power, error)
         if np.any(dones):
             done = np.flatnonzero(dones)
             for i in done:
@@ -124,13 +198,19 @@ class BatchedRehabArm(VecEnv):
         return obs, rewards, dones, infos
 
     def close(self) -> None:
-        if self._rollout is not None:
-            self._rollout.close()
-            self._rollout = None
+        self.sync_plants()
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
+        for g in self._groups:
+            if g.rollout is not None:
+                g.rollout.close()
+                g.rollout = None
         for e in self.envs:
             e.close()
 
     def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        self.sync_plants()
         return [getattr(self.envs[i], attr_name) for i in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
@@ -138,6 +218,7 @@ class BatchedRehabArm(VecEnv):
             setattr(self.envs[i], attr_name, value)
 
     def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
+        self.sync_plants()
         return [
             getattr(self.envs[i], method_name)(*method_args, **method_kwargs)
             for i in self._get_indices(indices)
@@ -147,130 +228,72 @@ class BatchedRehabArm(VecEnv):
         return [False for _ in self._get_indices(indices)]
 
     def get_images(self):
+        self.sync_plants()
         return [e.render() for e in self.envs]
 
-    # ------------------------------------------------------------------ internals
-    def _reset_rows(self, rows: np.ndarray) -> None:
-        """Reset the arms ``rows`` (per-arm env reset, then their rows of the batched state)."""
-        for i in rows:
-            self.envs[i].reset(seed=self._seeds[i], options=self._options_list[i])
-        if not hasattr(self, "k"):
-            self.k = np.zeros(self.num_envs, dtype=int)
-            self.admittance.reset()
-            self.compensator.reset(np.zeros((self.num_envs, 2)))
-            self.limiter.reset(np.full((self.num_envs, 2), self.envs[0].k_max))
-            self.stiffness = self.limiter.stiffness.copy()
-            self.requested = self.stiffness.copy()
-            self._gather()
-            self.identifier.reset(self.plan[0], self.meas_pos, self.meas_force)
-        self.k[rows] = 0
-        self.admittance.dx[rows] = 0.0
-        self.admittance.dv[rows] = 0.0
-        self.compensator.torque[rows] = 0.0
-        self.limiter.stiffness[rows] = self.envs[0].k_max
-        self.limiter.tank[rows] = self.limiter.tank_initial
-        self.stiffness[rows] = self.envs[0].k_max
-        self.requested[rows] = self.envs[0].k_max
-        self._gather()
-        self._reset_identifier_rows(rows)
-
-    def _reset_identifier_rows(self, rows: np.ndarray) -> None:
-        """Rows of the identifier as a fresh one after its reset and first update."""
-        fresh = HandImpedanceIdentifier(
-            self.envs[0].estimator_name,
-            self.dt,
-            self.identifier.error_filter.cutoff_hz,
-            batch_shape=(len(rows),),
-        )
-        args = (self.plan[0][rows], self.meas_pos[rows], self.meas_force[rows])
-        fresh.reset(*args)
-        fresh.update(*args)
-        for name in ("error_filter", "ref_filter", "force_filter"):
-            mine, theirs = getattr(self.identifier, name), getattr(fresh, name)
-            if mine.z is None:
-                mine.reset(np.zeros((self.num_envs, 2)))
-            mine.z[rows], mine.u_prev[rows] = theirs.z, theirs.u_prev
-        for name in ("theta", "P", "A", "b"):
-            if hasattr(fresh.estimator, name):
-                getattr(self.identifier.estimator, name)[rows] = getattr(fresh.estimator, name)
-        self.identifier.velocity[rows] = fresh.velocity
-        self.theta = np.asarray(self.identifier.theta)
-
-    def _command(self, stiffness: np.ndarray) -> None:
-        """The chain for every arm at once: admittance, clamp, IK, compensated motor targets."""
-        x_d = self.task.evaluate(self.times + self.dt)[0]
-        dx = self.admittance.step(self.meas_force, stiffness)
-        x_r = clamp_to_annulus(x_d + dx, self._r_min, self._r_max)
-        q_r = inverse_kinematics(x_r, *self.link_lengths, elbow=self.envs[0].chain.elbow)
-        theta = self.compensator(q_r, self.meas_torque)
-        for i, e in enumerate(self.envs):
-            e.plant.command_motors(theta[i], self.dt)
-
-    def _physics(self) -> None:
-        if self.physics == "loop":
-            for e in self.envs:
-                e.plant.step(self.n_sub)
+    def sync_plants(self) -> None:
+        """Bring each arm's ``envs[i].plant`` up to the batch. Rollout physics steps copies
+        of the arms' states, so their MjData lag until this runs; :meth:`get_images`,
+        :meth:`get_attr`, :meth:`env_method` and :meth:`close` call it first."""
+        if self._plants_synced:
             return
-        models = [e.plant.model for e in self.envs]
-        state0 = np.stack([e.plant.get_state() for e in self.envs])
-        ctrl = np.stack(
-            [np.broadcast_to(e.plant.data.ctrl, (self.n_sub, len(e.plant.data.ctrl))) for e in self.envs]
-        )
-        state, sensordata = self._rollout.rollout(models, self._thread_data, state0, ctrl, nstep=self.n_sub)
         for i, e in enumerate(self.envs):
-            mujoco.mj_setState(e.plant.model, e.plant.data, state[i, -1], STATE)
-            mujoco.mj_kinematics(e.plant.model, e.plant.data)  # site frames for the F/T rotation
-            e.plant.data.sensordata[:] = sensordata[i, -1]
+            m, d = e.plant.model, e.plant.data
+            mujoco.mj_setState(m, d, self._phys[i], STATE)
+            d.ctrl[:] = self.ctrl[i]
+            mujoco.mj_kinematics(m, d)  # frames for rendering
+            d.sensordata[:] = self._sens[i]  # the sensors as mj_step left them
+        self._plants_synced = True
 
-    def _sense(self) -> None:
-        """Per arm: the person's state and noisy sensors (each arm's own generator); then
-        the batched identification."""
-        for e in self.envs:
-            t = e.plant.time
-            e.state = e.human.state(t)
-            e.plant.set_human(e.state.stiffness, e.state.damping, e.state.intent, e.state.effort)
-            e.meas = e.plant.measure(e.np_random, e.noise)
-        self._gather()
-        self.theta = self.identifier.update(self.plan[0], self.meas_pos, self.meas_force)
+    # ------------------------------------------------------------------ internals
+    def _run_group(self, g: _Group) -> None:
+        """One action period of the arms of ``g``: every control step, the compiled chain
+        and then ``n_sub`` physics steps."""
+        chain, plan = self.chain, self._plan
+        for j in range(self.n_ctrl):
+            chain.command(g.state, plan, g.person, g.act, g.ctrl)
+            if self.physics == "loop":
+                for i, e in enumerate(self.envs[g.lo : g.hi]):
+                    d = e.plant.data
+                    d.ctrl[:] = g.ctrl[i]
+                    mujoco.mj_step(e.plant.model, d, nstep=self.n_sub)
+                    g.sens[i] = d.sensordata
+                    g.act[i] = d.act
+            else:
+                g.control[:] = g.ctrl[:, None, :]
+                g.rollout.rollout(
+                    g.models,
+                    g.data,
+                    g.phys,
+                    g.control,
+                    nstep=self.n_sub,
+                    state=g.state_out,
+                    sensordata=g.sens_out,
+                    skip_checks=True,
+                    chunk_size=g.hi - g.lo,
+                )
+                g.phys[:] = g.state_out[:, -1]
+            chain.sense(g.state, g.sens, g.noise, j, plan)
 
-    def _gather(self) -> None:
-        self.times = np.array([e.plant.time for e in self.envs])
-        self.meas_pos = np.stack([e.meas.handle_position for e in self.envs])
-        self.meas_force = np.stack([e.meas.interaction_force for e in self.envs])
-        self.meas_torque = np.stack([e.meas.joint_torque for e in self.envs])
-        self.plan = self.task.evaluate(self.times)
-
-    def _reward_terms(self) -> tuple[np.ndarray, np.ndarray]:
-        e0 = self.envs[0]
-        force = np.stack([e.plant.interaction_force() for e in self.envs])
-        vel = np.stack([e.plant.handle_velocity() for e in self.envs])
-        err = self.plan[0] - np.stack([e.plant.handle_position() for e in self.envs])
-        return e0.a1 * np.sum(force * vel, axis=1), -np.sum((e0.a2 * err) ** 2, axis=1)
+    def _reset_rows(self, rows: np.ndarray) -> None:
+        """Reset the arms ``rows``: each through its own env (person, tables, first sample),
+        then copied into the batch."""
+        for i in rows:
+            e = self.envs[i]
+            e.reset(seed=self._seeds[i], options=self._options_list[i])
+            if e._plan.shape != self._plan.shape:
+                raise RuntimeError(
+                    f"arm {i}'s tables have {e._plan.shape[0]} rows, not {self._plan.shape[0]}"
+                )
+            self._plan[:] = e._plan
+            self._person[i] = e._person[0]
+            self.state.copy_row(i, e.chain_state)
+            mujoco.mj_getState(e.plant.model, e.plant.data, self._phys[i], STATE)
+            self._sens[i] = e.plant.data.sensordata
+            self._act[i] = e.plant.data.act
+            self.k[i] = 0
+        if len(rows) == self.num_envs:
+            self._plants_synced = True  # every plant was just reset; a partial reset leaves the others
 
     def _observation(self) -> np.ndarray:
-        x_d, v_d, _ = self.plan
-        return build_observation(
-            self.meas_pos,
-            self.identifier.velocity,
-            x_d,
-            v_d,
-            self.meas_force,
-            self.times / self.task.total_time,
-            self.stiffness,
-            self.theta,
-        )
-
-    def _info(self, i: int, power: float, error: float) -> dict[str, Any]:
-        e = self.envs[i]
-        return {
-            "time": self.times[i],
-            "reward_power": float(power),
-            "reward_error": float(error),
-            "human_stiffness": e.state.stiffness.copy(),
-            "human_damping": e.state.damping.copy(),
-            "estimated_stiffness": self.theta[i, :, 0].copy(),
-            "estimated_damping": self.theta[i, :, 1].copy(),
-            "robot_stiffness": self.stiffness[i].copy(),
-            "requested_stiffness": self.requested[i].copy(),
-            "energy_margin": float(self.limiter.tank[i]),
-        }
+        return chain_observation(self.state, self._plan, self.dt, self.envs[0].task.total_time)

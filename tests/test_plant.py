@@ -186,6 +186,33 @@ def test_held_arm_measures_k_h_times_intent_error(plant):
     np.testing.assert_allclose(samples.std(axis=0), 0.1, rtol=0.15)
 
 
+def test_free_hand_is_the_damped_oscillator_of_eq5(plant):
+    """Grip off: the hand alone obeys M x'' = K (x_h - x) - B x' + f, with the analytic
+    damped frequency and decay (the person's actuators act as one spring-damper)."""
+    plant.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_EQUALITY
+    plant.model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4  # 4th order: tight comparison
+    plant.reset([0.45, 0.1])
+    mass, k, b, effort = 1.5, 150.0, 3.0, 1.2
+    rest = plant.hand_position() + [0.01, 0.0]
+    plant.set_human(stiffness=[k, k], damping=[b, b], intent=rest, effort=[effort, 0.0])
+    x0 = plant.hand_position()
+    xs = []
+    for _ in range(4000):
+        plant.step()
+        xs.append(plant.hand_position()[0])
+    xs = np.array(xs)
+    equilibrium = rest[0] + effort / k  # K (x_h - x) + f = 0
+    wd = np.sqrt(k / mass - (b / (2 * mass)) ** 2)
+    t = plant.timestep * np.arange(1, len(xs) + 1)
+    a0 = x0[0] - equilibrium
+    expected = equilibrium + a0 * np.exp(-b / (2 * mass) * t) * (
+        np.cos(wd * t) + b / (2 * mass * wd) * np.sin(wd * t)
+    )
+    np.testing.assert_allclose(xs, expected, atol=1e-6 * abs(a0))
+    plant.step(20000)
+    np.testing.assert_allclose(plant.human_force(), [0.0, 0.0], atol=1e-6)  # at rest: no net force
+
+
 def test_per_axis_hand_mass_sets_the_inertia_along_each_axis(plant):
     """Free hand (grip and arm out of the way): a = F / M_h per axis."""
     plant.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_EQUALITY
@@ -217,10 +244,10 @@ def test_hand_mass_change_is_applied_with_set_const_and_keeps_the_state(plant):
     ],
 )
 def test_plant_rejects_bad_human_parameters(plant, kwargs, match):
-    before = plant.model.jnt_stiffness.copy()
+    before = plant.data.ctrl.copy()
     with pytest.raises(ValueError, match=match):
         plant.set_human(**kwargs)
-    np.testing.assert_array_equal(plant.model.jnt_stiffness, before)
+    np.testing.assert_array_equal(plant.data.ctrl, before)  # nothing half-applied
 
 
 def test_plant_rejects_bad_commands(plant):

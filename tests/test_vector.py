@@ -33,6 +33,7 @@ def batched_rollout(actions, seed, physics, **kwargs):
         obs.append(np.stack([info["terminal_observation"] if d[i] else o[i] for i, info in enumerate(infos)]))
         rewards.append(r)
         dones.append(d)
+        venv.sync_plants()  # rollout physics steps copies of the arms' MjData
         positions.append(np.stack([e.plant.handle_position() for e in venv.envs]))
     venv.close()
     return obs, np.array(rewards), positions, np.array(dones)
@@ -43,22 +44,34 @@ def actions():
     return np.random.default_rng(0).uniform(-1, 1, (100, N, 2)).astype(np.float32)
 
 
-def test_batched_episodes_equal_single_environment_episodes(actions):
+@pytest.mark.parametrize("physics", ["rollout", "loop"])
+def test_batched_episodes_equal_single_environment_episodes(actions, physics):
     kwargs = {"human_distribution": "train"}
-    single_obs, single_r, _ = singles_rollout(actions, 5, **kwargs)
-    batch_obs, batch_r, _, dones = batched_rollout(actions, 5, "loop", **kwargs)
+    single_obs, single_r, single_pos = singles_rollout(actions, 5, **kwargs)
+    batch_obs, batch_r, batch_pos, dones = batched_rollout(actions, 5, physics, **kwargs)
     for a, b in zip(single_obs, batch_obs, strict=True):
         np.testing.assert_array_equal(a, b)  # every observation, bit for bit
-    np.testing.assert_allclose(batch_r, single_r.astype(np.float32), rtol=0, atol=0)
+    np.testing.assert_array_equal(batch_r, single_r.astype(np.float32))
+    np.testing.assert_array_equal(np.array(batch_pos[:-1]), np.array(single_pos[:-1]))  # the plants too
     assert dones[-1].all() and not dones[:-1].any()  # all arms end with the 10 s task
 
 
-def test_rollout_physics_stays_within_solver_tolerance_of_the_single_env():
-    actions = np.full((100, N, 2), -0.5, np.float32)  # a constant K_r: no estimate-driven feedback
-    _, single_r, single_pos = singles_rollout(actions, 2)
-    _, batch_r, batch_pos, _ = batched_rollout(actions, 2, "rollout")
-    np.testing.assert_allclose(np.array(batch_pos[:-1]), np.array(single_pos[:-1]), atol=1e-5)
-    np.testing.assert_allclose(batch_r, single_r, atol=1e-3)
+def test_batched_info_equals_the_single_env_info():
+    a = np.random.default_rng(3).uniform(-1, 1, (N, 2)).astype(np.float32)
+    envs = [RehabArmEnv(passivity_filter=True) for _ in range(N)]
+    for i, e in enumerate(envs):
+        e.reset(seed=9 + i)
+    venv = BatchedRehabArm(N, passivity_filter=True)
+    venv.seed(9)
+    venv.reset()
+    for _ in range(3):
+        _, _, _, infos = venv.step(a)
+        singles = [e.step(a[i])[4] for i, e in enumerate(envs)]
+    for got, want in zip(infos, singles, strict=True):
+        assert got.keys() == want.keys()
+        for key in want:
+            np.testing.assert_array_equal(got[key], want[key], err_msg=key)
+    venv.close()
 
 
 def test_batched_env_serves_stable_baselines3():
@@ -76,6 +89,13 @@ def test_bad_arguments():
         BatchedRehabArm(2, physics="gpu")
     with pytest.raises(ValueError, match="n_envs"):
         BatchedRehabArm(0)
+    with pytest.raises(ValueError, match="threads"):
+        BatchedRehabArm(2, threads=0)
+    venv = BatchedRehabArm(2)
+    venv.reset()
+    with pytest.raises(ValueError, match="finite"):
+        venv.step(np.array([[np.nan, 0.0], [0.0, 0.0]], np.float32))
+    venv.close()
 
 
 def test_one_arm_resets_alone_and_the_others_go_on():

@@ -21,16 +21,25 @@
   kp = 23178 N m/rad, kv = 737.8 N m s/rad (critically damped 10 Hz loop on the
   armature) with output torque clamped to +-19 N m (forcerange).
   Person: body "hand" with slide joints hand_x, hand_y (world frame, qpos = hand
-  position in m) whose stiffness, damping and spring reference are the person's
-  K_h (N/m), B_h (N s/m) and intended position x_h (m) of eq. (5); its mass is M_h.
-  Active effort enters through the motors effort_x, effort_y (N). The hand grips the
+  position x in m); its mass is M_h. The person's spring-damper of eq. (5),
+  K_h (x_h - x) - B_h x' + f_effort, is three actuators per axis whose controls carry
+  the person's parameters, so they can change every control step without editing the
+  model (and a batch of arms can share one model in mujoco.rollout):
+    hand_stiffness_*  affine gain -length:    force = -ctrl x,   ctrl = K_h (N/m)
+    hand_damping_*    affine gain -velocity:  force = -ctrl x',  ctrl = B_h (N s/m)
+    hand_force_*      motor:                  force = ctrl,      ctrl = K_h x_h + f_effort (N)
+  implicitfast integrates the damping term implicitly (its velocity derivative
+  -B_h enters the implicit step), as it would a joint damping. The hand grips the
   handle through a stiff connect equality (5 ms time constant).
+  Solver warm start is disabled: the state is then exactly mjSTATE_FULLPHYSICS, so a
+  saved state, mujoco.rollout and mj_step give the same numbers bit for bit (the
+  Newton solver converges in one iteration either way).
   Handle: a 0.1 kg body carrying the 6-axis force/torque site (SRI M3714A).
 -->
 <mujoco model="rehab_arm">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.81">
-    <flag contact="disable"/>
+    <flag contact="disable" warmstart="disable"/>
   </option>
 
   <default>
@@ -90,8 +99,8 @@
     </body>
 
     <body name="hand">
-      <joint name="hand_x" type="slide" axis="1 0 0" stiffness="100" damping="10" springref="0.4"/>
-      <joint name="hand_y" type="slide" axis="0 1 0" stiffness="100" damping="10" springref="0"/>
+      <joint name="hand_x" type="slide" axis="1 0 0"/>
+      <joint name="hand_y" type="slide" axis="0 1 0"/>
       <inertial pos="0 0 0" mass="1.5" diaginertia="1e-3 1e-3 1e-3"/>
       <geom type="sphere" size="0.035" rgba=".95 .75 .6 .6"/>
       <site name="hand" pos="0 0 0" size="0.01"/>
@@ -105,8 +114,12 @@
   <actuator>
     <general name="servo_1" class="servo" joint="motor_1"/>
     <general name="servo_2" class="servo" joint="motor_2"/>
-    <motor name="effort_x" joint="hand_x" ctrlrange="-50 50"/>
-    <motor name="effort_y" joint="hand_y" ctrlrange="-50 50"/>
+    <general name="hand_stiffness_x" joint="hand_x" gaintype="affine" gainprm="0 -1 0"/>
+    <general name="hand_stiffness_y" joint="hand_y" gaintype="affine" gainprm="0 -1 0"/>
+    <general name="hand_damping_x" joint="hand_x" gaintype="affine" gainprm="0 0 -1"/>
+    <general name="hand_damping_y" joint="hand_y" gaintype="affine" gainprm="0 0 -1"/>
+    <motor name="hand_force_x" joint="hand_x"/>
+    <motor name="hand_force_y" joint="hand_y"/>
   </actuator>
 
   <sensor>
@@ -122,6 +135,9 @@
     <torque name="ft_torque" site="handle"/>
     <framepos name="handle_pos" objtype="site" objname="handle"/>
     <framelinvel name="handle_vel" objtype="site" objname="handle"/>
+    <framexaxis name="handle_xaxis" objtype="site" objname="handle"/>
+    <frameyaxis name="handle_yaxis" objtype="site" objname="handle"/>
+    <framezaxis name="handle_zaxis" objtype="site" objname="handle"/>
     <actuatorfrc name="servo_1_frc" actuator="servo_1"/>
     <actuatorfrc name="servo_2_frc" actuator="servo_2"/>
   </sensor>
