@@ -8,7 +8,11 @@ Gymnasium's Reacher-v5, measured in one run, medians over repeats.
 
 Prints agent steps per second, simulated seconds per wall second, the ratio env / raw
 physics for both environments, and end-to-end figures (Table 3 with both policies and one
-seed; SB3 SAC and PPO training throughput). Writes ``results/bench.csv``.
+seed; SB3 SAC and PPO training throughput; N batched arms against the two-thread rollout
+limit). Each ratio is the median over repeats of env and raw measured back to back, so a
+slow moment of a shared machine hits both sides of the same repeat. A per-control-step
+breakdown of RehabArm-v0 (physics, the two compiled chain calls, the per-action Python)
+goes to ``results/bench_breakdown.csv``. Writes ``results/bench.csv``.
 """
 
 from __future__ import annotations
@@ -27,18 +31,20 @@ import rehab_env
 from experiments.io import write_table
 
 
+def _rate(fn: Callable[[], int]) -> float:
+    """(work units done by ``fn``) / (wall seconds)."""
+    start = time.perf_counter()
+    n = fn()
+    return n / (time.perf_counter() - start)
+
+
 def _median_rate(fn: Callable[[], int], repeats: int) -> float:
-    """Median over ``repeats`` of (work units done by ``fn``) / (wall seconds)."""
-    rates = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        n = fn()
-        rates.append(n / (time.perf_counter() - start))
-    return statistics.median(rates)
+    """Median over ``repeats`` of :func:`_rate`."""
+    return statistics.median(_rate(fn) for _ in range(repeats))
 
 
-def raw_physics(model: mujoco.MjModel, steps: int, repeats: int) -> float:
-    """Physics steps per second of open-loop ``mj_step`` with ``nstep`` (no Python per step)."""
+def raw_physics_runner(model: mujoco.MjModel, steps: int) -> Callable[[], int]:
+    """Open-loop ``mj_step`` with ``nstep`` (no Python per step); counts physics steps."""
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
 
@@ -46,11 +52,11 @@ def raw_physics(model: mujoco.MjModel, steps: int, repeats: int) -> float:
         mujoco.mj_step(model, data, nstep=steps)
         return steps
 
-    return _median_rate(run, repeats)
+    return run
 
 
-def env_rate(env_id: str, steps: int, repeats: int, **kwargs) -> tuple[float, float]:
-    """(agent steps per second, simulated seconds per agent step) with random actions."""
+def env_runner(env_id: str, steps: int, **kwargs) -> tuple[Callable[[], int], float, Callable[[], None]]:
+    """(runner counting agent steps with random actions, simulated s per agent step, close)."""
     env = gym.make(env_id, **kwargs)
     env.action_space.seed(0)
     env.reset(seed=0)
@@ -62,10 +68,87 @@ def env_rate(env_id: str, steps: int, repeats: int, **kwargs) -> tuple[float, fl
                 env.reset()
         return steps
 
-    rate = _median_rate(run, repeats)
+    run()  # warm up (compilation is cached on disk, but caches and branch predictors are not)
     dt = float(env.unwrapped.action_dt if hasattr(env.unwrapped, "action_dt") else env.unwrapped.dt)
-    env.close()
-    return rate, dt
+    return run, dt, env.close
+
+
+def paired(
+    env_run: Callable[[], int], raw_run: Callable[[], int], repeats: int
+) -> tuple[float, float, float]:
+    """Medians of (env rate, raw rate, env rate / raw rate), env and raw back to back per repeat."""
+    env_rates, raw_rates = [], []
+    for _ in range(repeats):
+        env_rates.append(_rate(env_run))
+        raw_rates.append(_rate(raw_run))
+    ratios = [a / b for a, b in zip(env_rates, raw_rates, strict=True)]
+    return statistics.median(env_rates), statistics.median(raw_rates), statistics.median(ratios)
+
+
+def control_step_breakdown(repeats: int, steps: int = 2000) -> pd.DataFrame:
+    """Microseconds per control step of RehabArm-v0's pieces, each timed alone on a live
+    episode (the chain's state is advanced for real), and of ``env.step`` per control step."""
+    from rehab_env.env import RehabArmEnv
+
+    env = RehabArmEnv()
+    env.reset(seed=0)
+    st, chain, plant = env.chain_state, env.compiled, env.plant
+    noise = env.np_random.standard_normal((1, steps, 6))
+    plan = np.concatenate([env._plan] + [env._plan[-1:]] * steps)  # room for `steps` more control steps
+    person = np.concatenate([env._person] + [env._person[:, -1:]] * steps, axis=1)
+
+    def timed(fn: Callable[[int], None]) -> float:
+        best = []
+        for _ in range(repeats):
+            st.step[:] = 0
+            start = time.perf_counter()
+            for j in range(steps):
+                fn(j)
+            best.append((time.perf_counter() - start) / steps * 1e6)
+        return statistics.median(best)
+
+    pieces = {
+        "physics: mj_step(nstep=10)": lambda j: mujoco.mj_step(plant.model, plant.data, nstep=env.n_sub),
+        "chain: command (compiled)": lambda j: chain.command(st, plan, person, env._act, env._ctrl),
+        "chain: sense (compiled)": lambda j: chain.sense(st, env._sensordata, noise, j, plan),
+    }
+    rows = [{"piece": name, "us_per_control_step": timed(fn)} for name, fn in pieces.items()]
+    genv = gym.make(rehab_env.ENV_ID)
+    genv.reset(seed=0)
+    action = np.zeros(2, np.float32)
+
+    def episode() -> int:
+        genv.reset()
+        for _ in range(env.n_steps):
+            genv.step(action)
+        return env.n_steps * env.n_ctrl
+
+    total = 1e6 / _median_rate(episode, repeats)
+    genv.close()
+    rows.append(
+        {"piece": "gymnasium.make env.step (+ reset), per control step", "us_per_control_step": total}
+    )
+    inside = sum(r["us_per_control_step"] for r in rows[:3])
+    rows.append({"piece": "rest: per-action Python, wrappers, reset", "us_per_control_step": total - inside})
+    # the same control step in plain numpy (controllers/ and the plant's accessors), as before
+    from rehab_env.human import profile_from_participation
+    from rehab_env.reference import ReferenceEpisode
+
+    ref = ReferenceEpisode({}, profile_from_participation(1.0), 0)
+    requested = np.full(2, 100.0)
+
+    def reference(n: int = 300) -> int:
+        for _ in range(n):
+            ref.control_step(requested)
+        return n
+
+    us = 1e6 / _median_rate(reference, repeats)
+    rows.append(
+        {"piece": "numpy reference chain incl. physics (rehab_env.reference)", "us_per_control_step": us}
+    )
+    out = pd.DataFrame(rows)
+    out["fraction_of_env_step"] = out.us_per_control_step / total
+    return out
 
 
 def end_to_end(repeats: int) -> dict[str, float]:
@@ -104,33 +187,19 @@ def end_to_end(repeats: int) -> dict[str, float]:
 
 
 def batched(n_envs: int, repeats: int, steps: int = 10) -> dict[str, float]:
-    """Simulated seconds per wall second of N arms (loop and rollout physics) against the
-    two-thread raw limit: the same MJCF stepped open loop by ``mujoco.rollout``."""
+    """Simulated seconds per wall second of N arms (rollout and loop physics) against the
+    two-thread raw limit: the same MJCF stepped open loop by ``mujoco.rollout``, measured
+    back to back with each repeat."""
     from mujoco import rollout
 
     from rehab_env.vector import BatchedRehabArm
 
-    out: dict[str, float] = {}
-    for physics in ("loop", "rollout"):
-        venv = BatchedRehabArm(n_envs, physics=physics)
-        venv.seed(0)
-        venv.reset()
-        actions = np.zeros((n_envs, 2), np.float32)
-
-        def run(venv=venv, actions=actions) -> int:
-            for _ in range(steps):
-                venv.step(actions)
-            return steps * n_envs
-
-        out[f"batched{n_envs}_{physics}_sim_s_per_wall_s"] = (
-            _median_rate(run, repeats) * venv.envs[0].action_dt
-        )
-        venv.close()
     plant = rehab_env.RehabPlant()
     plant.reset([0.5, 0.0])
     state = np.tile(plant.get_state(), (n_envs, 1))
     nstep = 1000
     ctrl = np.zeros((n_envs, nstep, plant.model.nu))
+    out: dict[str, float] = {}
     with rollout.Rollout(nthread=2) as r:
         datas = [mujoco.MjData(plant.model) for _ in range(2)]
 
@@ -138,11 +207,28 @@ def batched(n_envs: int, repeats: int, steps: int = 10) -> dict[str, float]:
             r.rollout(plant.model, datas, state, ctrl, nstep=nstep)
             return n_envs * nstep
 
-        out["rollout_2_threads_raw_sim_s_per_wall_s"] = _median_rate(raw, repeats) * plant.model.opt.timestep
-    for physics in ("loop", "rollout"):
-        out[f"batched{n_envs}_{physics}_over_raw"] = (
-            out[f"batched{n_envs}_{physics}_sim_s_per_wall_s"] / out["rollout_2_threads_raw_sim_s_per_wall_s"]
-        )
+        for physics in ("rollout", "loop"):
+            venv = BatchedRehabArm(n_envs, physics=physics)
+            venv.seed(0)
+            venv.reset()
+            actions = np.zeros((n_envs, 2), np.float32)
+
+            def run(venv=venv, actions=actions) -> int:
+                for _ in range(steps):
+                    venv.step(actions)
+                return steps * n_envs
+
+            run()  # warm up
+            env_rate, raw_rate, ratio = paired(run, raw, repeats)
+            dt = venv.envs[0].action_dt
+            out[f"batched{n_envs}_{physics}_sim_s_per_wall_s"] = env_rate * dt
+            out[f"rollout_2_threads_raw_sim_s_per_wall_s_{physics}_run"] = raw_rate * plant.model.opt.timestep
+            out[f"batched{n_envs}_{physics}_over_raw"] = ratio
+            venv.close()
+    out["rollout_2_threads_raw_sim_s_per_wall_s"] = out.pop(
+        "rollout_2_threads_raw_sim_s_per_wall_s_rollout_run"
+    )
+    out.pop("rollout_2_threads_raw_sim_s_per_wall_s_loop_run")
     return out
 
 
@@ -168,30 +254,32 @@ def run(out: Path, repeats: int = 5, env_steps: int = 300, physics_steps: int = 
         ("RehabArm-v0", rehab_env.ENV_ID, ours),
         ("Reacher-v5", "Reacher-v5", reacher),
     ):
-        raw = raw_physics(model, physics_steps, repeats)
-        rate, dt = env_rate(env_id, env_steps, repeats)
-        raw_sim = raw * model.opt.timestep
+        run_env, dt, close = env_runner(env_id, env_steps)
+        rate, raw, ratio = paired(run_env, raw_physics_runner(model, physics_steps), repeats)
+        close()
         rows.append(
             {
                 "environment": name,
                 "raw_physics_steps_per_s": raw,
-                "raw_sim_s_per_wall_s": raw_sim,
+                "raw_sim_s_per_wall_s": raw * model.opt.timestep,
                 "env_steps_per_s": rate,
                 "env_sim_s_per_wall_s": rate * dt,
-                "env_over_raw": rate * dt / raw_sim,
+                "env_over_raw": ratio,
                 "physics_timestep_s": model.opt.timestep,
                 "agent_step_s": dt,
             }
         )
     table = pd.DataFrame(rows)
     e2e = end_to_end(max(1, repeats // 2))
-    e2e |= batched(64, max(1, repeats // 2))
+    e2e |= batched(64, repeats)
     e2e["ppo_train_steps_per_s_batched16"] = ppo_batched_throughput()
     for key, value in e2e.items():
         table[key] = value
-    write_table(
-        table, out / "bench.csv", {"repeats": repeats, "env_steps": env_steps, "physics_steps": physics_steps}
-    )
+    meta = {"repeats": repeats, "env_steps": env_steps, "physics_steps": physics_steps}
+    write_table(table, out / "bench.csv", meta)
+    breakdown = control_step_breakdown(repeats)
+    write_table(breakdown, out / "bench_breakdown.csv", meta)
+    table.attrs["breakdown"] = breakdown
     return table
 
 
@@ -211,8 +299,13 @@ def print_table(table: pd.DataFrame) -> None:
         f"{r.ppo_train_steps_per_s_batched16:.0f} steps/s"
     )
     print(
-        f"64 batched arms: {r.batched64_loop_sim_s_per_wall_s:.0f} (loop) and "
-        f"{r.batched64_rollout_sim_s_per_wall_s:.0f} (rollout) sim s / wall s against a 2-thread raw limit "
-        f"of {r.rollout_2_threads_raw_sim_s_per_wall_s:.0f}: "
-        f"{r.batched64_loop_over_raw:.2f} and {r.batched64_rollout_over_raw:.2f} of it"
+        f"64 batched arms: {r.batched64_rollout_sim_s_per_wall_s:.0f} (rollout, 2 threads) and "
+        f"{r.batched64_loop_sim_s_per_wall_s:.0f} (loop, 1 thread) sim s / wall s against a 2-thread raw "
+        f"limit of {r.rollout_2_threads_raw_sim_s_per_wall_s:.0f}: "
+        f"{r.batched64_rollout_over_raw:.2f} and {r.batched64_loop_over_raw:.2f} of it"
     )
+    breakdown = table.attrs.get("breakdown")
+    if breakdown is not None:
+        print("RehabArm-v0 per control step (10 ms simulated):")
+        for _, b in breakdown.iterrows():
+            print(f"  {b.piece:55s} {b.us_per_control_step:7.1f} us  {b.fraction_of_env_step:6.1%}")

@@ -297,7 +297,15 @@ def readme_blocks(results: Path) -> dict[str, str]:
     if (results / "compare.csv").exists():
         extra["compare"] = compare_markdown(pd.read_csv(results / "compare.csv"))
     if (results / "bench.csv").exists():
-        extra["bench"] = bench_markdown(pd.read_csv(results / "bench.csv"))
+        bench = pd.read_csv(results / "bench.csv")
+        extra["bench"] = bench_markdown(bench)
+        extra["bench_batched"] = bench_batched_markdown(bench)
+    if (results / "bench_breakdown.csv").exists():
+        extra["bench_breakdown"] = markdown_table(
+            pd.read_csv(results / "bench_breakdown.csv"),
+            digits=3,
+            headers=["piece", "µs per control step", "fraction of env.step"],
+        )
     if (results / "sweep_bench.csv").exists():
         extra["sweep_bench"] = markdown_table(pd.read_csv(results / "sweep_bench.csv"), digits=2)
     if (results / "sweeps" / "participation" / "summary.csv").exists():
@@ -371,6 +379,35 @@ def bench_markdown(bench: pd.DataFrame) -> str:
             "env / raw",
         ],
     )
+
+
+def bench_batched_markdown(bench: pd.DataFrame) -> str:
+    """64 batched arms against the two-thread rollout limit, and the end-to-end figures."""
+    r = bench.iloc[0]
+    limit = r.rollout_2_threads_raw_sim_s_per_wall_s
+    rows = [
+        {
+            "what": "raw limit: `mujoco.rollout`, 2 threads, open loop, 64 arms",
+            "sim s / wall s": limit,
+            "of the limit": 1.0,
+        },
+        {
+            "what": "`BatchedRehabArm(64)`, physics `rollout` (2 threads)",
+            "sim s / wall s": r.batched64_rollout_sim_s_per_wall_s,
+            "of the limit": r.batched64_rollout_over_raw,
+        },
+        {
+            "what": "`BatchedRehabArm(64)`, physics `loop` (1 thread)",
+            "sim s / wall s": r.batched64_loop_sim_s_per_wall_s,
+            "of the limit": r.batched64_loop_over_raw,
+        },
+        {
+            "what": "one `RehabArm-v0` through `gymnasium.make`",
+            "sim s / wall s": bench.env_sim_s_per_wall_s.iloc[0],
+            "of the limit": bench.env_sim_s_per_wall_s.iloc[0] / limit,
+        },
+    ]
+    return markdown_table(pd.DataFrame(rows), digits=2)
 
 
 def sweep_markdown(summary: pd.DataFrame) -> str:

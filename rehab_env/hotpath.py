@@ -587,8 +587,7 @@ def sense(P, L, svf, sensordata, noise, j, plan, step, filters, velocity, theta,
           reward, bad, advance, reset):  # fmt: skip
     """Sensors, identification and reward for every arm after the physics. See module docstring."""
     dt = P[DT]
-    lower = np.array([P[LOWER_K], P[LOWER_B]])
-    upper = np.array([P[UPPER_K], P[UPPER_B]])
+    lower, upper = (P[LOWER_K], P[LOWER_B]), (P[UPPER_K], P[UPPER_B])
     for i in range(sensordata.shape[0]):
         if advance:
             step[i] += 1

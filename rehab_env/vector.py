@@ -33,8 +33,11 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields
 from typing import Any
 
+import gymnasium as gym
 import mujoco
 import numpy as np
+from gymnasium.vector import AutoresetMode
+from gymnasium.vector.utils import batch_space
 from mujoco import rollout as mj_rollout
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
@@ -120,7 +123,9 @@ class BatchedRehabArm(VecEnv):
         self._options_list: list[dict | None] = [None] * n_envs
         self._actions = np.zeros((n_envs, 2))
         self._plants_synced = True
-        self.reset_infos = [{} for _ in range(n_envs)]
+        self.reset_infos: list[dict[str, Any]] = [{} for _ in range(n_envs)]
+        self.last_terminated = self.last_truncated = np.zeros(n_envs, dtype=bool)
+        self.last_rewards = np.zeros(n_envs)
 
     def _group(self, lo: int, hi: int) -> _Group:
         view = ChainState(**{f.name: getattr(self.state, f.name)[lo:hi] for f in fields(ChainState)})
@@ -186,6 +191,7 @@ class BatchedRehabArm(VecEnv):
         terminated = (st.bad != 0) | ~np.all(np.isfinite(obs), axis=1) | ~np.isfinite(power + error)
         truncated = self.k >= self.n_steps
         dones = terminated | truncated
+        self.last_terminated, self.last_truncated, self.last_rewards = terminated, truncated, power + error
         signals = true_signals(self._sens, self.chain.layout, e0.plant.spring_stiffness)
         infos = chain_infos(st, self._plan, self._person, signals, self.dt, power, error)
         if np.any(dones):
@@ -280,7 +286,7 @@ class BatchedRehabArm(VecEnv):
         then copied into the batch."""
         for i in rows:
             e = self.envs[i]
-            e.reset(seed=self._seeds[i], options=self._options_list[i])
+            _, self.reset_infos[i] = e.reset(seed=self._seeds[i], options=self._options_list[i])
             if e._plan.shape != self._plan.shape:
                 raise RuntimeError(
                     f"arm {i}'s tables have {e._plan.shape[0]} rows, not {self._plan.shape[0]}"
@@ -297,3 +303,64 @@ class BatchedRehabArm(VecEnv):
 
     def _observation(self) -> np.ndarray:
         return chain_observation(self.state, self._plan, self.dt, self.envs[0].task.total_time)
+
+
+SB3_KEYS = ("terminal_observation", "TimeLimit.truncated")
+
+
+class RehabArmVectorEnv(gym.vector.VectorEnv):
+    """Gymnasium's ``VectorEnv`` over :class:`BatchedRehabArm` (same arms, same numbers).
+
+    Autoreset is Gymnasium's ``SAME_STEP`` mode: an arm whose episode ends is reset in the
+    same call; its last observation and info are in ``infos["final_obs"]`` and
+    ``infos["final_info"]`` (masks ``infos["_final_obs"]``, ``infos["_final_info"]``), as
+    ``gymnasium.vector.SyncVectorEnv(..., autoreset_mode=AutoresetMode.SAME_STEP)`` gives
+    them for N single environments (a test). Infos are dicts of per-arm arrays with
+    ``_key`` masks, Gymnasium's vector convention.
+
+    Args: as :class:`BatchedRehabArm` (``num_envs`` arms).
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
+
+    def __init__(
+        self, num_envs: int = 64, physics: str = "rollout", threads: int = 2, **env_kwargs: Any
+    ) -> None:
+        self.batch = BatchedRehabArm(num_envs, physics=physics, threads=threads, **env_kwargs)
+        self.num_envs = num_envs
+        self.single_observation_space = self.batch.observation_space
+        self.single_action_space = self.batch.action_space
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+
+    def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
+        """Seeds as SyncVectorEnv: an int gives arm i ``seed + i``; a list one per arm."""
+        super().reset(seed=seed)  # seeds the batched action space's generator
+        if isinstance(seed, int):
+            self.batch.seed(seed)
+        elif seed is not None:
+            if len(seed) != self.num_envs:
+                raise ValueError(f"give one seed per arm ({self.num_envs}), got {len(seed)}")
+            self.batch._seeds = list(seed)
+        self.batch.set_options(options)
+        obs = self.batch.reset()
+        infos: dict[str, Any] = {}
+        for i, info in enumerate(self.batch.reset_infos):
+            infos = self._add_info(infos, info, i)
+        return obs, infos
+
+    def step(self, actions: np.ndarray):
+        obs, _, dones, step_infos = self.batch.step(actions)
+        infos: dict[str, Any] = {}
+        for i, info in enumerate(step_infos):
+            info = {k: v for k, v in info.items() if k not in SB3_KEYS}
+            if dones[i]:  # reset in this step: the final obs and info, then the reset's info
+                final = step_infos[i]["terminal_observation"]
+                infos = self._add_info(infos, {"final_obs": final, "final_info": info}, i)
+                info = self.batch.reset_infos[i]
+            infos = self._add_info(infos, info, i)
+        b = self.batch
+        return obs, b.last_rewards.copy(), b.last_terminated.copy(), b.last_truncated.copy(), infos
+
+    def close_extras(self, **kwargs: Any) -> None:
+        self.batch.close()

@@ -6,16 +6,12 @@ import pytest
 from controllers.admittance import AdmittanceFilter
 from controllers.estimation import GrowingLeastSquares, RecursiveLeastSquares, RLSConfig, robust_rls_update
 from controllers.identification import HandImpedanceIdentifier
-from controllers.joint_control import DeflectionCompensator
 from controllers.kinematics import clamp_to_annulus, forward_kinematics, inverse_kinematics
-from controllers.observation import build_observation
 from controllers.passivity import StiffnessRateLimiter
-from controllers.stiffness import action_to_stiffness
 from rehab_env import hotpath
-from rehab_env.chain import WORKSPACE_MARGIN
 from rehab_env.env import RehabArmEnv
-from rehab_env.human import Human, HumanProfile, Schedule
-from rehab_env.plant import RehabPlant
+from rehab_env.human import HumanProfile, Schedule
+from rehab_env.reference import ReferenceEpisode
 
 RNG = np.random.default_rng(20261214)
 
@@ -148,58 +144,7 @@ def test_growing_least_squares_equals_pinv_also_while_rank_deficient():
 
 
 # ---------------------------------------------------------------- a whole episode
-
-
-def reference_episode(env_kwargs, profile, seed, actions):
-    """The environment's episode computed with controllers/ (numpy) and the plant's own
-    accessors, control step by control step: what RehabArmEnv did before it was compiled."""
-    env = RehabArmEnv(**env_kwargs)  # for its settings only
-    rng = np.random.default_rng(seed)  # Gymnasium's np_random for this seed
-    plant, task, dt = RehabPlant(), env.task, env.control_dt
-    human = Human(profile, task, rng)
-    plant.reset(task.start)
-    plant.set_hand_mass(profile.mass)
-    adm = AdmittanceFilter(5.0, env.admittance_damping, dt)
-    comp = DeflectionCompensator(plant.spring_stiffness, dt, 1.0)
-    lim = StiffnessRateLimiter(5.0, env.admittance_damping, dt)
-    ident = HandImpedanceIdentifier(env.estimator_name, dt, 5.0)
-    lim.reset(np.full(2, env.k_max))
-    r_min, r_max = 0.0 + WORKSPACE_MARGIN, 0.8 - WORKSPACE_MARGIN
-    enc, fstd = env.noise.encoder_std, env.noise.force_std
-
-    def measure():
-        z = rng.standard_normal(6)
-        theta, q = plant.motor_angles() + enc * z[0:2], plant.link_angles() + enc * z[2:4]
-        return (
-            forward_kinematics(q, *plant.link_lengths),
-            plant.interaction_force() + fstd * z[4:6],
-            plant.spring_stiffness * (theta - q),
-        )
-
-    m = 0
-    pos, force, torque = measure()
-    ident.reset(task.evaluate(0.0)[0], pos, force)
-    est = ident.update(task.evaluate(0.0)[0], pos, force)
-    out = []
-    for a in actions:
-        req = action_to_stiffness(a, env.k_min, env.k_max)
-        power = error = 0.0
-        for _ in range(env.n_ctrl):
-            k = lim(req, adm.dx, adm.dv, env.passivity_filter)
-            x_r = clamp_to_annulus(task.evaluate((m + 1) * dt)[0] + adm.step(force, k), r_min, r_max)
-            plant.command_motors(comp(inverse_kinematics(x_r, *plant.link_lengths), torque), dt)
-            hs = human.state(m * dt)
-            plant.set_human(hs.stiffness, hs.damping, hs.intent, hs.effort)
-            plant.step(env.n_sub)
-            m += 1
-            pos, force, torque = measure()
-            x_d, v_d, _ = task.evaluate(m * dt)
-            power += env.a1 * float(plant.interaction_force() @ plant.handle_velocity()) / env.n_ctrl
-            error += -float(np.sum((env.a2 * (x_d - plant.handle_position())) ** 2)) / env.n_ctrl
-            est = ident.update(x_d, pos, force)
-        obs = build_observation(pos, ident.velocity, x_d, v_d, force, m * dt / task.total_time, k, est)
-        out.append((obs, power + error))
-    return out
+# against rehab_env.reference: the same step written with controllers/ and the plant
 
 
 PERSON = HumanProfile(
@@ -227,9 +172,10 @@ def test_episode_equals_the_numpy_reference_chain(env_kwargs):
     env = RehabArmEnv(**env_kwargs)
     n = env.n_steps
     actions = RNG.uniform(-1, 1, (n, 2)).astype(np.float32)
-    expected = reference_episode(env_kwargs, PERSON, 3, actions)
+    reference = ReferenceEpisode(env_kwargs, PERSON, 3)
     env.reset(seed=3, options={"human": PERSON.to_dict()})
-    for k, (a, (obs_ref, r_ref)) in enumerate(zip(actions, expected, strict=True)):
+    for k, a in enumerate(actions):
+        obs_ref, r_ref = reference.step(a)
         obs, r, *_ = env.step(a)
         # float32 observations: equal to one or two units in the last place
         np.testing.assert_allclose(obs, obs_ref, rtol=3e-7, atol=1e-12, err_msg=f"step {k}")

@@ -112,3 +112,33 @@ def test_fatigue_ramp_lowers_stiffness_over_the_episode():
     h = Human(prof, TASK, np.random.default_rng(0))
     np.testing.assert_allclose(h.state(0.0).stiffness, 300.0)
     np.testing.assert_allclose(h.state(10.0).stiffness, 150.0)
+
+
+def test_vectorised_trajectory_equals_the_state_at_each_time():
+    """The environment's person table (Human.trajectory) is Human.state, time by time,
+    for every schedule kind, including the random one's draws."""
+    task = TASKS["reach_ac"]
+    profile = HumanProfile(
+        stiffness=(200.0, 80.0),
+        damping=(10.0, 4.0),
+        intent_gain=0.6,
+        intent_lead=-0.2,
+        intent_offset=(0.01, -0.02),
+        effort=2.0,
+        stiffness_schedule=(
+            Schedule("ramp", value=1.0, end_value=0.4, t_start=2.0, t_end=7.0),
+            Schedule("random", low=0.5, high=1.5, period=0.7),
+        ),
+        damping_schedule=(
+            Schedule("sinusoid", value=1.0, amplitude=0.3, frequency=2.0),
+            Schedule("constant", value=0.8),
+        ),
+        effort_schedule=Schedule("step", value=1.0, end_value=0.0, t_start=4.0),
+    )
+    human = Human(profile, task, np.random.default_rng(5))
+    times = np.arange(1201) * 0.01  # past the task's end too
+    table = human.trajectory(times)
+    for field in ("stiffness", "damping", "intent", "effort"):
+        expected = np.stack([getattr(human.state(t), field) for t in times])
+        np.testing.assert_allclose(getattr(table, field), expected, rtol=1e-13, atol=1e-15, err_msg=field)
+    assert len(np.unique(table.stiffness[:, 1])) > 10  # the random schedule was exercised

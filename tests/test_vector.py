@@ -120,3 +120,38 @@ def test_one_arm_resets_alone_and_the_others_go_on():
         single, *_ = fresh.step(a[1])
     np.testing.assert_array_equal(obs[1], single)
     venv.close()
+
+
+def test_gymnasium_vector_env_equals_sync_vector_env_of_single_envs():
+    import gymnasium as gym
+    from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
+    from rehab_env.vector import RehabArmVectorEnv
+
+    kwargs = {"human_distribution": "train", "action_rate": 20.0}
+    sync = SyncVectorEnv(
+        [lambda: RehabArmEnv(**kwargs) for _ in range(N)], autoreset_mode=AutoresetMode.SAME_STEP
+    )
+    vec = RehabArmVectorEnv(N, **kwargs)
+    assert vec.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    assert vec.observation_space == sync.observation_space and vec.action_space == sync.action_space
+    o1, i1 = sync.reset(seed=4)
+    o2, i2 = vec.reset(seed=4)
+    np.testing.assert_array_equal(o1, o2)
+    np.testing.assert_array_equal(i1["human_stiffness"], i2["human_stiffness"])
+    actions = np.random.default_rng(2).uniform(-1, 1, (205, N, 2)).astype(np.float32)
+    ends = 0
+    for a in actions:  # one episode of 200 steps (10 s at 20 Hz), the autoreset, the next begun
+        s_out, v_out = sync.step(a), vec.step(a)
+        for x, y in zip(s_out[:4], v_out[:4], strict=True):
+            np.testing.assert_array_equal(x, y)
+        for key in ("time", "reward_power", "robot_stiffness", "estimated_stiffness", "_time"):
+            np.testing.assert_array_equal(s_out[4][key], v_out[4][key], err_msg=key)
+        if "final_obs" in s_out[4]:
+            ends += 1
+            np.testing.assert_array_equal(s_out[4]["_final_obs"], v_out[4]["_final_obs"])
+            np.testing.assert_array_equal(np.stack(s_out[4]["final_obs"]), np.stack(v_out[4]["final_obs"]))
+    assert ends == 1
+    assert isinstance(vec, gym.vector.VectorEnv)
+    vec.close()
+    sync.close()

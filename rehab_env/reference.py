@@ -1,0 +1,115 @@
+"""The environment's control step in plain numpy: the reference the compiled hot path must equal.
+
+:class:`ReferenceEpisode` runs :class:`~rehab_env.env.RehabArmEnv`'s episode with the
+objects of ``controllers/`` (admittance filter, workspace clamp, inverse kinematics,
+deflection compensation, passivity filter, identification) and the plant's own accessors,
+one control step at a time, as the environment did before :mod:`rehab_env.hotpath`
+compiled it. ``tests/test_hotpath.py`` checks that both give the same episode;
+``rehab bench`` times both per control step.
+
+Random draws follow the environment's order for a person given by the reset option (no
+draws for the person): six standard normals at reset, then six per control step
+(encoders theta, q, force), from ``numpy.random.default_rng(seed)`` (Gymnasium's
+``np_random`` for that seed).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from controllers.admittance import AdmittanceFilter
+from controllers.identification import HandImpedanceIdentifier
+from controllers.joint_control import DeflectionCompensator
+from controllers.kinematics import clamp_to_annulus, forward_kinematics, inverse_kinematics, reachable_annulus
+from controllers.observation import build_observation
+from controllers.passivity import StiffnessRateLimiter
+from controllers.stiffness import action_to_stiffness
+from rehab_env.chain import WORKSPACE_MARGIN
+from rehab_env.env import RehabArmEnv
+from rehab_env.human import Human, HumanProfile
+from rehab_env.plant import RehabPlant
+
+Array = NDArray[np.float64]
+
+
+class ReferenceEpisode:
+    """One episode of ``RehabArmEnv(**env_kwargs)`` with ``profile`` at ``seed``, in numpy.
+
+    Only the environment's defaults for what is not in ``env_kwargs`` are assumed
+    (admittance mass 5 kg, filter cut-off 5 Hz, compensation time constant 1 s).
+    """
+
+    def __init__(self, env_kwargs: dict[str, Any], profile: HumanProfile, seed: int) -> None:
+        env = RehabArmEnv(**env_kwargs)  # its settings, parsed and validated
+        self.env, self.rng = env, np.random.default_rng(seed)
+        self.plant, self.task, dt = RehabPlant(timestep=env.plant.timestep), env.task, env.control_dt
+        self.human = Human(profile, self.task, self.rng)
+        self.plant.reset(self.task.start)
+        self.plant.set_hand_mass(profile.mass)
+        mass = env.admittance.mass
+        self.admittance = AdmittanceFilter(mass, env.admittance_damping, dt)
+        self.compensator = DeflectionCompensator(self.plant.spring_stiffness, dt, 1.0)
+        self.limiter = StiffnessRateLimiter(float(mass[0]), env.admittance_damping, dt)
+        self.identifier = HandImpedanceIdentifier(env.estimator_name, dt, 5.0)
+        self.limiter.reset(np.full(2, env.k_max))
+        r_in, r_out = reachable_annulus(*self.plant.link_lengths)
+        self.r_min, self.r_max = r_in + WORKSPACE_MARGIN, r_out - WORKSPACE_MARGIN
+        self.m, self.dt = 0, dt
+        self.stiffness = np.full(2, env.k_max)
+        self.position, self.force, self.torque = self.measure()
+        x_d = self.task.evaluate(0.0)[0]
+        self.identifier.reset(x_d, self.position, self.force)
+        self.estimate = self.identifier.update(x_d, self.position, self.force)
+
+    def measure(self) -> tuple[Array, Array, Array]:
+        """Noisy handle position (m), interaction force (N) and joint torque (N m)."""
+        p, e = self.plant, self.env.noise
+        z = self.rng.standard_normal(6)
+        theta, q = p.motor_angles() + e.encoder_std * z[0:2], p.link_angles() + e.encoder_std * z[2:4]
+        force = p.interaction_force() + e.force_std * z[4:6]
+        return forward_kinematics(q, *p.link_lengths), force, p.spring_stiffness * (theta - q)
+
+    def control_step(self, requested: Array) -> tuple[float, float]:
+        """One control period under the requested K_r (N/m); returns eq. 8's (power, error)."""
+        env, plant, task, dt = self.env, self.plant, self.task, self.dt
+        k = self.limiter(requested, self.admittance.dx, self.admittance.dv, env.passivity_filter)
+        self.stiffness = k
+        x_r = clamp_to_annulus(
+            task.evaluate((self.m + 1) * dt)[0] + self.admittance.step(self.force, k), self.r_min, self.r_max
+        )
+        q_r = inverse_kinematics(x_r, *plant.link_lengths)
+        plant.command_motors(self.compensator(q_r, self.torque), dt)
+        hs = self.human.state(self.m * dt)
+        plant.set_human(hs.stiffness, hs.damping, hs.intent, hs.effort)
+        plant.step(env.n_sub)
+        self.m += 1
+        self.position, self.force, self.torque = self.measure()
+        x_d = task.evaluate(self.m * dt)[0]
+        power = env.a1 * float(plant.interaction_force() @ plant.handle_velocity())
+        error = -float(np.sum((env.a2 * (x_d - plant.handle_position())) ** 2))
+        self.estimate = self.identifier.update(x_d, self.position, self.force)
+        return power, error
+
+    def step(self, action: Array) -> tuple[NDArray[np.float32], float]:
+        """One action: (observation, reward) as ``RehabArmEnv.step`` gives them."""
+        env = self.env
+        requested = action_to_stiffness(np.asarray(action, dtype=float), env.k_min, env.k_max)
+        power = error = 0.0
+        for _ in range(env.n_ctrl):
+            p, e = self.control_step(requested)
+            power, error = power + p / env.n_ctrl, error + e / env.n_ctrl
+        x_d, v_d, _ = self.task.evaluate(self.m * self.dt)
+        obs = build_observation(
+            self.position,
+            self.identifier.velocity,
+            x_d,
+            v_d,
+            self.force,
+            self.m * self.dt / self.task.total_time,
+            self.stiffness,
+            self.estimate,
+        )
+        return obs, power + error
