@@ -1,7 +1,8 @@
 """Side-by-side speed benchmark (``rehab bench``): the project's env against raw MuJoCo and
 Gymnasium's Reacher-v5, measured in one run, medians over repeats.
 
-    (a) raw physics: ``mujoco.mj_step(model, data, nstep=N)`` on the project's MJCF
+    (a) raw physics: ``mujoco.mj_step(model, data, nstep=N)`` on the project's MJCF, from
+        the environment's reset state
     (b) ``rehab_env/RehabArm-v0`` through ``gymnasium.make`` (default wrappers), random actions
     (c) Gymnasium's ``Reacher-v5`` the same way
     (d) raw ``mj_step`` on Reacher's model
@@ -29,6 +30,7 @@ import pandas as pd
 
 import rehab_env
 from experiments.io import write_table
+from rehab_env.env import RehabArmEnv
 
 
 def _rate(fn: Callable[[], int]) -> float:
@@ -43,9 +45,14 @@ def _median_rate(fn: Callable[[], int], repeats: int) -> float:
     return statistics.median(_rate(fn) for _ in range(repeats))
 
 
-def raw_physics_runner(model: mujoco.MjModel, steps: int) -> Callable[[], int]:
-    """Open-loop ``mj_step`` with ``nstep`` (no Python per step); counts physics steps."""
+def raw_physics_runner(
+    model: mujoco.MjModel, steps: int, state: np.ndarray | None = None
+) -> Callable[[], int]:
+    """Open-loop ``mj_step`` with ``nstep`` (no Python per step) from ``state``
+    (``mjSTATE_FULLPHYSICS``; the model's default state if None); counts physics steps."""
     data = mujoco.MjData(model)
+    if state is not None:
+        mujoco.mj_setState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
     mujoco.mj_forward(model, data)
 
     def run() -> int:
@@ -53,6 +60,15 @@ def raw_physics_runner(model: mujoco.MjModel, steps: int) -> Callable[[], int]:
         return steps
 
     return run
+
+
+def rehab_start_state() -> tuple[mujoco.MjModel, np.ndarray]:
+    """RehabArm-v0's model and its state after ``reset``: the arm on the task's start, the
+    hand gripping the handle. (At the MJCF's default qpos the grip is stretched by 0.8 m,
+    a state the environment never runs.)"""
+    env = RehabArmEnv()
+    env.reset(seed=0)
+    return env.plant.model, env.plant.get_state()
 
 
 def env_runner(env_id: str, steps: int, **kwargs) -> tuple[Callable[[], int], float, Callable[[], None]]:
@@ -74,25 +90,24 @@ def env_runner(env_id: str, steps: int, **kwargs) -> tuple[Callable[[], int], fl
 
 
 def paired(
-    env_run: Callable[[], int], raw_run: Callable[[], int], repeats: int
+    env_run: Callable[[], int], env_unit: float, raw_run: Callable[[], int], raw_unit: float, repeats: int
 ) -> tuple[float, float, float]:
-    """Medians of (env rate, raw rate, env rate / raw rate), env and raw back to back per repeat."""
+    """Medians of (env rate, raw rate, env sim s / raw sim s), env and raw back to back per
+    repeat. ``*_unit`` is the simulated time of one counted step (s)."""
     env_rates, raw_rates = [], []
     for _ in range(repeats):
         env_rates.append(_rate(env_run))
         raw_rates.append(_rate(raw_run))
-    ratios = [a / b for a, b in zip(env_rates, raw_rates, strict=True)]
+    ratios = [a * env_unit / (b * raw_unit) for a, b in zip(env_rates, raw_rates, strict=True)]
     return statistics.median(env_rates), statistics.median(raw_rates), statistics.median(ratios)
 
 
 def control_step_breakdown(repeats: int, steps: int = 2000) -> pd.DataFrame:
     """Microseconds per control step of RehabArm-v0's pieces, each timed alone on a live
     episode (the chain's state is advanced for real), and of ``env.step`` per control step."""
-    from rehab_env.env import RehabArmEnv
-
     env = RehabArmEnv()
     env.reset(seed=0)
-    st, chain, plant = env.chain_state, env.compiled, env.plant
+    st, chain, plant = env.chain_state, env._bound, env.plant
     noise = env.np_random.standard_normal((1, steps, 6))
     plan = np.concatenate([env._plan] + [env._plan[-1:]] * steps)  # room for `steps` more control steps
     person = np.concatenate([env._person] + [env._person[:, -1:]] * steps, axis=1)
@@ -109,8 +124,8 @@ def control_step_breakdown(repeats: int, steps: int = 2000) -> pd.DataFrame:
 
     pieces = {
         "physics: mj_step(nstep=10)": lambda j: mujoco.mj_step(plant.model, plant.data, nstep=env.n_sub),
-        "chain: command (compiled)": lambda j: chain.command(st, plan, person, env._act, env._ctrl),
-        "chain: sense (compiled)": lambda j: chain.sense(st, env._sensordata, noise, j, plan),
+        "chain: command (compiled)": lambda j: chain.command(plan, person, env._act, env._ctrl),
+        "chain: sense (compiled)": lambda j: chain.sense(env._sensordata, noise, j, plan),
     }
     rows = [{"piece": name, "us_per_control_step": timed(fn)} for name, fn in pieces.items()]
     genv = gym.make(rehab_env.ENV_ID)
@@ -159,7 +174,6 @@ def end_to_end(repeats: int) -> dict[str, float]:
     from controllers.policies import ConstantStiffness, PaperAdaptive
     from experiments.episodes import run_policy_episode
     from experiments.table3 import ENV_KWARGS, person
-    from rehab_env.env import RehabArmEnv
 
     torch.set_num_threads(1)
     env = RehabArmEnv(**ENV_KWARGS)
@@ -194,17 +208,16 @@ def batched(n_envs: int, repeats: int, steps: int = 10) -> dict[str, float]:
 
     from rehab_env.vector import BatchedRehabArm
 
-    plant = rehab_env.RehabPlant()
-    plant.reset([0.5, 0.0])
-    state = np.tile(plant.get_state(), (n_envs, 1))
+    model, start = rehab_start_state()
+    state = np.tile(start, (n_envs, 1))
     nstep = 1000
-    ctrl = np.zeros((n_envs, nstep, plant.model.nu))
+    ctrl = np.zeros((n_envs, nstep, model.nu))
     out: dict[str, float] = {}
     with rollout.Rollout(nthread=2) as r:
-        datas = [mujoco.MjData(plant.model) for _ in range(2)]
+        datas = [mujoco.MjData(model) for _ in range(2)]
 
         def raw() -> int:
-            r.rollout(plant.model, datas, state, ctrl, nstep=nstep)
+            r.rollout(model, datas, state, ctrl, nstep=nstep)
             return n_envs * nstep
 
         for physics in ("rollout", "loop"):
@@ -219,10 +232,10 @@ def batched(n_envs: int, repeats: int, steps: int = 10) -> dict[str, float]:
                 return steps * n_envs
 
             run()  # warm up
-            env_rate, raw_rate, ratio = paired(run, raw, repeats)
             dt = venv.envs[0].action_dt
+            env_rate, raw_rate, ratio = paired(run, dt, raw, model.opt.timestep, repeats)
             out[f"batched{n_envs}_{physics}_sim_s_per_wall_s"] = env_rate * dt
-            out[f"rollout_2_threads_raw_sim_s_per_wall_s_{physics}_run"] = raw_rate * plant.model.opt.timestep
+            out[f"rollout_2_threads_raw_sim_s_per_wall_s_{physics}_run"] = raw_rate * model.opt.timestep
             out[f"batched{n_envs}_{physics}_over_raw"] = ratio
             venv.close()
     out["rollout_2_threads_raw_sim_s_per_wall_s"] = out.pop(
@@ -247,15 +260,16 @@ def ppo_batched_throughput(n_envs: int = 16, steps: int = 2048) -> float:
 
 
 def run(out: Path, repeats: int = 5, env_steps: int = 300, physics_steps: int = 20000) -> pd.DataFrame:
-    ours = rehab_env.RehabPlant().model
-    reacher = gym.make("Reacher-v5").unwrapped.model
+    ours, start = rehab_start_state()
+    reacher = gym.make("Reacher-v5").unwrapped.model  # its default state is near its reset state
     rows = []
-    for name, env_id, model in (
-        ("RehabArm-v0", rehab_env.ENV_ID, ours),
-        ("Reacher-v5", "Reacher-v5", reacher),
+    for name, env_id, model, state in (
+        ("RehabArm-v0", rehab_env.ENV_ID, ours, start),
+        ("Reacher-v5", "Reacher-v5", reacher, None),
     ):
         run_env, dt, close = env_runner(env_id, env_steps)
-        rate, raw, ratio = paired(run_env, raw_physics_runner(model, physics_steps), repeats)
+        raw_run = raw_physics_runner(model, physics_steps, state)
+        rate, raw, ratio = paired(run_env, dt, raw_run, model.opt.timestep, repeats)
         close()
         rows.append(
             {

@@ -300,6 +300,13 @@ def readme_blocks(results: Path) -> dict[str, str]:
         bench = pd.read_csv(results / "bench.csv")
         extra["bench"] = bench_markdown(bench)
         extra["bench_batched"] = bench_batched_markdown(bench)
+        r = bench.iloc[0]
+        sac, ppo = r.sac_train_steps_per_s_single_env, r.ppo_train_steps_per_s_single_env
+        extra["bench_e2e"] = (
+            f"{r.table3_two_policies_one_seed_s:.2f} s wall (goal ≤ 2 s); SB3 training runs at "
+            f"{sac:.0f} (SAC) and {ppo:.0f} (PPO) steps/s on one environment and "
+            f"{r.ppo_train_steps_per_s_batched16:.0f} steps/s (PPO) on 16 batched arms."
+        )
     if (results / "bench_breakdown.csv").exists():
         extra["bench_breakdown"] = markdown_table(
             pd.read_csv(results / "bench_breakdown.csv"),
@@ -402,7 +409,7 @@ def bench_batched_markdown(bench: pd.DataFrame) -> str:
             "of the limit": r.batched64_loop_over_raw,
         },
         {
-            "what": "one `RehabArm-v0` through `gymnasium.make`",
+            "what": "one `RehabArm-v0` through `gymnasium.make` (1 arm, 1 thread), for scale",
             "sim s / wall s": bench.env_sim_s_per_wall_s.iloc[0],
             "of the limit": bench.env_sim_s_per_wall_s.iloc[0] / limit,
         },

@@ -1,8 +1,9 @@
 """Parallel efficiency of the sweep backends: runs per second with 1 and 2 workers.
 
-    python -m experiments.sweep_bench [--runs 16]
+    python -m experiments.sweep_bench [--runs 64]
 
-Runs the same small spec (constant K = 100, one episode per seed) from scratch with the
+Runs the same spec (constant K = 100, one episode per seed; 64 runs so that worker start-up,
+about a second, does not dominate episodes of 0.2 s) from scratch with the
 local process pool and with Ray (a fresh local ``ray.init(num_cpus=workers)``), with 1 and
 2 workers, and prints runs per second and the speed-up. Writes ``results/sweep_bench.csv``.
 Not a test: run it on an otherwise idle machine.
@@ -40,7 +41,7 @@ def measure(backend: str, workers: int, runs: int) -> float:
 
 def main(argv: list[str] | None = None) -> pd.DataFrame:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--runs", type=int, default=16)
+    parser.add_argument("--runs", type=int, default=64)
     parser.add_argument("--out", default="results")
     args = parser.parse_args(argv)
     rows = []

@@ -1,6 +1,9 @@
 """MuJoCo plant and Gymnasium environment of the flexible-joint rehabilitation robot.
 
-``import rehab_env`` registers ``rehab_env/RehabArm-v0``.
+``import rehab_env`` registers ``rehab_env/RehabArm-v0``: ``gymnasium.make`` gives one
+arm, ``gymnasium.make_vec(ENV_ID, num_envs=N)`` the native batch
+(:class:`rehab_env.vector.RehabArmVectorEnv`, compiled chain and batched physics; needs the
+``rl`` extra), ``vectorization_mode="sync"`` N single environments.
 """
 
 import gymnasium
@@ -22,4 +25,9 @@ ENV_ID = "rehab_env/RehabArm-v0"
 if ENV_ID not in gymnasium.registry:
     # The creator wraps the env in a TimeLimit of task time x action rate, so the limit is
     # right for any task or action_rate passed to gymnasium.make (100 steps by default).
-    gymnasium.register(id=ENV_ID, entry_point="rehab_env.env:make_rehab_arm", disable_env_checker=False)
+    gymnasium.register(
+        id=ENV_ID,
+        entry_point="rehab_env.env:make_rehab_arm",
+        vector_entry_point="rehab_env.vector:RehabArmVectorEnv",
+        disable_env_checker=False,
+    )

@@ -25,7 +25,7 @@ from controllers.passivity import StiffnessRateLimiter
 from controllers.stiffness import action_to_stiffness
 from controllers.trajectory import Task, get_task
 from rehab_env.chain import WORKSPACE_MARGIN
-from rehab_env.hotpath import NOISE_PER_STEP, ChainState, CompiledChain, TrueSignals, true_signals
+from rehab_env.hotpath import NOISE_PER_STEP, ChainState, CompiledChain, TrueSignals, signal_columns
 from rehab_env.human import Human, HumanProfile, HumanState, PersonDistribution, profile_from_participation
 from rehab_env.plant import RehabPlant, SensorNoise
 from rehab_env.simulation import substeps
@@ -196,6 +196,8 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self.noise.force_std,
         )
         self.chain_state = ChainState.zeros(1)  # the single env is a batch of one arm
+        self._bound = self.compiled.bind(self.chain_state)
+        self._signal_columns = signal_columns(self.compiled.layout)
         d = self.plant.data
         self._sensordata, self._ctrl, self._act = (a.reshape(1, -1) for a in (d.sensordata, d.ctrl, d.act))
         self._plan = np.zeros((0, 4))
@@ -241,16 +243,16 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         action = np.asarray(action, dtype=float)
         if action.shape != (2,) or not np.all(np.isfinite(action)):
             raise ValueError(f"action must be a finite array of shape (2,), got {action!r}")
-        st, chain = self.chain_state, self.compiled
+        st, chain = self.chain_state, self._bound
         st.requested[0] = action_to_stiffness(action, self.k_min, self.k_max)
         st.reward[0] = 0.0
         self._ensure_tables(int(st.step[0]) + self.n_ctrl + 2)
         noise = self.np_random.standard_normal((1, self.n_ctrl, NOISE_PER_STEP))
         model, data, n_sub = self.plant.model, self.plant.data, self.n_sub
         for j in range(self.n_ctrl):
-            chain.command(st, self._plan, self._person, self._act, self._ctrl)
+            chain.command(self._plan, self._person, self._act, self._ctrl)
             mujoco.mj_step(model, data, nstep=n_sub)
-            chain.sense(st, self._sensordata, noise, j, self._plan)
+            chain.sense(self._sensordata, noise, j, self._plan)
         self.k += 1
         power, error = float(st.reward[0, 0]), float(st.reward[0, 1])
         obs = self._observation()
@@ -292,6 +294,59 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
                 time.sleep(0.01)
             time.sleep(0.2)
             self._viewer = None
+
+    # Settings the compiled chain reads from its parameter vector: assigning them after
+    # construction (or through SB3's ``set_attr``) takes effect at the next step.
+    @property
+    def a1(self) -> float:
+        """a1 of eq. 8 (1/W)."""
+        return self._a1
+
+    @a1.setter
+    def a1(self, value: float) -> None:
+        check_number("power_reward_weight", value, minimum=0.0)
+        self._a1 = float(value)
+        self._push("a1", self._a1)
+
+    @property
+    def a2(self) -> float:
+        """a2 of eq. 8 (1/m)."""
+        return self._a2
+
+    @a2.setter
+    def a2(self, value: float) -> None:
+        check_number("error_cost_weight", value, minimum=0.0)
+        self._a2 = float(value)
+        self._push("a2", self._a2)
+
+    @property
+    def passivity_filter(self) -> bool:
+        """Whether the rate-bound and energy-tank filter acts on K_r."""
+        return self._passivity_filter
+
+    @passivity_filter.setter
+    def passivity_filter(self, value: bool) -> None:
+        if value and self.k_min <= 0:
+            raise ValueError(
+                f"passivity_filter needs k_min > 0 (the rate bound multiplies K), got k_min={self.k_min}"
+            )
+        self._passivity_filter = bool(value)
+        self._push("enforce", float(self._passivity_filter))
+
+    @property
+    def noise(self) -> SensorNoise:
+        """The sensor noise (:class:`~rehab_env.plant.SensorNoise`)."""
+        return self._noise
+
+    @noise.setter
+    def noise(self, value: SensorNoise | dict[str, Any]) -> None:
+        self._noise = value if isinstance(value, SensorNoise) else SensorNoise.from_dict(value)
+        self._push("encoder_std", self._noise.encoder_std)
+        self._push("force_std", self._noise.force_std)
+
+    def _push(self, name: str, value: float) -> None:
+        if "compiled" in self.__dict__:
+            self.compiled.set(**{name: value})
 
     def true_impedance(self) -> tuple[Array, Array]:
         """Privileged ground truth: the person's K_h (N/m) and B_h (N s/m) now."""
@@ -335,19 +390,41 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._person = person[None]
 
     def _observation(self) -> NDArray[np.float32]:
-        return chain_observation(self.chain_state, self._plan, self.control_dt, self.task.total_time)[0]
+        """:func:`chain_observation` for this one arm (basic indexing: no batch gathers)."""
+        st, m = self.chain_state, int(self.chain_state.step[0])
+        return build_observation(
+            st.measured[0, 0],
+            st.velocity[0],
+            self._plan[m, 0:2],
+            self._plan[m, 2:4],
+            st.measured[0, 1],
+            m * self.control_dt / self.task.total_time,
+            st.stiffness[0],
+            st.theta[0],
+        )
 
     def _info(self, power: float, error: float) -> dict[str, Any]:
-        signals = true_signals(self._sensordata, self.compiled.layout, self.plant.spring_stiffness)
-        return chain_infos(
-            self.chain_state,
-            self._plan,
-            self._person,
-            signals,
-            self.control_dt,
-            np.array([power]),
-            np.array([error]),
-        )[0]
+        """:func:`chain_infos` for this one arm, without the batch machinery (same keys and
+        numbers: the batched env's test compares them)."""
+        st, m = self.chain_state, int(self.chain_state.step[0])
+        person = self._person[0, m]
+        v = self._sensordata[0, self._signal_columns]  # see hotpath.true_signals
+        return {
+            "time": float(m) * self.control_dt,
+            "reward_power": power,
+            "reward_error": error,
+            "human_stiffness": person[0:2].copy(),
+            "human_damping": person[2:4].copy(),
+            "estimated_stiffness": st.theta[0, :, 0].copy(),
+            "estimated_damping": st.theta[0, :, 1].copy(),
+            "robot_stiffness": st.stiffness[0].copy(),
+            "requested_stiffness": st.requested[0].copy(),
+            "tracking_error": self._plan[m, 0:2] - v[0:2],
+            "interaction_force": -(v[7:9] * v[4] + v[9:11] * v[5] + v[11:13] * v[6]),
+            "handle_velocity": v[2:4],
+            "joint_torque": -self.plant.spring_stiffness * v[13:15],
+            "energy_margin": float(st.tank[0]),
+        }
 
 
 def chain_observation(st: ChainState, plan: Array, dt: float, total_time: float) -> NDArray[np.float32]:

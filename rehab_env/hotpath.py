@@ -187,7 +187,8 @@ class ChainState:
             (N, 3, 2).
         reward: running eq. 8 terms [power, error] of the current action, (N, 2).
         step: control-grid index m of each arm (t = m dt), (N,).
-        bad: 1 where a sensor read was not finite (the estimator skipped it), (N,).
+        bad: 1 once a sensor read was not finite in this episode (that sample changed
+            nothing: measurement, reward, filters and estimate kept their values), (N,).
     """
 
     dx: Array
@@ -264,8 +265,10 @@ class CompiledChain:
         encoder_std: float,
         force_std: float,
     ) -> None:
-        if identifier.with_mass or identifier.offset:
-            raise ValueError("the compiled chain estimates [K, B] only (no mass or offset column)")
+        if identifier.with_mass or identifier.offset or np.any(identifier.theta0 != 0):
+            raise ValueError(
+                "the compiled chain estimates [K, B] from theta0 = 0 only (no mass or offset column)"
+            )
         est = identifier.estimator
         config = getattr(est, "config", None)
         if config is None:
@@ -317,6 +320,13 @@ class CompiledChain:
         self.layout = plant_layout(plant)
         self.tank_initial, self.dt, self.n_ctrl = limiter.tank_initial, float(dt), int(n_ctrl)
 
+    def set(self, **values: float) -> None:
+        """Change parameters by their ``PARAMS`` name (takes effect at the next call)."""
+        for name, value in values.items():
+            if name not in PARAMS:
+                raise ValueError(f"unknown chain parameter {name!r}; names are {PARAMS}")
+            self.params[PARAMS.index(name)] = float(value)
+
     def reset_rows(self, state: ChainState, rows: NDArray[np.int64], stiffness: float) -> None:
         """Arms ``rows`` start at rest with K_r = ``stiffness`` (N/m); call :meth:`sense`
         with ``reset=True`` next to start their identification on the first sample."""
@@ -328,8 +338,7 @@ class CompiledChain:
 
     def command(self, state: ChainState, plan: Array, person: Array, act: Array, ctrl: Array) -> None:
         """Write the controls for the coming control period into ``ctrl`` (N, nu)."""
-        command(self.params, self.layout, state.dx, state.dv, state.torque, state.stiffness,
-                state.requested, state.tank, state.measured, state.step, plan, person, act, ctrl)  # fmt: skip
+        self.bind(state).command(plan, person, act, ctrl)
 
     def sense(
         self,
@@ -343,9 +352,34 @@ class CompiledChain:
     ) -> None:
         """Read the sensors after the physics (noise row ``j`` of ``noise`` (N, n, 6)),
         update the identification and, when ``advance``, the reward terms."""
-        sense(self.params, self.layout, self.svf, sensordata, noise, j, plan, state.step,
-              state.filters, state.velocity, state.theta, state.cov, state.rhs, state.measured,
-              state.reward, state.bad, advance, reset)  # fmt: skip
+        self.bind(state).sense(sensordata, noise, j, plan, advance, reset)
+
+    def bind(self, state: ChainState) -> BoundChain:
+        """The kernels with this chain's parameters and ``state``'s arrays bound once (the
+        hot loop then passes only what changes)."""
+        return BoundChain(self, state)
+
+
+class BoundChain:
+    """:class:`CompiledChain` bound to one :class:`ChainState` (whose arrays are updated in
+    place, never rebound; the parameter vector too)."""
+
+    def __init__(self, chain: CompiledChain, st: ChainState) -> None:
+        self._command = (chain.params, chain.layout, st.dx, st.dv, st.torque, st.stiffness,
+                         st.requested, st.tank, st.measured, st.step)  # fmt: skip
+        self._sense = (chain.params, chain.layout, chain.svf)
+        self._state = (st.step, st.filters, st.velocity, st.theta, st.cov, st.rhs, st.measured,
+                       st.reward, st.bad)  # fmt: skip
+
+    def command(self, plan: Array, person: Array, act: Array, ctrl: Array) -> None:
+        """:meth:`CompiledChain.command` for the bound state."""
+        command(*self._command, plan, person, act, ctrl)
+
+    def sense(
+        self, sensordata: Array, noise: Array, j: int, plan: Array, advance: bool = True, reset: bool = False
+    ) -> None:
+        """:meth:`CompiledChain.sense` for the bound state."""
+        sense(*self._sense, sensordata, noise, j, plan, *self._state, advance, reset)
 
 
 @dataclass(frozen=True)
@@ -358,20 +392,22 @@ class TrueSignals:
     joint_torque: Array  # spring torques K_s (theta - q) (N m)
 
 
+def signal_columns(layout: NDArray[np.int64]) -> NDArray[np.int64]:
+    """sensordata columns gathered by :func:`true_signals`: handle position (2), velocity (2),
+    F/T force (3), handle x, y, z axes' world x-y (6), spring deflections (2)."""
+    adr = {name: int(layout[LAYOUT.index(name)]) for name in LAYOUT if name.startswith("s_")}
+    cols = [adr["s_pos"], adr["s_pos"] + 1, adr["s_vel"], adr["s_vel"] + 1]
+    cols += [adr["s_ft"] + r for r in range(3)]
+    cols += [adr[k] + r for k in ("s_xaxis", "s_yaxis", "s_zaxis") for r in (0, 1)]
+    cols += [adr["s_defl_1"], adr["s_defl_2"]]
+    return np.array(cols, dtype=np.int64)
+
+
 def true_signals(sensordata: Array, layout: NDArray[np.int64], spring_stiffness: Array) -> TrueSignals:
     """:class:`TrueSignals` from sensordata of shape (N, nsensordata), vectorised."""
-    s = sensordata
-
-    def vec(name: str, n: int) -> Array:
-        adr = layout[LAYOUT.index(name)]
-        return s[:, adr : adr + n]
-
-    f = vec("s_ft", 3)
-    force = -(vec("s_xaxis", 2) * f[:, 0:1] + vec("s_yaxis", 2) * f[:, 1:2] + vec("s_zaxis", 2) * f[:, 2:3])
-    defl = np.stack([s[:, layout[S_DEFL_1]], s[:, layout[S_DEFL_2]]], axis=1)
-    return TrueSignals(
-        vec("s_pos", 2).copy(), vec("s_vel", 2).copy(), force, -np.asarray(spring_stiffness) * defl
-    )
+    v = sensordata[:, signal_columns(layout)]  # one gather, (N, 15)
+    force = -(v[:, 7:9] * v[:, 4:5] + v[:, 9:11] * v[:, 5:6] + v[:, 11:13] * v[:, 6:7])
+    return TrueSignals(v[:, 0:2], v[:, 2:4], force, -np.asarray(spring_stiffness) * v[:, 13:15])
 
 
 def plant_layout(plant) -> NDArray[np.int64]:
@@ -605,20 +641,22 @@ def sense(P, L, svf, sensordata, noise, j, plan, step, filters, velocity, theta,
         f0 = fx + P[FORCE_STD] * n[4]
         f1 = fy + P[FORCE_STD] * n[5]
         x0, x1 = forward_kinematics(q0, q1, P[L1], P[L2])
+        e0, e1 = plan[m, 0] - s[L[S_POS]], plan[m, 1] - s[L[S_POS] + 1]
+        power = P[A1] * (fx * s[L[S_VEL]] + fy * s[L[S_VEL] + 1])
+        error = -((P[A2] * e0) ** 2 + (P[A2] * e1) ** 2)
+        if not (
+            math.isfinite(x0 + x1 + f0 + f1 + th0 + th1 + q0 + q1) and math.isfinite(power + error)
+        ):  # a broken sample (the physics diverged): keep every state as it was, flag the arm
+            bad[i] = 1
+            continue
         meas = measured[i]
         meas[MEAS_POSITION, 0], meas[MEAS_POSITION, 1] = x0, x1
         meas[MEAS_FORCE, 0], meas[MEAS_FORCE, 1] = f0, f1
         meas[MEAS_TORQUE, 0] = P[KS_1] * (th0 - q0)
         meas[MEAS_TORQUE, 1] = P[KS_2] * (th1 - q1)
         if advance:  # eq. 8 from the true signals, averaged over the action period
-            e0, e1 = plan[m, 0] - s[L[S_POS]], plan[m, 1] - s[L[S_POS] + 1]
-            power = P[A1] * (fx * s[L[S_VEL]] + fy * s[L[S_VEL] + 1])
-            error = -((P[A2] * e0) ** 2 + (P[A2] * e1) ** 2)
             reward[i, 0] += power / P[N_CTRL]
             reward[i, 1] += error / P[N_CTRL]
-        if not (math.isfinite(x0) and math.isfinite(x1) and math.isfinite(f0) and math.isfinite(f1)):
-            bad[i] = 1  # sample skipped: filters and estimate keep their state
-            continue
         xs, fs = (x0, x1), (f0, f1)
         zf = filters[i]
         for a in range(2):

@@ -276,9 +276,13 @@ class RehabPlant:
         return self.data.qpos[self._qpos_hand].copy()
 
     def interaction_force(self) -> Array:
-        """Force of the person on the handle (N), world frame x-y."""
-        rot = self.data.site_xmat[self._handle_site].reshape(3, 3)
-        return -(rot @ self._s("ft_force"))[:2]
+        """Force of the person on the handle (N), world frame x-y.
+
+        The F/T reading (site frame) rotated by the handle's frame axes, all from
+        ``sensordata``, so it is consistent with the other sensors of the same step."""
+        f = self._s("ft_force")
+        axes = (self._s("handle_xaxis"), self._s("handle_yaxis"), self._s("handle_zaxis"))
+        return -(axes[0][:2] * f[0] + axes[1][:2] * f[1] + axes[2][:2] * f[2])
 
     def human_force(self) -> Array:
         """K_h (x_h - x) - B_h x' + f_effort on the hand (N): the person's own force."""

@@ -58,6 +58,7 @@ class ReferenceEpisode:
         r_in, r_out = reachable_annulus(*self.plant.link_lengths)
         self.r_min, self.r_max = r_in + WORKSPACE_MARGIN, r_out - WORKSPACE_MARGIN
         self.m, self.dt = 0, dt
+        self.clamped = 0  # control steps whose reference X_r the workspace clamp moved
         self.stiffness = np.full(2, env.k_max)
         self.position, self.force, self.torque = self.measure()
         x_d = self.task.evaluate(0.0)[0]
@@ -77,9 +78,9 @@ class ReferenceEpisode:
         env, plant, task, dt = self.env, self.plant, self.task, self.dt
         k = self.limiter(requested, self.admittance.dx, self.admittance.dv, env.passivity_filter)
         self.stiffness = k
-        x_r = clamp_to_annulus(
-            task.evaluate((self.m + 1) * dt)[0] + self.admittance.step(self.force, k), self.r_min, self.r_max
-        )
+        target = task.evaluate((self.m + 1) * dt)[0] + self.admittance.step(self.force, k)
+        x_r = clamp_to_annulus(target, self.r_min, self.r_max)
+        self.clamped += int(not np.array_equal(x_r, target))
         q_r = inverse_kinematics(x_r, *plant.link_lengths)
         plant.command_motors(self.compensator(q_r, self.torque), dt)
         hs = self.human.state(self.m * dt)

@@ -62,6 +62,7 @@ class _Group:
     sens: np.ndarray
     phys: np.ndarray
     models: list
+    chain: Any = None
     rollout: Any = None
     data: list | None = None
     control: np.ndarray | None = None
@@ -91,6 +92,7 @@ class BatchedRehabArm(VecEnv):
             raise ValueError(f"threads must be a positive integer, got {threads!r}")
         self.envs = [RehabArmEnv(**env_kwargs) for _ in range(n_envs)]
         e = self.envs[0]
+        self._plants_synced = True  # before VecEnv.__init__, which reads render_mode via get_attr
         super().__init__(n_envs, e.observation_space, e.action_space)
         self.physics = physics
         self.threads = 1 if physics == "loop" else min(int(threads), n_envs)
@@ -122,9 +124,8 @@ class BatchedRehabArm(VecEnv):
         self._seeds: list[int | None] = [None] * n_envs
         self._options_list: list[dict | None] = [None] * n_envs
         self._actions = np.zeros((n_envs, 2))
-        self._plants_synced = True
         self.reset_infos: list[dict[str, Any]] = [{} for _ in range(n_envs)]
-        self.last_terminated = self.last_truncated = np.zeros(n_envs, dtype=bool)
+        self.last_terminated, self.last_truncated = np.zeros(n_envs, dtype=bool), np.zeros(n_envs, dtype=bool)
         self.last_rewards = np.zeros(n_envs)
 
     def _group(self, lo: int, hi: int) -> _Group:
@@ -141,6 +142,7 @@ class BatchedRehabArm(VecEnv):
             self._phys[lo:hi],
             [e.plant.model for e in self.envs[lo:hi]],
         )
+        g.chain = self.chain.bind(view)
         if self.physics == "rollout":
             model = self.envs[0].plant.model
             g.rollout = mj_rollout.Rollout(nthread=0)  # runs on the calling thread, GIL released
@@ -184,7 +186,7 @@ class BatchedRehabArm(VecEnv):
             for f in futures:
                 f.result()
         self.k += 1
-        self._plants_synced = self.physics == "loop"
+        self._plants_synced = False
         obs = self._observation()
         power, error = st.reward[:, 0].copy(), st.reward[:, 1].copy()
         rewards = (power + error).astype(np.float32)
@@ -238,26 +240,31 @@ class BatchedRehabArm(VecEnv):
         return [e.render() for e in self.envs]
 
     def sync_plants(self) -> None:
-        """Bring each arm's ``envs[i].plant`` up to the batch. Rollout physics steps copies
-        of the arms' states, so their MjData lag until this runs; :meth:`get_images`,
+        """Bring each arm's ``envs[i]`` up to the batch: its chain state and step count,
+        and (rollout physics steps copies of the arms' states) its MjData, recomputed at
+        the state by ``mj_forward`` with the sensors as ``mj_step`` left them. The batch
+        steps the arms without their envs, so these lag until this runs; :meth:`get_images`,
         :meth:`get_attr`, :meth:`env_method` and :meth:`close` call it first."""
         if self._plants_synced:
             return
         for i, e in enumerate(self.envs):
-            m, d = e.plant.model, e.plant.data
-            mujoco.mj_setState(m, d, self._phys[i], STATE)
-            d.ctrl[:] = self.ctrl[i]
-            mujoco.mj_kinematics(m, d)  # frames for rendering
-            d.sensordata[:] = self._sens[i]  # the sensors as mj_step left them
+            e.chain_state.copy_row(0, self.state, i)
+            e.k = int(self.k[i])
+            if self.physics == "rollout":
+                m, d = e.plant.model, e.plant.data
+                mujoco.mj_setState(m, d, self._phys[i], STATE)
+                d.ctrl[:] = self.ctrl[i]
+                mujoco.mj_forward(m, d)
+                d.sensordata[:] = self._sens[i]
         self._plants_synced = True
 
     # ------------------------------------------------------------------ internals
     def _run_group(self, g: _Group) -> None:
         """One action period of the arms of ``g``: every control step, the compiled chain
         and then ``n_sub`` physics steps."""
-        chain, plan = self.chain, self._plan
+        chain, plan = g.chain, self._plan
         for j in range(self.n_ctrl):
-            chain.command(g.state, plan, g.person, g.act, g.ctrl)
+            chain.command(plan, g.person, g.act, g.ctrl)
             if self.physics == "loop":
                 for i, e in enumerate(self.envs[g.lo : g.hi]):
                     d = e.plant.data
@@ -279,7 +286,7 @@ class BatchedRehabArm(VecEnv):
                     chunk_size=g.hi - g.lo,
                 )
                 g.phys[:] = g.state_out[:, -1]
-            chain.sense(g.state, g.sens, g.noise, j, plan)
+            chain.sense(g.sens, g.noise, j, plan)
 
     def _reset_rows(self, rows: np.ndarray) -> None:
         """Reset the arms ``rows``: each through its own env (person, tables, first sample),
@@ -297,6 +304,7 @@ class BatchedRehabArm(VecEnv):
             mujoco.mj_getState(e.plant.model, e.plant.data, self._phys[i], STATE)
             self._sens[i] = e.plant.data.sensordata
             self._act[i] = e.plant.data.act
+            self.ctrl[i] = e.plant.data.ctrl
             self.k[i] = 0
         if len(rows) == self.num_envs:
             self._plants_synced = True  # every plant was just reset; a partial reset leaves the others
@@ -335,7 +343,7 @@ class RehabArmVectorEnv(gym.vector.VectorEnv):
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
         """Seeds as SyncVectorEnv: an int gives arm i ``seed + i``; a list one per arm."""
-        super().reset(seed=seed)  # seeds the batched action space's generator
+        super().reset(seed=seed if isinstance(seed, int) else None)  # the VectorEnv's own np_random
         if isinstance(seed, int):
             self.batch.seed(seed)
         elif seed is not None:

@@ -12,6 +12,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import rehab_env
 from controllers.observation import OBS_FIELDS, OBS_SIZE
+from rehab_env import hotpath
 from rehab_env.env import RehabArmEnv
 from rehab_env.human import profile_from_participation
 
@@ -171,6 +172,7 @@ def test_human_render_without_a_display_refuses_instead_of_crashing(monkeypatch)
 
 HUMAN_SCRIPT = """
 import numpy as np
+from rehab_env import hotpath
 from rehab_env.env import RehabArmEnv
 env = RehabArmEnv(render_mode="human")
 env.reset(seed=0)
@@ -200,3 +202,21 @@ def test_human_render_opens_mujocos_viewer_on_a_display(tmp_path):
     )
     assert res.returncode == 0, res.stderr[-2000:]
     assert "viewer running: True" in res.stdout
+
+
+def test_reward_weights_and_filter_set_after_construction_take_effect():
+    """SB3's set_attr and plain assignment reach the compiled chain."""
+    env = RehabArmEnv()
+    env.reset(seed=1)
+    _, _, _, _, before = env.step(np.zeros(2, np.float32))
+    env.a1, env.a2 = 0.0, 0.0
+    _, r, _, _, after = env.step(np.zeros(2, np.float32))
+    assert before["reward_power"] != 0.0 and (r, after["reward_power"], after["reward_error"]) == (
+        0.0,
+        0.0,
+        -0.0,
+    )
+    with pytest.raises(ValueError, match="error_cost_weight"):
+        env.a2 = -1.0
+    env.passivity_filter = True
+    assert env.compiled.params[list(hotpath.PARAMS).index("enforce")] == 1.0

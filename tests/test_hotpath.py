@@ -13,7 +13,10 @@ from rehab_env.env import RehabArmEnv
 from rehab_env.human import HumanProfile, Schedule
 from rehab_env.reference import ReferenceEpisode
 
-RNG = np.random.default_rng(20261214)
+
+def rng(k: int = 0) -> np.random.Generator:
+    """Each test its own stream, so none depends on which tests ran before it."""
+    return np.random.default_rng(20261214 + k)
 
 
 def params(**values):
@@ -29,6 +32,7 @@ def test_stiffness_limiter_equals_the_reference(enforce):
     p = params(dt=0.01, tank_damping=ref.damping, growth=ref.growth, tank_max=ref.tank_max, enforce=enforce)
     k, tank = np.array([100.0, 30.0]), ref.tank_initial
     ref.reset(k)
+    RNG = rng(1)
     for _ in range(300):  # jumps both ways, large displacements: the tank runs dry at times
         req = RNG.choice([10.0, 400.0], 2)
         dx, dv = RNG.normal(0, 0.05, 2), RNG.normal(0, 0.1, 2)
@@ -40,6 +44,7 @@ def test_stiffness_limiter_equals_the_reference(enforce):
 
 
 def test_admittance_clamp_and_kinematics_equal_the_reference():
+    RNG = rng(2)
     adm = AdmittanceFilter([5.0, 3.0], [50.0, 20.0], 0.01)
     dx, dv = np.zeros(2), np.zeros(2)
     for _ in range(200):
@@ -66,7 +71,7 @@ def test_state_variable_filter_equals_the_reference():
     ident = HandImpedanceIdentifier("FFRLS", 0.01, 5.0)
     flt = ident.error_filter
     svf = np.column_stack([flt.Ad, flt.G0, flt.G1])
-    u = np.cumsum(RNG.normal(0, 0.01, 500))
+    u = np.cumsum(rng(3).normal(0, 0.01, 500))
     flt.batch_shape = ()
     flt.reset(u[0])
     z = np.array([u[0], 0.0, 0.0, u[0]])
@@ -76,7 +81,8 @@ def test_state_variable_filter_equals_the_reference():
         np.testing.assert_allclose(z[:3], expected, rtol=1e-12, atol=1e-15)
 
 
-def _regression_samples(n):
+def _regression_samples(n, k=4):
+    RNG = rng(k)
     phi = RNG.normal(0, [0.01, 0.05], (n, 2))
     y = phi @ np.array([250.0, 12.0]) + RNG.normal(0, 0.1, n)
     return phi, y
@@ -94,13 +100,14 @@ def test_rls_and_ffrls_equal_the_reference():
 
 
 def test_robust_update_equals_the_reference_with_every_safeguard_active():
-    lower, upper = np.array([0.0, 0.0]), np.array([300.0, 500.0])
+    lower, upper, trace_max = np.array([0.0, 0.0]), np.array([300.0, 500.0]), 20.0
     theta, cov = np.zeros(2), 1e4 * np.eye(2)
     ref_theta, ref_cov = theta.copy(), cov.copy()
     phi, y = _regression_samples(300)
-    phi[100:200] *= 1e-6  # no excitation: the gate freezes, the trace bound would otherwise wind up
-    y[250:] += 200.0  # pushes K over the upper bound: projection
-    gated = clipped = 0
+    phi[100:200] *= 0.03  # weak excitation: P inflates by 1/lambda each step up to the trace bound
+    phi[120:140] *= 1e-3  # none at all: the gate freezes theta and P
+    y[200:] += 50.0 * np.sign(phi[200:, 0])  # pushes K over the upper bound: projection
+    gated = clipped = bounded = 0
     for ph, yy in zip(phi, y, strict=True):
         ref_theta, ref_cov = robust_rls_update(
             ref_theta,
@@ -109,23 +116,26 @@ def test_robust_update_equals_the_reference_with_every_safeguard_active():
             yy,
             0.95,
             excitation_threshold=1e-8,
-            trace_max=1e5,
+            trace_max=trace_max,
             lower=lower,
             upper=upper,
         )
-        hotpath.robust_rls_update(theta, cov, ph[0], ph[1], yy, 0.95, 1e-8, 1e5, lower, upper)
+        hotpath.robust_rls_update(theta, cov, ph[0], ph[1], yy, 0.95, 1e-8, trace_max, lower, upper)
         np.testing.assert_allclose(theta, ref_theta, rtol=1e-9, atol=1e-12)
         np.testing.assert_allclose(cov, ref_cov, rtol=1e-9, atol=1e-9 * np.abs(ref_cov).max())
         gated += ph @ ph < 1e-8
         clipped += theta[0] == upper[0]
-    assert gated == 100 and clipped > 10  # both safeguards were exercised
+        bounded += np.isclose(np.trace(cov), trace_max, rtol=1e-12)
+    assert gated >= 20 and clipped > 10 and bounded > 10  # every safeguard was exercised
 
 
 def test_growing_least_squares_equals_pinv_also_while_rank_deficient():
     ref = GrowingLeastSquares(2)
     theta, cov, rhs = np.zeros(2), np.zeros((2, 2)), np.zeros(2)
     phi, y = _regression_samples(200)
+    y[5:10] = phi[5:10] @ [250.0, 12.0]
     phi[:5, 1] = 0.0  # the first samples excite K only: A is singular
+    phi[5:10] = np.outer(phi[5:10, 0], [1.0, -0.3])  # then one oblique direction: still rank 1
     for k, (ph, yy) in enumerate(zip(phi, y, strict=True)):
         ref.update(ph, yy)
         hotpath.ls_update(theta, cov, rhs, ph[0], ph[1], yy)
@@ -171,12 +181,44 @@ PERSON = HumanProfile(
 def test_episode_equals_the_numpy_reference_chain(env_kwargs):
     env = RehabArmEnv(**env_kwargs)
     n = env.n_steps
-    actions = RNG.uniform(-1, 1, (n, 2)).astype(np.float32)
+    actions = rng(5).uniform(-1, 1, (n, 2)).astype(np.float32)
     reference = ReferenceEpisode(env_kwargs, PERSON, 3)
     env.reset(seed=3, options={"human": PERSON.to_dict()})
     for k, a in enumerate(actions):
         obs_ref, r_ref = reference.step(a)
         obs, r, *_ = env.step(a)
-        # float32 observations: equal to one or two units in the last place
-        np.testing.assert_allclose(obs, obs_ref, rtol=3e-7, atol=1e-12, err_msg=f"step {k}")
+        # float32 observations: equal to a unit or two in the last place; signals near zero
+        # (velocities ~1e-7 m/s) to 1e-9 of their unit (the chains differ by ~1e-11 relative)
+        np.testing.assert_allclose(obs, obs_ref, rtol=3e-7, atol=1e-9, err_msg=f"step {k}")
         assert r == pytest.approx(r_ref, rel=1e-8, abs=1e-12), k
+
+
+def test_episode_with_the_workspace_clamp_active_equals_the_reference():
+    """A strong push against the softest robot drives X_d + dx out of the workspace."""
+    pusher = HumanProfile(stiffness=(40.0, 40.0), damping=(4.0, 4.0), intent_gain=0.0, effort=-40.0)
+    env = RehabArmEnv()
+    reference = ReferenceEpisode({}, pusher, 1)
+    env.reset(seed=1, options={"human": pusher.to_dict()})
+    clamped = 0
+    for k in range(env.n_steps):
+        a = np.full(2, -1.0, np.float32)  # K_r = k_min
+        obs_ref, r_ref = reference.step(a)
+        obs, r, *_ = env.step(a)
+        np.testing.assert_allclose(obs, obs_ref, rtol=3e-7, atol=1e-9, err_msg=f"step {k}")
+        assert r == pytest.approx(r_ref, rel=1e-8, abs=1e-12), k
+        clamped += reference.clamped
+    assert clamped > 100  # control steps whose reference was pulled back into the annulus
+
+
+def test_a_broken_sensor_sample_changes_nothing_and_flags_the_arm():
+    env = RehabArmEnv()
+    env.reset(seed=0)
+    env.step(np.zeros(2, np.float32))
+    st = env.chain_state
+    before = {f: getattr(st, f).copy() for f in ("measured", "filters", "theta", "cov", "velocity", "reward")}
+    sens = env._sensordata.copy()
+    sens[0, env.compiled.layout[hotpath.S_FT]] = np.nan
+    env.compiled.sense(st, sens, np.zeros((1, 1, 6)), 0, env._plan)
+    assert st.bad[0] == 1
+    for name, value in before.items():
+        np.testing.assert_array_equal(getattr(st, name), value, err_msg=name)

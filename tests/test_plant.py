@@ -213,6 +213,22 @@ def test_free_hand_is_the_damped_oscillator_of_eq5(plant):
     np.testing.assert_allclose(plant.human_force(), [0.0, 0.0], atol=1e-6)  # at rest: no net force
 
 
+def test_a_very_stiff_damper_stays_stable_under_the_default_integrator(plant):
+    """implicitfast integrates the person's damping actuator implicitly: B_h dt / M_h = 7
+    (explicit Euler would diverge above 2) decays without overshoot."""
+    plant.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_EQUALITY
+    plant.model.opt.timestep = 0.005
+    plant.reset([0.45, 0.1])
+    plant.data.qvel[plant._dof_hand] = [0.5, -0.5]
+    plant.set_human(stiffness=[0, 0], damping=[2000.0, 2000.0], intent=[0, 0])
+    speeds = []
+    for _ in range(50):
+        plant.step()
+        speeds.append(np.abs(plant.data.qvel[plant._dof_hand]))
+    speeds = np.array(speeds)
+    assert np.all(np.diff(speeds, axis=0) <= 0) and speeds[-1].max() < 1e-3
+
+
 def test_per_axis_hand_mass_sets_the_inertia_along_each_axis(plant):
     """Free hand (grip and arm out of the way): a = F / M_h per axis."""
     plant.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_EQUALITY

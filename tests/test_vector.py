@@ -119,6 +119,10 @@ def test_one_arm_resets_alone_and_the_others_go_on():
         obs, *_ = venv.step(a)
         single, *_ = fresh.step(a[1])
     np.testing.assert_array_equal(obs[1], single)
+    venv.sync_plants()  # the arms' envs catch up: plant, chain state, step count
+    np.testing.assert_array_equal(venv.envs[1].plant.handle_position(), fresh.plant.handle_position())
+    assert venv.get_attr("time") == [pytest.approx(0.8), pytest.approx(0.3), pytest.approx(0.8)]
+    np.testing.assert_array_equal(venv.get_attr("theta")[1], fresh.theta)
     venv.close()
 
 
@@ -153,5 +157,31 @@ def test_gymnasium_vector_env_equals_sync_vector_env_of_single_envs():
             np.testing.assert_array_equal(np.stack(s_out[4]["final_obs"]), np.stack(v_out[4]["final_obs"]))
     assert ends == 1
     assert isinstance(vec, gym.vector.VectorEnv)
+    vec.close()
+    sync.close()
+
+
+def test_vector_env_takes_a_seed_per_arm():
+    from rehab_env.vector import RehabArmVectorEnv
+
+    vec = RehabArmVectorEnv(2, physics="loop")
+    obs, _ = vec.reset(seed=[7, 3])
+    np.testing.assert_array_equal(obs[1], RehabArmEnv().reset(seed=3)[0])
+    with pytest.raises(ValueError, match="one seed per arm"):
+        vec.reset(seed=[1, 2, 3])
+    vec.close()
+
+
+def test_make_vec_gives_the_native_batch():
+    import gymnasium as gym
+
+    import rehab_env
+    from rehab_env.vector import RehabArmVectorEnv
+
+    vec = gym.make_vec(rehab_env.ENV_ID, num_envs=2, action_rate=20.0)
+    assert isinstance(vec, RehabArmVectorEnv) and vec.batch.n_ctrl == 5
+    obs, _ = vec.reset(seed=0)
+    sync = gym.make_vec(rehab_env.ENV_ID, num_envs=2, vectorization_mode="sync", action_rate=20.0)
+    np.testing.assert_array_equal(obs, sync.reset(seed=0)[0])
     vec.close()
     sync.close()

@@ -28,8 +28,10 @@
     hand_stiffness_*  affine gain -length:    force = -ctrl x,   ctrl = K_h (N/m)
     hand_damping_*    affine gain -velocity:  force = -ctrl x',  ctrl = B_h (N s/m)
     hand_force_*      motor:                  force = ctrl,      ctrl = K_h x_h + f_effort (N)
-  implicitfast integrates the damping term implicitly (its velocity derivative
-  -B_h enters the implicit step), as it would a joint damping. The hand grips the
+  implicitfast (or implicit) integrates the damping term implicitly: its velocity
+  derivative -B_h enters the implicit step, as a joint damping does. Under the explicit
+  Euler or RK4 integrators it is explicit (a joint damping would stay implicit), so
+  keep an implicit integrator for very large B_h dt / M_h. The hand grips the
   handle through a stiff connect equality (5 ms time constant).
   Solver warm start is disabled: the state is then exactly mjSTATE_FULLPHYSICS, so a
   saved state, mujoco.rollout and mj_step give the same numbers bit for bit (the
