@@ -22,16 +22,24 @@ PACKAGES = ("numpy", "mujoco", "gymnasium", "pandas", "stable-baselines3", "torc
 
 
 def git_sha() -> str:
-    """The repository's HEAD commit, or ``"unknown"`` outside a git checkout."""
+    """The repository's HEAD commit, with ``-dirty`` when tracked code differs from it
+    (changes under ``results/``, which the experiments themselves write, do not count), or
+    ``"unknown"`` outside a git checkout."""
+    cwd = Path(__file__).resolve().parent
     try:
-        out = subprocess.run(
-            ["git", "rev-parse", "HEAD"],
+        head = subprocess.run(
+            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5, cwd=cwd
+        ).stdout.strip()
+        if not head:
+            return "unknown"
+        status = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", ":/", ":(exclude,top)results"],
             capture_output=True,
             text=True,
             timeout=5,
-            cwd=Path(__file__).resolve().parent,
-        )
-        return out.stdout.strip() or "unknown"
+            cwd=cwd,
+        ).stdout.strip()
+        return head + ("-dirty" if status else "")
     except (OSError, subprocess.SubprocessError):
         return "unknown"
 

@@ -396,22 +396,17 @@ def bench_batched_markdown(bench: pd.DataFrame) -> str:
         {
             "what": "raw limit: `mujoco.rollout`, 2 threads, open loop, 64 arms",
             "sim s / wall s": limit,
-            "of the limit": 1.0,
+            "of the limit (median of paired repeats)": 1.0,
         },
         {
             "what": "`BatchedRehabArm(64)`, physics `rollout` (2 threads)",
             "sim s / wall s": r.batched64_rollout_sim_s_per_wall_s,
-            "of the limit": r.batched64_rollout_over_raw,
+            "of the limit (median of paired repeats)": r.batched64_rollout_over_raw,
         },
         {
             "what": "`BatchedRehabArm(64)`, physics `loop` (1 thread)",
             "sim s / wall s": r.batched64_loop_sim_s_per_wall_s,
-            "of the limit": r.batched64_loop_over_raw,
-        },
-        {
-            "what": "one `RehabArm-v0` through `gymnasium.make` (1 arm, 1 thread), for scale",
-            "sim s / wall s": bench.env_sim_s_per_wall_s.iloc[0],
-            "of the limit": bench.env_sim_s_per_wall_s.iloc[0] / limit,
+            "of the limit (median of paired repeats)": r.batched64_loop_over_raw,
         },
     ]
     return markdown_table(pd.DataFrame(rows), digits=2)

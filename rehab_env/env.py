@@ -151,7 +151,7 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.default_human = _profile(human)
         self.a1, self.a2 = float(power_reward_weight), float(error_cost_weight)
         self.k_min, self.k_max = float(k_min), float(k_max)
-        self.admittance_damping = float(admittance_damping)
+        self._admittance_damping = float(admittance_damping)
         self.noise = (
             sensor_noise
             if isinstance(sensor_noise, SensorNoise)
@@ -343,6 +343,11 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._noise = value if isinstance(value, SensorNoise) else SensorNoise.from_dict(value)
         self._push("encoder_std", self._noise.encoder_std)
         self._push("force_std", self._noise.force_std)
+
+    @property
+    def admittance_damping(self) -> float:
+        """B_r of the admittance filter (N s/m), fixed at construction."""
+        return self._admittance_damping
 
     def _push(self, name: str, value: float) -> None:
         if "compiled" in self.__dict__:

@@ -10,7 +10,7 @@ and the physics is stepped for the group at once:
                        ``mujoco.rollout`` of its arms) on its own thread. The compiled
                        chain and rollout both release the GIL, and the threads meet once
                        per action instead of once per control step (a thread pool's
-                       wake-up costs ~0.3 ms, a fifth of a control step of 64 arms)
+                       wake-up costs ~0.35 ms, a fifth of a control step of 64 arms)
     physics="loop"     one ``mj_step(nstep)`` per arm, in this thread (the reference)
 
 Both give every number of N single environments with the same seeds, bit for bit (a
@@ -46,6 +46,8 @@ from rehab_env.env import RehabArmEnv, chain_infos, chain_observation
 from rehab_env.hotpath import NOISE_PER_STEP, ChainState, true_signals
 
 STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
+#: Settings every arm of a batch shares (the kernels run on ``envs[0]``'s parameters).
+SHARED_SETTINGS = ("a1", "a2", "passivity_filter", "noise", "k_min", "k_max")
 
 
 @dataclass
@@ -222,8 +224,16 @@ class BatchedRehabArm(VecEnv):
         return [getattr(self.envs[i], attr_name) for i in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
-        for i in self._get_indices(indices):
-            setattr(self.envs[i], attr_name, value)
+        """Set an attribute of the arms' envs. The chain's settings (``SHARED_SETTINGS``)
+        are one set for the whole batch: set them for every arm (``indices=None``)."""
+        idx = list(self._get_indices(indices))
+        if attr_name in SHARED_SETTINGS and sorted(idx) != list(range(self.num_envs)):
+            raise ValueError(
+                f"{attr_name} is shared by every arm of the batch (one compiled chain); "
+                "set it for all arms (indices=None)"
+            )
+        for i in idx:
+            setattr(self.envs[i], attr_name, value)  # envs[0] carries the batch's chain parameters
 
     def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
         self.sync_plants()
@@ -369,6 +379,33 @@ class RehabArmVectorEnv(gym.vector.VectorEnv):
             infos = self._add_info(infos, info, i)
         b = self.batch
         return obs, b.last_rewards.copy(), b.last_terminated.copy(), b.last_truncated.copy(), infos
+
+    def get_attr(self, name: str) -> tuple[Any, ...]:
+        """The attribute ``name`` of every arm's env (as ``SyncVectorEnv.get_attr``)."""
+        return tuple(self.batch.get_attr(name))
+
+    def set_attr(self, name: str, values: Any) -> None:
+        """Set ``name`` on every arm: one value for all, or a list with one per arm."""
+        if isinstance(values, list | tuple):
+            if len(values) != self.num_envs:
+                raise ValueError(f"give one value per arm ({self.num_envs}), got {len(values)}")
+            if name in SHARED_SETTINGS and any(v != values[0] for v in values):
+                raise ValueError(f"{name} is shared by every arm of the batch; give one value")
+            values = values[0] if name in SHARED_SETTINGS else values
+        if isinstance(values, list | tuple):
+            for i, v in enumerate(values):
+                self.batch.set_attr(name, v, indices=[i])
+        else:
+            self.batch.set_attr(name, values)
+
+    def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
+        """Call method ``name`` of every arm's env (or read the attribute if not callable)."""
+        self.batch.sync_plants()
+        out = []
+        for e in self.batch.envs:
+            attr = getattr(e, name)
+            out.append(attr(*args, **kwargs) if callable(attr) else attr)
+        return tuple(out)
 
     def close_extras(self, **kwargs: Any) -> None:
         self.batch.close()

@@ -220,3 +220,27 @@ def test_reward_weights_and_filter_set_after_construction_take_effect():
         env.a2 = -1.0
     env.passivity_filter = True
     assert env.compiled.params[list(hotpath.PARAMS).index("enforce")] == 1.0
+
+
+@pytest.mark.parametrize("physics", [None, "rollout"])
+def test_a_diverging_simulation_terminates_the_episode(physics):
+    """MuJoCo's auto-reset is off: a blown-up state is reported, not silently replaced."""
+    if physics is None:
+        env = RehabArmEnv()
+        env.reset(seed=0)
+        env.step(np.zeros(2, np.float32))
+        env.plant.data.qvel[0] = np.nan
+        obs, r, terminated, truncated, _ = env.step(np.zeros(2, np.float32))
+        assert terminated and not truncated and np.all(np.isfinite(obs)) and np.isfinite(r)
+        return
+    from rehab_env.vector import BatchedRehabArm
+
+    venv = BatchedRehabArm(2, physics=physics)
+    venv.seed(0)
+    venv.reset()
+    venv.step(np.zeros((2, 2), np.float32))
+    venv._phys[1, 1 + 6] = np.nan  # arm 1's first qvel in its saved state
+    obs, _, dones, infos = venv.step(np.zeros((2, 2), np.float32))
+    assert dones.tolist() == [False, True] and "terminal_observation" in infos[1]
+    assert np.all(np.isfinite(obs)) and venv.k.tolist() == [2, 0]  # arm 1 was reset, arm 0 goes on
+    venv.close()

@@ -185,3 +185,26 @@ def test_make_vec_gives_the_native_batch():
     np.testing.assert_array_equal(obs, sync.reset(seed=0)[0])
     vec.close()
     sync.close()
+
+
+def test_shared_settings_are_set_for_the_whole_batch_or_refused():
+    from rehab_env.vector import RehabArmVectorEnv
+
+    venv = BatchedRehabArm(2, physics="loop")
+    with pytest.raises(ValueError, match="shared by every arm"):
+        venv.set_attr("a1", 0.0, indices=[1])
+    venv.set_attr("a1", 0.0)
+    venv.set_attr("a2", 0.0)
+    venv.seed(0)
+    venv.reset()
+    _, rewards, _, _ = venv.step(np.zeros((2, 2), np.float32))
+    assert rewards.tolist() == [0.0, 0.0] and venv.get_attr("a1") == [0.0, 0.0]
+    venv.close()
+    vec = RehabArmVectorEnv(2, physics="loop")
+    vec.set_attr("passivity_filter", [True, True])
+    assert vec.get_attr("passivity_filter") == (True, True)
+    with pytest.raises(ValueError, match="one value"):
+        vec.set_attr("a1", [1.0, 2.0])
+    vec.reset(seed=3)
+    assert vec.call("true_impedance")[1][0].shape == (2,)
+    vec.close()

@@ -35,13 +35,15 @@
   handle through a stiff connect equality (5 ms time constant).
   Solver warm start is disabled: the state is then exactly mjSTATE_FULLPHYSICS, so a
   saved state, mujoco.rollout and mj_step give the same numbers bit for bit (the
-  Newton solver converges in one iteration either way).
+  Newton solver converges in one iteration either way). Auto-reset is disabled: a
+  diverging simulation is not silently put back at qpos0 but turns the sensors
+  non-finite, which the environment reports as a terminated episode.
   Handle: a 0.1 kg body carrying the 6-axis force/torque site (SRI M3714A).
 -->
 <mujoco model="rehab_arm">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.81">
-    <flag contact="disable" warmstart="disable"/>
+    <flag contact="disable" warmstart="disable" autoreset="disable"/>
   </option>
 
   <default>
