@@ -10,8 +10,8 @@ Gymnasium's Reacher-v5, measured in one run, medians over repeats.
 Prints agent steps per second, simulated seconds per wall second, the ratio env / raw
 physics for both environments, and end-to-end figures (Table 3 with both policies and one
 seed; SB3 SAC and PPO training throughput; N batched arms against the two-thread rollout
-limit). Each ratio is the median over repeats of env and raw measured back to back, so a
-slow moment of a shared machine hits both sides of the same repeat. A per-control-step
+limit). Each ratio is the median over repeats; within a repeat env and raw alternate in short
+chunks, so a slow spell of a shared machine hits both sides. A per-control-step
 breakdown of RehabArm-v0 (physics, the two compiled chain calls, the per-action Python)
 goes to ``results/bench_breakdown.csv``. Writes ``results/bench.csv``.
 """
@@ -90,15 +90,31 @@ def env_runner(env_id: str, steps: int, **kwargs) -> tuple[Callable[[], int], fl
 
 
 def paired(
-    env_run: Callable[[], int], env_unit: float, raw_run: Callable[[], int], raw_unit: float, repeats: int
+    env_run: Callable[[], int],
+    env_unit: float,
+    raw_run: Callable[[], int],
+    raw_unit: float,
+    repeats: int,
+    chunks: int = 5,
 ) -> tuple[float, float, float]:
-    """Medians of (env rate, raw rate, env sim s / raw sim s), env and raw back to back per
-    repeat. ``*_unit`` is the simulated time of one counted step (s)."""
-    env_rates, raw_rates = [], []
+    """Medians over ``repeats`` of (env rate, raw rate, env sim s / raw sim s).
+
+    Within a repeat env and raw alternate in ``chunks`` short runs (ABAB...) whose times
+    are summed, so a slow spell of a shared machine falls on both sides; ``*_unit`` is the
+    simulated time of one counted step (s)."""
+    env_rates, raw_rates, ratios = [], [], []
     for _ in range(repeats):
-        env_rates.append(_rate(env_run))
-        raw_rates.append(_rate(raw_run))
-    ratios = [a * env_unit / (b * raw_unit) for a, b in zip(env_rates, raw_rates, strict=True)]
+        n_env = n_raw = 0
+        t_env = t_raw = 0.0
+        for _ in range(chunks):
+            start = time.perf_counter()
+            n_env += env_run()
+            mid = time.perf_counter()
+            n_raw += raw_run()
+            t_env, t_raw = t_env + mid - start, t_raw + time.perf_counter() - mid
+        env_rates.append(n_env / t_env)
+        raw_rates.append(n_raw / t_raw)
+        ratios.append(env_rates[-1] * env_unit / (raw_rates[-1] * raw_unit))
     return statistics.median(env_rates), statistics.median(raw_rates), statistics.median(ratios)
 
 
@@ -203,7 +219,7 @@ def end_to_end(repeats: int) -> dict[str, float]:
 def batched(n_envs: int, repeats: int, steps: int = 10) -> dict[str, float]:
     """Simulated seconds per wall second of N arms (rollout and loop physics) against the
     two-thread raw limit: the same MJCF stepped open loop by ``mujoco.rollout``, measured
-    back to back with each repeat."""
+    alternately with each repeat (see :func:`paired`)."""
     from mujoco import rollout
 
     from rehab_env.vector import BatchedRehabArm

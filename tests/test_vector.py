@@ -7,6 +7,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 
 from controllers.policies import PaperAdaptive
 from rehab_env.env import RehabArmEnv
+from rehab_env.human import profile_from_participation
 from rehab_env.vector import BatchedRehabArm
 
 N = 3
@@ -208,3 +209,23 @@ def test_shared_settings_are_set_for_the_whole_batch_or_refused():
     vec.reset(seed=3)
     assert vec.call("true_impedance")[1][0].shape == (2,)
     vec.close()
+
+
+def test_arms_with_different_hand_masses_equal_their_single_envs():
+    """Rollout steps one shared model per distinct hand mass: still bit for bit."""
+    people = [profile_from_participation(0.3, mass=m).to_dict() for m in (1.2, 2.0, 1.2)]
+    people[2]["mass"] = [1.2, 1.9]
+    venv = BatchedRehabArm(N, physics="rollout")
+    venv.seed(4)
+    venv.set_options([{"human": p} for p in people])
+    obs = venv.reset()
+    singles = [RehabArmEnv() for _ in range(N)]
+    ref = np.stack([e.reset(seed=4 + i, options={"human": people[i]})[0] for i, e in enumerate(singles)])
+    np.testing.assert_array_equal(obs, ref)
+    assert len(venv._models_by_mass) == 3
+    a = np.random.default_rng(1).uniform(-1, 1, (N, 2)).astype(np.float32)
+    for _ in range(15):
+        obs, *_ = venv.step(a)
+        ref = np.stack([e.step(a[i])[0] for i, e in enumerate(singles)])
+        np.testing.assert_array_equal(obs, ref)
+    venv.close()
