@@ -25,7 +25,7 @@ from controllers.passivity import StiffnessRateLimiter
 from controllers.stiffness import action_to_stiffness
 from controllers.trajectory import Task, get_task
 from rehab_env.chain import WORKSPACE_MARGIN
-from rehab_env.hotpath import NOISE_PER_STEP, ChainState, CompiledChain, TrueSignals, signal_columns
+from rehab_env.hotpath import NOISE_PER_STEP, ChainState, CompiledChain, TrueSignals, true_signals
 from rehab_env.human import Human, HumanProfile, HumanState, PersonDistribution, profile_from_participation
 from rehab_env.plant import RehabPlant, SensorNoise
 from rehab_env.simulation import substeps
@@ -197,7 +197,6 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         )
         self.chain_state = ChainState.zeros(1)  # the single env is a batch of one arm
         self._bound = self.compiled.bind(self.chain_state)
-        self._signal_columns = signal_columns(self.compiled.layout)
         d = self.plant.data
         self._sensordata, self._ctrl, self._act = (a.reshape(1, -1) for a in (d.sensordata, d.ctrl, d.act))
         self._plan = np.zeros((0, 4))
@@ -229,9 +228,7 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._ensure_tables(self.n_steps * self.n_ctrl + 2)
         self.compiled.reset_rows(self.chain_state, np.array([0]), self.k_max)
         noise = self.np_random.standard_normal((1, 1, NOISE_PER_STEP))
-        self.compiled.sense(
-            self.chain_state, self._sensordata, noise, 0, self._plan, advance=False, reset=True
-        )
+        self._bound.sense(self._sensordata, noise, 0, self._plan, advance=False, reset=True)
         self.k = 0
         if self.render_mode == "human":
             self.render()
@@ -395,25 +392,14 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._person = person[None]
 
     def _observation(self) -> NDArray[np.float32]:
-        """:func:`chain_observation` for this one arm (basic indexing: no batch gathers)."""
-        st, m = self.chain_state, int(self.chain_state.step[0])
-        return build_observation(
-            st.measured[0, 0],
-            st.velocity[0],
-            self._plan[m, 0:2],
-            self._plan[m, 2:4],
-            st.measured[0, 1],
-            m * self.control_dt / self.task.total_time,
-            st.stiffness[0],
-            st.theta[0],
-        )
+        return chain_observation(self.chain_state, self._plan, self.control_dt, self.task.total_time)[0]
 
     def _info(self, power: float, error: float) -> dict[str, Any]:
         """:func:`chain_infos` for this one arm, without the batch machinery (same keys and
         numbers: the batched env's test compares them)."""
         st, m = self.chain_state, int(self.chain_state.step[0])
         person = self._person[0, m]
-        v = self._sensordata[0, self._signal_columns]  # see hotpath.true_signals
+        sig = true_signals(self._sensordata, self.compiled.signal_columns, self.plant.spring_stiffness)
         return {
             "time": float(m) * self.control_dt,
             "reward_power": power,
@@ -424,10 +410,10 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             "estimated_damping": st.theta[0, :, 1].copy(),
             "robot_stiffness": st.stiffness[0].copy(),
             "requested_stiffness": st.requested[0].copy(),
-            "tracking_error": self._plan[m, 0:2] - v[0:2],
-            "interaction_force": -(v[7:9] * v[4] + v[9:11] * v[5] + v[11:13] * v[6]),
-            "handle_velocity": v[2:4],
-            "joint_torque": -self.plant.spring_stiffness * v[13:15],
+            "tracking_error": self._plan[m, 0:2] - sig.position[0],
+            "interaction_force": sig.force[0],
+            "handle_velocity": sig.velocity[0],
+            "joint_torque": sig.joint_torque[0],
             "energy_margin": float(st.tank[0]),
         }
 

@@ -318,6 +318,7 @@ class CompiledChain:
         f = identifier.error_filter
         self.svf = np.column_stack([f.Ad, f.G0, f.G1])  # (3, 5): z' = Ad z + G0 u + G1 slope
         self.layout = plant_layout(plant)
+        self.signal_columns = signal_columns(self.layout)  # for true_signals
         self.tank_initial, self.dt, self.n_ctrl = limiter.tank_initial, float(dt), int(n_ctrl)
 
     def set(self, **values: float) -> None:
@@ -335,24 +336,6 @@ class CompiledChain:
         state.stiffness[rows] = stiffness
         state.requested[rows] = stiffness
         state.tank[rows] = self.tank_initial
-
-    def command(self, state: ChainState, plan: Array, person: Array, act: Array, ctrl: Array) -> None:
-        """Write the controls for the coming control period into ``ctrl`` (N, nu)."""
-        self.bind(state).command(plan, person, act, ctrl)
-
-    def sense(
-        self,
-        state: ChainState,
-        sensordata: Array,
-        noise: Array,
-        j: int,
-        plan: Array,
-        advance: bool = True,
-        reset: bool = False,
-    ) -> None:
-        """Read the sensors after the physics (noise row ``j`` of ``noise`` (N, n, 6)),
-        update the identification and, when ``advance``, the reward terms."""
-        self.bind(state).sense(sensordata, noise, j, plan, advance, reset)
 
     def bind(self, state: ChainState) -> BoundChain:
         """The kernels with this chain's parameters and ``state``'s arrays bound once (the
@@ -372,13 +355,14 @@ class BoundChain:
                        st.reward, st.bad)  # fmt: skip
 
     def command(self, plan: Array, person: Array, act: Array, ctrl: Array) -> None:
-        """:meth:`CompiledChain.command` for the bound state."""
+        """Write the controls for the coming control period into ``ctrl`` (N, nu)."""
         command(*self._command, plan, person, act, ctrl)
 
     def sense(
         self, sensordata: Array, noise: Array, j: int, plan: Array, advance: bool = True, reset: bool = False
     ) -> None:
-        """:meth:`CompiledChain.sense` for the bound state."""
+        """Read the sensors after the physics (noise row ``j`` of ``noise`` (N, n, 6)),
+        update the identification and, when ``advance``, the reward terms."""
         sense(*self._sense, sensordata, noise, j, plan, *self._state, advance, reset)
 
 
@@ -403,9 +387,10 @@ def signal_columns(layout: NDArray[np.int64]) -> NDArray[np.int64]:
     return np.array(cols, dtype=np.int64)
 
 
-def true_signals(sensordata: Array, layout: NDArray[np.int64], spring_stiffness: Array) -> TrueSignals:
-    """:class:`TrueSignals` from sensordata of shape (N, nsensordata), vectorised."""
-    v = sensordata[:, signal_columns(layout)]  # one gather, (N, 15)
+def true_signals(sensordata: Array, columns: NDArray[np.int64], spring_stiffness: Array) -> TrueSignals:
+    """:class:`TrueSignals` from sensordata of shape (N, nsensordata), vectorised;
+    ``columns`` from :func:`signal_columns` (``CompiledChain.signal_columns``)."""
+    v = sensordata[:, columns]  # one gather, (N, 15)
     force = -(v[:, 7:9] * v[:, 4:5] + v[:, 9:11] * v[:, 5:6] + v[:, 11:13] * v[:, 6:7])
     return TrueSignals(v[:, 0:2], v[:, 2:4], force, -np.asarray(spring_stiffness) * v[:, 13:15])
 

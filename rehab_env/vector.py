@@ -303,7 +303,7 @@ class BatchedRehabArm(VecEnv):
             chain.sense(g.sens, g.noise, j, plan)
         st = g.state
         obs = chain_observation(st, plan, self.dt, self.envs[0].task.total_time)
-        signals = true_signals(g.sens, self.chain.layout, self.envs[0].plant.spring_stiffness)
+        signals = true_signals(g.sens, self.chain.signal_columns, self.envs[0].plant.spring_stiffness)
         infos = chain_infos(st, plan, g.person, signals, self.dt, st.reward[:, 0], st.reward[:, 1])
         return obs, infos
 

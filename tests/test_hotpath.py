@@ -218,7 +218,7 @@ def test_a_broken_sensor_sample_changes_nothing_and_flags_the_arm():
     before = {f: getattr(st, f).copy() for f in ("measured", "filters", "theta", "cov", "velocity", "reward")}
     sens = env._sensordata.copy()
     sens[0, env.compiled.layout[hotpath.S_FT]] = np.nan
-    env.compiled.sense(st, sens, np.zeros((1, 1, 6)), 0, env._plan)
+    env._bound.sense(sens, np.zeros((1, 1, 6)), 0, env._plan)
     assert st.bad[0] == 1
     for name, value in before.items():
         np.testing.assert_array_equal(getattr(st, name), value, err_msg=name)
