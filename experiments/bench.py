@@ -96,12 +96,14 @@ def paired(
     raw_unit: float,
     repeats: int,
     chunks: int = 5,
+    spread: list[float] | None = None,
 ) -> tuple[float, float, float]:
     """Medians over ``repeats`` of (env rate, raw rate, env sim s / raw sim s).
 
     Within a repeat env and raw alternate in ``chunks`` short runs (ABAB...) whose times
     are summed, so a slow spell of a shared machine falls on both sides; ``*_unit`` is the
-    simulated time of one counted step (s)."""
+    simulated time of one counted step (s). ``spread``, if given, receives every repeat's
+    ratio."""
     env_rates, raw_rates, ratios = [], [], []
     for _ in range(repeats):
         n_env = n_raw = 0
@@ -115,6 +117,8 @@ def paired(
         env_rates.append(n_env / t_env)
         raw_rates.append(n_raw / t_raw)
         ratios.append(env_rates[-1] * env_unit / (raw_rates[-1] * raw_unit))
+    if spread is not None:
+        spread.extend(ratios)
     return statistics.median(env_rates), statistics.median(raw_rates), statistics.median(ratios)
 
 
@@ -249,7 +253,10 @@ def batched(n_envs: int, repeats: int, steps: int = 10) -> dict[str, float]:
 
             run()  # warm up
             dt = venv.envs[0].action_dt
-            env_rate, raw_rate, ratio = paired(run, dt, raw, model.opt.timestep, repeats)
+            ratios: list[float] = []
+            env_rate, raw_rate, ratio = paired(run, dt, raw, model.opt.timestep, repeats, spread=ratios)
+            out[f"batched{n_envs}_{physics}_over_raw_min"] = min(ratios)
+            out[f"batched{n_envs}_{physics}_over_raw_max"] = max(ratios)
             out[f"batched{n_envs}_{physics}_sim_s_per_wall_s"] = env_rate * dt
             out[f"rollout_2_threads_raw_sim_s_per_wall_s_{physics}_run"] = raw_rate * model.opt.timestep
             out[f"batched{n_envs}_{physics}_over_raw"] = ratio
@@ -301,7 +308,7 @@ def run(out: Path, repeats: int = 5, env_steps: int = 300, physics_steps: int = 
         )
     table = pd.DataFrame(rows)
     e2e = end_to_end(max(1, repeats // 2))
-    e2e |= batched(64, repeats)
+    e2e |= batched(64, max(repeats, 9))  # the noisiest figure on a shared machine: more repeats
     e2e["ppo_train_steps_per_s_batched16"] = ppo_batched_throughput()
     for key, value in e2e.items():
         table[key] = value

@@ -388,6 +388,11 @@ def bench_markdown(bench: pd.DataFrame) -> str:
     )
 
 
+def _range(r: pd.Series, physics: str) -> str:
+    lo, hi = r[f"batched64_{physics}_over_raw_min"], r[f"batched64_{physics}_over_raw_max"]
+    return f"{lo:.2f}-{hi:.2f}"
+
+
 def bench_batched_markdown(bench: pd.DataFrame) -> str:
     """64 batched arms against the two-thread rollout limit, and the end-to-end figures."""
     r = bench.iloc[0]
@@ -397,16 +402,19 @@ def bench_batched_markdown(bench: pd.DataFrame) -> str:
             "what": "raw limit: `mujoco.rollout`, 2 threads, open loop, 64 arms",
             "sim s / wall s": limit,
             "of the limit (median of paired repeats)": 1.0,
+            "range over repeats": "",
         },
         {
             "what": "`BatchedRehabArm(64)`, physics `rollout` (2 threads)",
             "sim s / wall s": r.batched64_rollout_sim_s_per_wall_s,
             "of the limit (median of paired repeats)": r.batched64_rollout_over_raw,
+            "range over repeats": _range(r, "rollout"),
         },
         {
             "what": "`BatchedRehabArm(64)`, physics `loop` (1 thread)",
             "sim s / wall s": r.batched64_loop_sim_s_per_wall_s,
             "of the limit (median of paired repeats)": r.batched64_loop_over_raw,
+            "range over repeats": _range(r, "loop"),
         },
     ]
     return markdown_table(pd.DataFrame(rows), digits=2)
