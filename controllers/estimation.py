@@ -47,24 +47,41 @@ def _dot(a: FloatArray, b: FloatArray) -> FloatArray:
     return np.einsum("...i,...i->...", a, b)
 
 
-def rls_update(
-    theta: ArrayLike, P: ArrayLike, phi: ArrayLike, y: ArrayLike, lam: ArrayLike
+def iv_update(
+    theta: ArrayLike, P: ArrayLike, phi: ArrayLike, z: ArrayLike, y: ArrayLike, lam: ArrayLike
 ) -> tuple[FloatArray, FloatArray]:
-    """One step of (forgetting-factor) RLS, eq. 7 of the paper, exactly.
+    """One step of recursive instrumental variables with forgetting (Soderstrom & Stoica
+    1989, ch. 8; Ljung 1999, eq. 10.52): the recursion of eq. 7 with the instrument ``z`` in
+    place of ``phi`` where the gain is formed. ``z = phi`` is eq. 7 (RLS) exactly.
 
-    Shapes: theta (..., n), P (..., n, n), phi (..., n), y (...), lam scalar or (...).
+    It solves ``theta(k) = R(k)^-1 r(k)`` with ``R(k) = lam R(k-1) + z phi^T`` and
+    ``r(k) = lam r(k-1) + z y`` (``P = R^-1``, not symmetric for ``z != phi``).
+    Shapes: theta, phi, z (..., n), P (..., n, n), y (...), lam scalar or (...).
     Returns new ``(theta, P)``; inputs are not modified.
     """
-    theta, P, phi = (np.asarray(a, dtype=float) for a in (theta, P, phi))
+    theta, P, phi, z = (np.asarray(a, dtype=float) for a in (theta, P, phi, z))
     y, lam = np.asarray(y, dtype=float), np.asarray(lam, dtype=float)
-    P_phi = _mv(P, phi)  # P(k-1) phi(k)
-    K = P_phi / (lam + _dot(phi, P_phi))[..., None]  # K = P phi / (lam + phi^T P phi)
+    P_z = _mv(P, z)  # P(k-1) z(k)
+    K = P_z / (lam + _dot(phi, P_z))[..., None]  # K = P z / (lam + phi^T P z)
     err = y - _dot(phi, theta)  # y(k) - phi^T theta(k-1)
     theta_new = theta + K * err[..., None]  # theta(k) = theta(k-1) + K err
     phi_P = np.einsum("...i,...ij->...j", phi, P)  # phi^T P(k-1)
     KphiP = K[..., :, None] * phi_P[..., None, :]  # K phi^T P(k-1)
     P_new = (P - KphiP) / lam[..., None, None]  # P(k) = (I - K phi^T) P(k-1) / lam
     return theta_new, P_new
+
+
+def rls_update(
+    theta: ArrayLike, P: ArrayLike, phi: ArrayLike, y: ArrayLike, lam: ArrayLike
+) -> tuple[FloatArray, FloatArray]:
+    """One step of (forgetting-factor) RLS, eq. 7 of the paper, exactly:
+    ``K = P phi / (lam + phi^T P phi)``, ``theta += K (y - phi^T theta)``,
+    ``P = (I - K phi^T) P / lam`` (:func:`iv_update` with ``z = phi``).
+
+    Shapes: theta (..., n), P (..., n, n), phi (..., n), y (...), lam scalar or (...).
+    Returns new ``(theta, P)``; inputs are not modified.
+    """
+    return iv_update(theta, P, phi, phi, y, lam)
 
 
 def robust_rls_update(
@@ -78,6 +95,7 @@ def robust_rls_update(
     trace_max: float,
     lower: ArrayLike | None = None,
     upper: ArrayLike | None = None,
+    instrument: ArrayLike | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Eq. 7 with the safeguards of DESIGN.md section 5 (same shapes as ``rls_update``).
 
@@ -86,14 +104,19 @@ def robust_rls_update(
     2. Symmetrise: ``P <- (P + P^T) / 2``.
     3. Trace bound: where ``trace(P) > trace_max``, ``P <- P * trace_max / trace(P)``.
     4. Projection: ``theta <- clip(theta, lower, upper)`` elementwise (None = unbounded).
+
+    With an ``instrument`` z (same shape as phi) the update is :func:`iv_update`, the gate
+    reads ``|z|^2`` and step 2 is skipped (P of instrumental variables is not symmetric).
     """
     theta, P, phi = (np.asarray(a, dtype=float) for a in (theta, P, phi))
-    theta_new, P_new = rls_update(theta, P, phi, y, lam)
-    P_new = 0.5 * (P_new + np.swapaxes(P_new, -1, -2))  # P = (P + P^T) / 2
+    z = phi if instrument is None else np.asarray(instrument, dtype=float)
+    theta_new, P_new = iv_update(theta, P, phi, z, y, lam)
+    if instrument is None:
+        P_new = 0.5 * (P_new + np.swapaxes(P_new, -1, -2))  # P = (P + P^T) / 2
     tr = np.trace(P_new, axis1=-2, axis2=-1)  # tr(P)
     scale = np.where(tr > trace_max, trace_max / np.where(tr > 0, tr, 1.0), 1.0)
     P_new = P_new * scale[..., None, None]  # P <- P trace_max / tr(P) if tr(P) > trace_max
-    excited = _dot(phi, phi) >= excitation_threshold  # gate on |phi|^2
+    excited = _dot(z, z) >= excitation_threshold  # gate on |phi|^2 (|z|^2 for IV)
     theta_new = np.where(excited[..., None], theta_new, theta)  # frozen where not excited
     P_new = np.where(excited[..., None, None], P_new, P)
     lo = -np.inf if lower is None else np.asarray(lower, dtype=float)
@@ -165,7 +188,7 @@ class Estimator(Protocol):
     theta: FloatArray
     n_updates: int
 
-    def update(self, phi: ArrayLike, y: ArrayLike) -> FloatArray: ...
+    def update(self, phi: ArrayLike, y: ArrayLike, instrument: ArrayLike | None = None) -> FloatArray: ...
 
     def reset(self, theta0: ArrayLike | None = None) -> None: ...
 
@@ -226,9 +249,14 @@ class RecursiveLeastSquares:
         self.P = np.broadcast_to(eye, (*self.batch_shape, self.n_params, self.n_params)).copy()
         self.n_updates = 0
 
-    def update(self, phi: ArrayLike, y: ArrayLike) -> FloatArray:
-        """Fold in one sample ``y = phi^T theta`` and return a copy of the new theta."""
+    def update(self, phi: ArrayLike, y: ArrayLike, instrument: ArrayLike | None = None) -> FloatArray:
+        """Fold in one sample ``y = phi^T theta`` and return a copy of the new theta.
+
+        With an ``instrument`` z (shape of phi) the step is recursive instrumental
+        variables (:func:`iv_update`) instead of least squares.
+        """
         phi_a, y_a = _check_sample(phi, y, self.batch_shape, self.n_params)
+        z = None if instrument is None else _check_sample(instrument, y, self.batch_shape, self.n_params)[0]
         c = self.config
         if c.preset == "robust":
             self.theta, self.P = robust_rls_update(
@@ -241,11 +269,38 @@ class RecursiveLeastSquares:
                 trace_max=c.trace_max,
                 lower=c.lower,
                 upper=c.upper,
+                instrument=z,
             )
-        else:
+        elif z is None:
             self.theta, self.P = rls_update(self.theta, self.P, phi_a, y_a, c.lam)
+        else:
+            self.theta, self.P = iv_update(self.theta, self.P, phi_a, z, y_a, c.lam)
         self.n_updates += 1
         return self.theta.copy()
+
+
+def batch_instrumental_variables(
+    Phi: ArrayLike,
+    Z: ArrayLike,
+    Y: ArrayLike,
+    lam: float = 1.0,
+    p0: float | None = None,
+    theta0: ArrayLike | None = None,
+) -> FloatArray:
+    """Exponentially weighted IV solution over samples (L, n): ``theta = R^-1 r`` with
+    ``R = sum lam^(L-i) z_i phi_i^T (+ lam^L I / p0)`` and ``r = sum lam^(L-i) z_i y_i
+    (+ lam^L theta0 / p0)``; what :func:`iv_update` computes recursively from
+    ``P(0) = p0 I``, ``theta(0) = theta0`` (``p0=None``: no prior)."""
+    Phi, Z, Y = (np.asarray(a, dtype=float) for a in (Phi, Z, Y))
+    L, n = Phi.shape
+    w = lam ** np.arange(L - 1, -1, -1.0)  # lam^(L-i)
+    R = (Z * w[:, None]).T @ Phi
+    r = (Z * w[:, None]).T @ Y
+    if p0 is not None:
+        t0 = np.zeros(n) if theta0 is None else np.asarray(theta0, dtype=float)
+        R = R + lam**L * np.eye(n) / p0
+        r = r + lam**L * t0 / p0
+    return np.linalg.solve(R, r)
 
 
 def batch_least_squares(Phi: ArrayLike, Y: ArrayLike) -> FloatArray:
@@ -276,8 +331,10 @@ class GrowingLeastSquares:
         self.b = np.zeros((*self.batch_shape, self.n_params))
         self.n_updates = 0
 
-    def update(self, phi: ArrayLike, y: ArrayLike) -> FloatArray:
+    def update(self, phi: ArrayLike, y: ArrayLike, instrument: ArrayLike | None = None) -> FloatArray:
         """Fold in one sample and return a copy of the least-squares theta."""
+        if instrument is not None:
+            raise ValueError("GrowingLeastSquares takes no instrument; use kind='rls' or 'robust' for IV")
         phi_a, y_a = _check_sample(phi, y, self.batch_shape, self.n_params)
         self.A = self.A + phi_a[..., :, None] * phi_a[..., None, :]  # A += phi phi^T
         self.b = self.b + phi_a * y_a[..., None]  # b += phi y
@@ -400,3 +457,44 @@ class StateVariableFilter:
         z = _mv(self.Ad, self.z) + self.u_prev[..., None] * self.G0 + slope[..., None] * self.G1
         self.z, self.u_prev = z, u_a.copy()
         return z[..., 0].copy(), z[..., 1].copy(), z[..., 2].copy()
+
+
+def highpass_coefficients(cutoff_hz: float, dt: float) -> tuple[float, float, float, float, float]:
+    """2nd-order Butterworth high-pass by the bilinear transform with pre-warping:
+    ``(b0, b1, b2, a1, a2)`` of ``y = b0 u + b1 u(-1) + b2 u(-2) - a1 y(-1) - a2 y(-2)``."""
+    if not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt={dt!r} must be finite and > 0 (seconds)")
+    if not (0 < cutoff_hz < 0.5 / dt):
+        raise ValueError(f"highpass cutoff_hz={cutoff_hz!r} must be in (0, Nyquist={0.5 / dt} Hz)")
+    c = 1.0 / math.tan(math.pi * cutoff_hz * dt)  # pre-warped bilinear constant
+    r2 = math.sqrt(2.0)  # Butterworth: s^2 + sqrt(2) s + 1
+    norm = c * c + r2 * c + 1.0
+    b0 = c * c / norm
+    return b0, -2.0 * b0, b0, 2.0 * (1.0 - c * c) / norm, (c * c - r2 * c + 1.0) / norm
+
+
+class HighPassFilter:
+    """Causal 2nd-order Butterworth high-pass (:func:`highpass_coefficients`), transposed
+    direct form II, batched over ``batch_shape``. Unit gain above the cut-off, zero at DC:
+    it removes what is slow (the movement, the person's intent and effort) from a signal."""
+
+    def __init__(self, cutoff_hz: float, dt: float, batch_shape: tuple[int, ...] = ()) -> None:
+        self.coefficients = highpass_coefficients(cutoff_hz, dt)
+        self.cutoff_hz, self.dt, self.batch_shape = cutoff_hz, dt, tuple(batch_shape)
+        self.s = np.zeros((*self.batch_shape, 2))
+
+    def reset(self, u0: ArrayLike = 0.0) -> None:
+        """At rest on a constant input ``u0``: the output is 0 and stays 0 while u = u0."""
+        b0, b1, b2, a1, a2 = self.coefficients
+        u = np.broadcast_to(np.asarray(u0, dtype=float), self.batch_shape)
+        self.s = np.stack([(b1 + b2) * u, b2 * u], axis=-1)  # s1 = (b1 + b2) u0, s2 = b2 u0
+
+    def update(self, u: ArrayLike) -> FloatArray:
+        """Feed ``u`` (batch_shape); return the high-passed sample."""
+        b0, b1, b2, a1, a2 = self.coefficients
+        u_a = np.asarray(u, dtype=float)
+        y = b0 * u_a + self.s[..., 0]  # y = b0 u + s1
+        s1 = b1 * u_a - a1 * y + self.s[..., 1]  # s1 = b1 u - a1 y + s2
+        s2 = b2 * u_a - a2 * y  # s2 = b2 u - a2 y
+        self.s = np.stack([s1, s2], axis=-1)
+        return y

@@ -144,8 +144,8 @@ def control_step_breakdown(repeats: int, steps: int = 2000) -> pd.DataFrame:
 
     pieces = {
         "physics: mj_step(nstep=10)": lambda j: mujoco.mj_step(plant.model, plant.data, nstep=env.n_sub),
-        "chain: command (compiled)": lambda j: chain.command(plan, person, env._act, env._ctrl),
-        "chain: sense (compiled)": lambda j: chain.sense(env._sensordata, noise, j, plan),
+        "chain: command (compiled)": lambda j: chain.command(plan, person, env._probe, env._act, env._ctrl),
+        "chain: sense (compiled)": lambda j: chain.sense(env._sensordata, noise, j, plan, env._probe),
     }
     rows = [{"piece": name, "us_per_control_step": timed(fn)} for name, fn in pieces.items()]
     genv = gym.make(rehab_env.ENV_ID)

@@ -3,6 +3,7 @@
 Subcommands:
     demo                a short simulated rehabilitation movement -> results/demo_movement.*
     table2              band stiffness identification (LS, RLS, FFRLS) -> results/table2.csv
+    identification      closed-loop identification -> results/closed_loop_identification*
     stability           admittance stability check -> results/admittance_stability.csv
     table3              constant vs adaptive stiffness -> results/table3.csv
     participation       Fig. 12 -> results/participation*
@@ -30,6 +31,18 @@ def _table2(args: argparse.Namespace) -> None:
     from experiments import table2
 
     table2.run(Path(args.out), seeds=args.seeds or 10, base_seed=args.seed)
+
+
+def _identification(args: argparse.Namespace) -> None:
+    from experiments import identification
+
+    summary = identification.run(Path(args.out), seeds=args.seeds or 3, base_seed=args.seed)
+    goal = summary[summary.estimator == "closed_loop"]
+    met = int(goal.meets_goal.astype(bool).sum())
+    print(f"closed_loop meets the goal (K_hat within 20 %, B_hat within 30 %) in {met} of {len(goal)} cells")
+    print(
+        f"wrote {Path(args.out) / 'closed_loop_identification.csv'} and its summary, probe choice and figure"
+    )
 
 
 def _stability(args: argparse.Namespace) -> None:
@@ -138,6 +151,7 @@ def _report(args: argparse.Namespace) -> None:
 EXPERIMENTS: dict[str, Callable[[argparse.Namespace], None]] = {
     "demo": _demo,
     "table2": _table2,
+    "identification": _identification,
     "stability": _stability,
     "table3": _table3,
     "participation": _participation,
@@ -152,6 +166,7 @@ EXTRA = {
 HELP = {
     "demo": "a short simulated movement",
     "table2": "band stiffness identification: the paper's Table 2 and beyond",
+    "identification": "closed-loop identification: every estimator on people of known impedance",
     "stability": "the admittance (M_r, B_r) stability check behind the defaults",
     "table3": "constant K = 100 against the adaptive law: the paper's Table 3 and Fig. 13",
     "participation": "high against low participation under the adaptive law (Fig. 12)",

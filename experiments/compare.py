@@ -31,6 +31,9 @@ from rehab_env.env import RehabArmEnv  # noqa: E402
 MODELS = Path(__file__).resolve().parents[1] / "agents" / "models"
 CONSTANT_GRID = (10.0, 30.0, 100.0, 200.0, 400.0)
 LEARNED = {"SAC": "sac", "PPO": "ppo", "SAC (trained with filter)": "sac_passive"}
+#: Policies run on an environment other than the default: the paper's law fed by the
+#: closed-loop estimator (probe + instrumental variables).
+POLICY_ENV = {"adaptive (closed_loop)": {"estimator": "closed_loop"}}
 MODEL_FILE = "model.zip"  # the final model, the one its vecnormalize.pkl belongs to
 TRAINING_PEOPLE = 20  # people of the training stream used to pick the best constant
 METRICS = ("mean_reward", "tracking_rms", "human_power", "peak_force", "switching_rate", "min_energy_margin")
@@ -40,7 +43,7 @@ def make_policy(name: str, env: RehabArmEnv):
     """A policy by its table name, built for ``env`` (loads models from agents/models)."""
     if name.startswith("constant K="):
         return ConstantStiffness(float(name.split("=")[1]), env.k_min, env.k_max)
-    if name == "adaptive (paper)":
+    if name in ("adaptive (paper)", "adaptive (closed_loop)"):
         return PaperAdaptive.from_env(env)
     if name == "oracle (privileged)":
         return Oracle(env)
@@ -51,7 +54,7 @@ def make_policy(name: str, env: RehabArmEnv):
 
 def episode(name: str, filtered: bool, person: dict, seed: int) -> dict:
     """One evaluation episode (a picklable job)."""
-    env = RehabArmEnv(passivity_filter=filtered)
+    env = RehabArmEnv(passivity_filter=filtered, **POLICY_ENV.get(name, {}))
     df = run_policy_episode(env, make_policy(name, env), seed, {"human": person["profile"]})
     return {
         "policy": name,
@@ -80,7 +83,8 @@ def available_learned() -> list[str]:
 
 def run(out: Path, workers: int | None = None, people: int | None = None) -> pd.DataFrame:
     k_best = best_constant(workers)
-    names = [f"constant K={k:g}" for k in CONSTANT_GRID] + ["adaptive (paper)", "oracle (privileged)"]
+    names = [f"constant K={k:g}" for k in CONSTANT_GRID] + ["adaptive (paper)", "adaptive (closed_loop)"]
+    names += ["oracle (privileged)"]
     names += available_learned()
     heldout_people = heldout.load()[: people or None]
     jobs = [(n, f, p, i) for n in names for f in (False, True) for i, p in enumerate(heldout_people)]

@@ -109,24 +109,30 @@ def _plot_variable(log: pd.DataFrame) -> plt.Figure:
     return label_time_axes(fig, axes, labels, "Variable impedance (eq. 17) under the load of eq. 18")
 
 
+#: Fig. 12 is run with the paper's estimator and with the closed-loop one (right estimates).
+PARTICIPATION_ESTIMATORS = ("FFRLS", "closed_loop")
+
+
 def participation(out: Path, seed: int = 0) -> pd.DataFrame:
     """Fig. 12: the adaptive law with a high- (p = 1) and a low-participation (p = 0) person:
-    estimated K_h and B_h and the robot's K_r over time."""
-    env = RehabArmEnv(action_rate=100.0)
+    estimated K_h and B_h and the robot's K_r over time, fed by the paper's FFRLS and by the
+    closed-loop estimator (column ``estimator``)."""
     frames = []
-    for name, p in tqdm({"high": 1.0, "low": 0.0}.items(), desc="participation", unit="person"):
+    cases = [(e, name, p) for e in PARTICIPATION_ESTIMATORS for name, p in {"high": 1.0, "low": 0.0}.items()]
+    for estimator, name, p in tqdm(cases, desc="participation", unit="person"):
+        env = RehabArmEnv(action_rate=100.0, estimator=estimator)
         df = run_policy_episode(
             env, PaperAdaptive.from_env(env), seed, {"human": profile_from_participation(p).to_dict()}
         )
-        frames.append(df.assign(participation=name))
+        frames.append(df.assign(participation=name, estimator=estimator))
     table = pd.concat(frames, ignore_index=True)
-    write_table(table, out / "participation.csv", {"seed": seed, "policy": "adaptive"})
+    cfg = {"seed": seed, "policy": "adaptive", "estimators": PARTICIPATION_ESTIMATORS}
+    write_table(table, out / "participation.csv", cfg)
     save_figure(_plot_participation(table), out / "participation_fig12.png")
     return table
 
 
 def _plot_participation(table: pd.DataFrame) -> plt.Figure:
-    fig, axes = plt.subplots(5, 1, figsize=(7, 11), sharex=True)
     panels = [
         ("x", "handle x (m)"),
         ("interaction_force_x", "force x (N)"),
@@ -134,10 +140,19 @@ def _plot_participation(table: pd.DataFrame) -> plt.Figure:
         ("estimated_damping_x", "B_h,x estimate (N s/m)"),
         ("robot_stiffness_x", "robot K_r,x (N/m)"),
     ]
-    for (name, df), color in zip(table.groupby("participation", sort=False), ("C0", "C1"), strict=False):
-        for ax, (col, _) in zip(axes, panels, strict=True):
-            ax.plot(df.time, df[col], color=color, label=f"{name} participation")
-        axes[2].plot(df.time, df.human_stiffness_x, ":", color=color, label=f"true K_h, {name}")
-        axes[3].plot(df.time, df.human_damping_x, ":", color=color, label=f"true B_h, {name}")
-    labels = [lab for _, lab in panels]
-    return label_time_axes(fig, axes, labels, "Adaptive law, high vs low participation (cf. Fig. 12)", 7)
+    estimators = list(dict.fromkeys(table.estimator))
+    fig, grid = plt.subplots(
+        5, len(estimators), figsize=(6 * len(estimators), 11), sharex=True, squeeze=False
+    )
+    for j, estimator in enumerate(estimators):
+        axes = grid[:, j]
+        part = table[table.estimator == estimator]
+        for (name, df), color in zip(part.groupby("participation", sort=False), ("C0", "C1"), strict=False):
+            for ax, (col, _) in zip(axes, panels, strict=True):
+                ax.plot(df.time, df[col], color=color, label=f"{name} participation")
+            axes[2].plot(df.time, df.human_stiffness_x, ":", color=color, label=f"true K_h, {name}")
+            axes[3].plot(df.time, df.human_damping_x, ":", color=color, label=f"true B_h, {name}")
+        labels = [lab for _, lab in panels]
+        label_time_axes(fig, axes, labels, "Adaptive law, high vs low participation (cf. Fig. 12)", 7)
+        axes[0].set_title(f"estimator: {estimator}")
+    return fig

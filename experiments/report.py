@@ -6,6 +6,7 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 
@@ -238,15 +239,30 @@ def _sentence_table2(t2: pd.DataFrame) -> str:
 
 
 def _sentence_participation(part: pd.DataFrame) -> str:
-    g = part.groupby("participation")
-    k = (g.robot_stiffness_x.mean() + g.robot_stiffness_y.mean()) / 2
-    neg = g.estimated_stiffness_x.apply(lambda s: float((s < 0).mean()))
-    return (
-        f"Mean robot stiffness over both axes: {k['high']:.0f} N/m for high and {k['low']:.0f} N/m for "
-        f"low participation (the paper: lower for high participation). The x-estimate of K_h is negative "
-        f"{neg['high']:.0%} (high) and {neg['low']:.0%} (low) of the time: the estimate does not track the "
-        "person, so the law's output follows estimation errors (README, Table 3 reading)."
-    )
+    if "estimator" not in part:
+        part = part.assign(estimator="FFRLS")
+    sentences = []
+    for estimator, rows in part.groupby("estimator", sort=False):
+        g = rows.groupby("participation")
+        k = (g.robot_stiffness_x.mean() + g.robot_stiffness_y.mean()) / 2
+        neg = g.estimated_stiffness_x.apply(lambda s: float((s < 0).mean()))
+        err = g.apply(
+            lambda d: float(
+                np.median(np.abs(d.estimated_stiffness_x - d.human_stiffness_x) / d.human_stiffness_x)
+            )
+        )
+        direction = (
+            "higher participation gets the softer robot, Fig. 12's direction"
+            if k["high"] < k["low"]
+            else "not Fig. 12's direction (the paper: lower for high participation)"
+        )
+        sentences.append(
+            f"Fed by {estimator}: mean robot stiffness over both axes {k['high']:.0f} N/m for high and "
+            f"{k['low']:.0f} N/m for low participation, {direction}; the x-estimate of K_h is negative "
+            f"{neg['high']:.0%} (high) and {neg['low']:.0%} (low) of the time, its median relative error "
+            f"{err['high']:.0%} (high) and {err['low']:.0%} (low)."
+        )
+    return " ".join(sentences)
 
 
 def _sentence_sensitivity(sens: pd.DataFrame, threshold: float) -> str:

@@ -206,7 +206,6 @@ def _policy(name: str, env: Any) -> Any:
 def execute(config: dict[str, Any]) -> pd.DataFrame:
     """Run one configuration; tidy long rows (one per metric). Never raises: a failure
     becomes a row with ``status = 'failed'`` and the error."""
-    from controllers.identification import ESTIMATORS
     from experiments.episodes import episode_metrics, run_policy_episode
     from experiments.io import git_sha, versions
     from rehab_env.env import RehabArmEnv
@@ -218,9 +217,8 @@ def execute(config: dict[str, Any]) -> pd.DataFrame:
         "versions": json.dumps(versions(), sort_keys=True),
     }
     try:
-        if config["lam"] is not None:
-            ESTIMATORS[f"FFRLS-lam{config['lam']}"] = {"kind": "ffrls", "lam": float(config["lam"])}
-        estimator = config["estimator"] if config["lam"] is None else f"FFRLS-lam{config['lam']}"
+        lam = config["lam"]
+        estimator = config["estimator"] if lam is None else {"kind": "ffrls", "lam": float(lam)}
         env = RehabArmEnv(
             task=config["task"],
             power_reward_weight=config["a1"],

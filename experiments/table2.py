@@ -24,7 +24,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from controllers.identification import ESTIMATORS, HandImpedanceIdentifier  # noqa: E402
+from controllers.identification import ESTIMATORS as ALL_ESTIMATORS  # noqa: E402
+from controllers.identification import HandImpedanceIdentifier  # noqa: E402
 from controllers.trajectory import TASKS, Task  # noqa: E402
 from experiments.io import save_figure, write_table  # noqa: E402
 from experiments.parallel import run_jobs  # noqa: E402
@@ -36,6 +37,11 @@ from rehab_env.simulation import run_episode  # noqa: E402
 BAND_STIFFNESS = 50.0  # N/m: two strands of 25 N/m
 CONTROL_RATE = 100.0  # Hz: sample rate of the identification, so lambda = 0.95 is 0.2 s memory
 CONVERGENCE_TOL = 0.10  # relative error band that counts as converged
+#: The estimators of the paper's Table 2 and its variants (position control, no probe: the
+#: closed-loop estimators are measured by ``rehab identification``).
+TABLE2_ESTIMATORS = ("LS", "RLS", "FFRLS", "FFRLS-20ms", "FFRLS-robust")
+ESTIMATORS = {name: ALL_ESTIMATORS[name] for name in TABLE2_ESTIMATORS}
+
 PAPER = pd.DataFrame(
     {
         "estimator": ["FFRLS", "RLS", "LS"],

@@ -5,7 +5,9 @@ seed around the participation table (:func:`rehab_env.human.sample_profile`); th
 stiffness is chosen every control step (100 Hz), as the paper's law runs in the loop.
 Policies: constant K = 100 N/m; the adaptive law (eq. 15 from the online FFRLS estimates,
 clamped by eq. 16) with eq. 15 evaluated literally, and with K_h_hat <= 0 read as minimal
-participation (K_max); the oracle (eq. 15-16 from the true K_h, B_h; privileged).
+participation (K_max); the same law fed by the ``closed_loop`` estimator (a probe of the
+reference and instrumental variables, whose estimates are right in closed loop); the
+oracle (eq. 15-16 from the true K_h, B_h; privileged).
 Reward eq. 8 (a1 = 10, a2 = 2), averaged (mean) and maximised (max) over the episode.
 """
 
@@ -30,6 +32,9 @@ from rehab_env.human import sample_profile  # noqa: E402
 
 PARTICIPATION = 1.0
 ENV_KWARGS = {"action_rate": 100.0}
+#: Policies that run on an environment other than ENV_KWARGS: the paper's law fed by the
+#: closed-loop estimator (probe + instrumental variables, controllers.identification).
+POLICY_ENV = {"adaptive (closed_loop)": {"estimator": "closed_loop"}}
 PAPER = pd.DataFrame(
     {
         "policy": ["constant K=100", "adaptive"],
@@ -45,6 +50,7 @@ def policies(env: RehabArmEnv) -> dict[str, StiffnessPolicy]:
         "constant K=100": ConstantStiffness(100.0, env.k_min, env.k_max),
         "adaptive": PaperAdaptive.from_env(env),
         "adaptive (K_hat<=0 -> k_max)": PaperAdaptive.from_env(env, nonpositive="k_max"),
+        "adaptive (closed_loop)": PaperAdaptive.from_env(env),
         "oracle (privileged)": Oracle(env),
     }
 
@@ -56,7 +62,7 @@ def person(seed: int, participation: float = PARTICIPATION) -> dict:
 
 def episode(name: str, seed: int) -> tuple[dict, pd.DataFrame]:
     """One episode of policy ``name`` with the seed's person (builds its own env)."""
-    env = RehabArmEnv(**ENV_KWARGS)
+    env = RehabArmEnv(**ENV_KWARGS, **POLICY_ENV.get(name, {}))
     df = run_policy_episode(env, policies(env)[name], seed, {"human": person(seed)})
     return episode_metrics(df, env.k_min, env.k_max), df
 
@@ -73,7 +79,13 @@ def run(out: Path, seeds: int = 10, base_seed: int = 0, write: bool = True) -> p
     runs = pd.DataFrame(rows)
     summary = summarize(runs)
     if write:
-        config = {"seeds": seeds, "base_seed": base_seed, "participation": PARTICIPATION, "env": ENV_KWARGS}
+        config = {
+            "seeds": seeds,
+            "base_seed": base_seed,
+            "participation": PARTICIPATION,
+            "env": ENV_KWARGS,
+            "policy_env": POLICY_ENV,
+        }
         write_table(runs, out / "table3_runs.csv", config)
         write_table(summary, out / "table3.csv", config)
         save_figure(plot(traces), out / "table3_fig13.png")

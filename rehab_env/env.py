@@ -17,11 +17,12 @@ from numpy.typing import NDArray
 
 from controllers.admittance import AdmittanceFilter
 from controllers.config import check_number
-from controllers.identification import ESTIMATORS, HandImpedanceIdentifier
+from controllers.identification import ESTIMATORS, HandImpedanceIdentifier, estimator_probe
 from controllers.joint_control import DeflectionCompensator
 from controllers.kinematics import reachable_annulus
 from controllers.observation import OBS_SIZE, build_observation
 from controllers.passivity import StiffnessRateLimiter
+from controllers.probe import ProbeConfig, probe_phases, probe_signal
 from controllers.stiffness import action_to_stiffness
 from controllers.trajectory import Task, get_task
 from rehab_env.chain import WORKSPACE_MARGIN
@@ -87,7 +88,8 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     | control_rate | 100.0 | rate of the chain and the estimator (Hz) |
     | action_rate | 10.0 | rate at which K_r is chosen (Hz) |
     | sensor_noise | None | dict or :class:`~rehab_env.plant.SensorNoise`; None: defaults |
-    | estimator | "FFRLS" | identification preset, a key of ``controllers.identification.ESTIMATORS`` |
+    | estimator | "FFRLS" | a key of ``controllers.identification.ESTIMATORS``, or such a spec dict |
+    | probe_amplitude | None | RMS probe added to X_r (m, :mod:`controllers.probe`); None: the estimator's |
     | filter_cutoff | 5.0 | state-variable filter cut-off (Hz) |
     | compensation_time_constant | 1.0 | deflection-compensation low-pass (s) |
     | passivity_filter | False | rate-bound and energy-tank filter on K_r (:mod:`controllers.passivity`) |
@@ -95,6 +97,11 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     | render_mode | None | "rgb_array" or "human" |
     | width | 480 | render width (px) |
     | height | 480 | render height (px) |
+
+    ``estimator="closed_loop"`` adds a known multisine probe (2 mm RMS, 1-2.2 Hz) to the
+    robot's reference and identifies [K_h, B_h, M_h] by instrumental variables, which stay
+    unbiased in closed loop (:mod:`controllers.identification`); the paper's estimators
+    (eq. 9 by least squares) have no probe unless ``probe_amplitude`` asks for one.
 
     ``reset(seed=..., options={"human": <profile dict>})`` sets the person for that episode.
     """
@@ -115,7 +122,8 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         control_rate: float = 100.0,
         action_rate: float = 10.0,
         sensor_noise: SensorNoise | dict[str, Any] | None = None,
-        estimator: str = "FFRLS",
+        estimator: str | dict[str, Any] = "FFRLS",
+        probe_amplitude: float | None = None,
         filter_cutoff: float = 5.0,
         compensation_time_constant: float = 1.0,
         passivity_filter: bool = False,
@@ -138,8 +146,10 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         check_number("admittance_damping", admittance_damping, minimum=0.0)
         check_number("control_rate", control_rate, minimum=1e-6)
         check_number("action_rate", action_rate, minimum=1e-6)
-        if estimator not in ESTIMATORS:
+        if isinstance(estimator, str) and estimator not in ESTIMATORS:
             raise ValueError(f"estimator {estimator!r} is unknown; choose one of {sorted(ESTIMATORS)}")
+        if not isinstance(estimator, str | dict):
+            raise ValueError(f"estimator must be an ESTIMATORS name or a spec dict, got {estimator!r}")
         for name, px in (("width", width), ("height", height)):
             if not isinstance(px, int) or not 16 <= px <= 640:
                 raise ValueError(
@@ -176,7 +186,13 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             None if human_distribution is None else PersonDistribution.get(human_distribution)
         )
         self.estimator_name = estimator
+        self.filter_cutoff, self.compensation_time_constant = filter_cutoff, compensation_time_constant
         self.identifier = HandImpedanceIdentifier(estimator, self.control_dt, filter_cutoff)
+        probe = estimator_probe(estimator)
+        if probe_amplitude is not None:
+            check_number("probe_amplitude", probe_amplitude, minimum=0.0)
+            probe = ProbeConfig.from_dict({**probe.to_dict(), "amplitude": float(probe_amplitude)})
+        self.probe_config = probe
         r_in, r_out = reachable_annulus(*self.plant.link_lengths)
         self.compiled = CompiledChain(
             self.plant,
@@ -201,6 +217,8 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._sensordata, self._ctrl, self._act = (a.reshape(1, -1) for a in (d.sensordata, d.ctrl, d.act))
         self._plan = np.zeros((0, 4))
         self._person = np.zeros((1, 0, 6))
+        self._probe = np.zeros((1, 0, 2))
+        self._probe_phases: tuple[Array, Array] | None = None
         self.render_mode, self.width, self.height = render_mode, int(width), int(height)
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32)
@@ -222,13 +240,16 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             raise ValueError(f"unknown reset option(s) {sorted(options)}; the only option is 'human'")
         self.profile = profile
         self.human = Human(profile, self.task, self.np_random)
+        # the probe's phases come from the episode's stream, drawn only when there is a probe
+        probe = self.probe_config
+        self._probe_phases = probe_phases(probe, self.np_random) if probe.enabled else None
         self.plant.reset(self.task.start, elbow=self.elbow)
         self.plant.set_hand_mass(profile.mass)
         self._plan = np.zeros((0, 4))
         self._ensure_tables(self.n_steps * self.n_ctrl + 2)
         self.compiled.reset_rows(self.chain_state, np.array([0]), self.k_max)
         noise = self.np_random.standard_normal((1, 1, NOISE_PER_STEP))
-        self._bound.sense(self._sensordata, noise, 0, self._plan, advance=False, reset=True)
+        self._bound.sense(self._sensordata, noise, 0, self._plan, self._probe, advance=False, reset=True)
         self.k = 0
         if self.render_mode == "human":
             self.render()
@@ -246,10 +267,11 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._ensure_tables(int(st.step[0]) + self.n_ctrl + 2)
         noise = self.np_random.standard_normal((1, self.n_ctrl, NOISE_PER_STEP))
         model, data, n_sub = self.plant.model, self.plant.data, self.n_sub
+        plan, person, probe = self._plan, self._person, self._probe
         for j in range(self.n_ctrl):
-            chain.command(self._plan, self._person, self._act, self._ctrl)
+            chain.command(plan, person, probe, self._act, self._ctrl)
             mujoco.mj_step(model, data, nstep=n_sub)
-            chain.sense(self._sensordata, noise, j, self._plan)
+            chain.sense(self._sensordata, noise, j, plan, probe)
         self.k += 1
         power, error = float(st.reward[0, 0]), float(st.reward[0, 1])
         obs = self._observation()
@@ -367,8 +389,18 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     @property
     def theta(self) -> Array:
-        """The estimate [K_h (N/m), B_h (N s/m)] per axis, shape (2, 2)."""
-        return self.chain_state.theta[0].copy()
+        """The estimate [K_h (N/m), B_h (N s/m)(, M_h (kg))(, F0 (N))] per axis, shape (2, n)."""
+        return self.chain_state.theta[0, :, : self.compiled.n_theta].copy()
+
+    def probe_table(self, rng: np.random.Generator | None, rows: int) -> Array:
+        """The probe p (m) on the control grid, (rows, 2); zeros without a probe. With ``rng``
+        the phases are drawn from it (as :meth:`reset` does), else the episode's are used."""
+        if not self.probe_config.enabled:
+            return np.zeros((rows, 2))
+        phases = probe_phases(self.probe_config, rng) if rng is not None else self._probe_phases
+        if phases is None:
+            raise RuntimeError("call reset() first: the probe's phases are drawn at reset")
+        return probe_signal(self.probe_config, phases, np.arange(rows) * self.control_dt)
 
     @property
     def plan(self) -> tuple[Array, Array, Array]:
@@ -390,6 +422,7 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         rows = max(rows, 2 * self._plan.shape[0])
         self._plan, person = episode_tables(self.task, self.human, rows, self.control_dt)  # type: ignore[arg-type]
         self._person = person[None]
+        self._probe = np.ascontiguousarray(self.probe_table(None, rows)[None])
 
     def _observation(self) -> NDArray[np.float32]:
         return chain_observation(self.chain_state, self._plan, self.control_dt, self.task.total_time)[0]

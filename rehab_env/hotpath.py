@@ -73,6 +73,20 @@ PARAMS = (
     "lower_b",
     "upper_k",
     "upper_b",
+    "n_theta",  # parameters per axis: [K, B(, M)(, F0)]
+    "with_mass",  # 1: the regressor has the -x'' column
+    "offset",  # 1: the regressor has the constant column
+    "instrumental",  # 1: recursive IV with the probe's regressor as instrument
+    "highpass",  # 1: every regression signal high-passed (biquad below)
+    "hp_b0",  # high-pass coefficients (controllers.estimation.highpass_coefficients)
+    "hp_b1",
+    "hp_b2",
+    "hp_a1",
+    "hp_a2",
+    "lower_2",  # robust: projection bounds on the third and fourth parameter
+    "lower_3",
+    "upper_2",
+    "upper_3",
 )
 (
     DT,
@@ -108,7 +122,23 @@ PARAMS = (
     LOWER_B,
     UPPER_K,
     UPPER_B,
+    N_THETA,
+    WITH_MASS,
+    OFFSET,
+    INSTRUMENTAL,
+    HIGHPASS,
+    HP_B0,
+    HP_B1,
+    HP_B2,
+    HP_A1,
+    HP_A2,
+    LOWER_2,
+    LOWER_3,
+    UPPER_2,
+    UPPER_3,
 ) = range(len(PARAMS))
+#: Most parameters per axis the compiled estimators hold: [K, B, M, F0].
+N_THETA_MAX = 4
 EST_LS, EST_RLS, EST_ROBUST = 0, 1, 2
 
 # ---------------------------------------------------------------- layout vector L (ints)
@@ -164,8 +194,11 @@ PERSON_COLUMNS = ("k_x", "k_y", "b_x", "b_y", "f_x", "f_y")  # f = K_h x_h + f_e
 NOISE_PER_STEP = 6
 #: Rows of ``ChainState.measured``.
 MEAS_POSITION, MEAS_FORCE, MEAS_TORQUE = 0, 1, 2
-#: Rows of ``ChainState.filters``: the error, reference and force state-variable filters.
-FILTER_ERROR, FILTER_REF, FILTER_FORCE = 0, 1, 2
+#: Rows of ``ChainState.filters``: the error, reference, force and probe state-variable filters.
+FILTER_ERROR, FILTER_REF, FILTER_FORCE, FILTER_PROBE = 0, 1, 2, 3
+#: Rows of ``ChainState.work`` (per arm and axis): regressor phi, instrument z, and the
+#: update's scratch P z, phi^T P and gain.
+WORK_PHI, WORK_Z, WORK_PZ, WORK_PHIP, WORK_GAIN = 0, 1, 2, 3, 4
 
 
 @dataclass
@@ -177,12 +210,16 @@ class ChainState:
         torque: low-passed joint torque of the deflection compensation (N m), (N, 2).
         stiffness: K_r in force (N/m), (N, 2). requested: the policy's K_r (N/m), (N, 2).
         tank: energy tank of the passivity filter (J), (N,).
-        filters: state-variable filters [error, reference, force] per axis, states
-            [u_f, u_f', u_f'', u_prev], (N, 3, 2, 4).
+        filters: state-variable filters [error, reference, force, probe] per axis, states
+            [u_f, u_f', u_f'', u_prev], (N, 4, 2, 4).
+        highpass: high-pass states [s1, s2] of the regression signals [F, phi_0..3, z_0..3]
+            per axis, (N, 2, 9, 2).
         velocity: filtered handle velocity (m/s), (N, 2).
-        theta: estimate [K_h, B_h] per axis, (N, 2, 2).
-        cov: RLS covariance P, or LS's sum of phi phi^T, (N, 2, 2, 2). rhs: LS's sum of
-            phi y, (N, 2, 2).
+        theta: estimate [K_h, B_h(, M_h)(, F0)] per axis, (N, 2, 4) (the first ``n_theta``
+            columns are used).
+        cov: RLS / IV matrix P, or LS's sum of phi phi^T, (N, 2, 4, 4). rhs: LS's sum of
+            phi y, (N, 2, 4).
+        work: the last regressor, instrument and the update's scratch, (N, 2, 5, 4).
         measured: noisy handle position (m), interaction force (N), joint torque (N m),
             (N, 3, 2).
         reward: running eq. 8 terms [power, error] of the current action, (N, 2).
@@ -198,10 +235,12 @@ class ChainState:
     requested: Array
     tank: Array
     filters: Array
+    highpass: Array
     velocity: Array
     theta: Array
     cov: Array
     rhs: Array
+    work: Array
     measured: Array
     reward: Array
     step: NDArray[np.int64]
@@ -216,11 +255,13 @@ class ChainState:
             stiffness=np.zeros((n, 2)),
             requested=np.zeros((n, 2)),
             tank=np.zeros(n),
-            filters=np.zeros((n, 3, 2, 4)),
+            filters=np.zeros((n, 4, 2, 4)),
+            highpass=np.zeros((n, 2, 1 + 2 * N_THETA_MAX, 2)),
             velocity=np.zeros((n, 2)),
-            theta=np.zeros((n, 2, 2)),
-            cov=np.zeros((n, 2, 2, 2)),
-            rhs=np.zeros((n, 2, 2)),
+            theta=np.zeros((n, 2, N_THETA_MAX)),
+            cov=np.zeros((n, 2, N_THETA_MAX, N_THETA_MAX)),
+            rhs=np.zeros((n, 2, N_THETA_MAX)),
+            work=np.zeros((n, 2, 5, N_THETA_MAX)),
             measured=np.zeros((n, 3, 2)),
             reward=np.zeros((n, 2)),
             step=np.zeros(n, dtype=np.int64),
@@ -265,20 +306,26 @@ class CompiledChain:
         encoder_std: float,
         force_std: float,
     ) -> None:
-        if identifier.with_mass or identifier.offset or np.any(identifier.theta0 != 0):
-            raise ValueError(
-                "the compiled chain estimates [K, B] from theta0 = 0 only (no mass or offset column)"
-            )
+        if np.any(identifier.theta0 != 0):
+            raise ValueError("the compiled chain starts its estimate from theta0 = 0 only")
+        n = identifier.n_params
         est = identifier.estimator
         config = getattr(est, "config", None)
         if config is None:
+            if n != 2:
+                raise ValueError(
+                    "the compiled LS estimates [K, B] only; use an RLS / FFRLS preset for the mass "
+                    "or offset columns"
+                )
             kind, lam, p0, exc, trace, lower, upper = EST_LS, 1.0, 1.0, 0.0, np.inf, None, None
         else:
             kind = EST_ROBUST if config.preset == "robust" else EST_RLS
             lam, p0, exc, trace = config.lam, config.p0, config.excitation_threshold, config.trace_max
             lower, upper = config.lower, config.upper
-        lower = (-np.inf, -np.inf) if lower is None else lower
-        upper = (np.inf, np.inf) if upper is None else upper
+        lower = (-np.inf,) * N_THETA_MAX if lower is None else tuple(lower) + (-np.inf,) * (N_THETA_MAX - n)
+        upper = (np.inf,) * N_THETA_MAX if upper is None else tuple(upper) + (np.inf,) * (N_THETA_MAX - n)
+        hp = identifier.highpass
+        b0, b1, b2, a1_, a2_ = (0.0,) * 5 if hp is None else hp.coefficients
         values = {
             "dt": dt,
             "n_ctrl": n_ctrl,
@@ -313,6 +360,20 @@ class CompiledChain:
             "lower_b": lower[1],
             "upper_k": upper[0],
             "upper_b": upper[1],
+            "n_theta": n,
+            "with_mass": float(identifier.with_mass),
+            "offset": float(identifier.offset),
+            "instrumental": float(identifier.instrumental),
+            "highpass": float(hp is not None),
+            "hp_b0": b0,
+            "hp_b1": b1,
+            "hp_b2": b2,
+            "hp_a1": a1_,
+            "hp_a2": a2_,
+            "lower_2": lower[2],
+            "lower_3": lower[3],
+            "upper_2": upper[2],
+            "upper_3": upper[3],
         }
         self.params = np.array([float(values[name]) for name in PARAMS])
         f = identifier.error_filter
@@ -320,6 +381,7 @@ class CompiledChain:
         self.layout = plant_layout(plant)
         self.signal_columns = signal_columns(self.layout)  # for true_signals
         self.tank_initial, self.dt, self.n_ctrl = limiter.tank_initial, float(dt), int(n_ctrl)
+        self.n_theta = n
 
     def set(self, **values: float) -> None:
         """Change parameters by their ``PARAMS`` name (takes effect at the next call)."""
@@ -351,19 +413,27 @@ class BoundChain:
         self._command = (chain.params, chain.layout, st.dx, st.dv, st.torque, st.stiffness,
                          st.requested, st.tank, st.measured, st.step)  # fmt: skip
         self._sense = (chain.params, chain.layout, chain.svf)
-        self._state = (st.step, st.filters, st.velocity, st.theta, st.cov, st.rhs, st.measured,
-                       st.reward, st.bad)  # fmt: skip
+        self._state = (st.step, st.filters, st.highpass, st.velocity, st.theta, st.cov, st.rhs,
+                       st.work, st.measured, st.reward, st.bad)  # fmt: skip
 
-    def command(self, plan: Array, person: Array, act: Array, ctrl: Array) -> None:
-        """Write the controls for the coming control period into ``ctrl`` (N, nu)."""
-        command(*self._command, plan, person, act, ctrl)
+    def command(self, plan: Array, person: Array, probe: Array, act: Array, ctrl: Array) -> None:
+        """Write the controls for the coming control period into ``ctrl`` (N, nu); ``probe``
+        (N, M, 2) is the excitation added to the reference (m)."""
+        command(*self._command, plan, person, probe, act, ctrl)
 
     def sense(
-        self, sensordata: Array, noise: Array, j: int, plan: Array, advance: bool = True, reset: bool = False
+        self,
+        sensordata: Array,
+        noise: Array,
+        j: int,
+        plan: Array,
+        probe: Array,
+        advance: bool = True,
+        reset: bool = False,
     ) -> None:
         """Read the sensors after the physics (noise row ``j`` of ``noise`` (N, n, 6)),
         update the identification and, when ``advance``, the reward terms."""
-        sense(*self._sense, sensordata, noise, j, plan, *self._state, advance, reset)
+        sense(*self._sense, sensordata, noise, j, plan, probe, *self._state, advance, reset)
 
 
 @dataclass(frozen=True)
@@ -492,41 +562,79 @@ def svf_update(svf, z, u, dt):
 
 
 @jit
-def rls_update(theta, cov, phi0, phi1, y, lam):
-    """controllers.estimation.rls_update (eq. 7) in place for n = 2 parameters."""
-    p_phi0 = cov[0, 0] * phi0 + cov[0, 1] * phi1
-    p_phi1 = cov[1, 0] * phi0 + cov[1, 1] * phi1
-    denom = lam + (phi0 * p_phi0 + phi1 * p_phi1)
-    g0, g1 = p_phi0 / denom, p_phi1 / denom
-    err = y - (phi0 * theta[0] + phi1 * theta[1])
-    theta[0] += g0 * err
-    theta[1] += g1 * err
-    phi_p0 = phi0 * cov[0, 0] + phi1 * cov[1, 0]
-    phi_p1 = phi0 * cov[0, 1] + phi1 * cov[1, 1]
-    c00 = (cov[0, 0] - g0 * phi_p0) / lam
-    c01 = (cov[0, 1] - g0 * phi_p1) / lam
-    c10 = (cov[1, 0] - g1 * phi_p0) / lam
-    c11 = (cov[1, 1] - g1 * phi_p1) / lam
-    cov[0, 0], cov[0, 1], cov[1, 0], cov[1, 1] = c00, c01, c10, c11
+def iv_update(theta, cov, phi, z, n, y, lam, work):
+    """controllers.estimation.iv_update in place on the first ``n`` parameters (eq. 7, RLS,
+    when ``z`` is ``phi``); ``work`` (5, n_max) holds the scratch P z, phi^T P and gain."""
+    pz, phi_p, gain = work[WORK_PZ], work[WORK_PHIP], work[WORK_GAIN]
+    for r in range(n):  # P(k-1) z(k)
+        acc = cov[r, 0] * z[0]
+        for c in range(1, n):
+            acc += cov[r, c] * z[c]
+        pz[r] = acc
+    acc = phi[0] * pz[0]
+    for r in range(1, n):
+        acc += phi[r] * pz[r]
+    denom = lam + acc  # lam + phi^T P z
+    for r in range(n):
+        gain[r] = pz[r] / denom
+    acc = phi[0] * theta[0]
+    for r in range(1, n):
+        acc += phi[r] * theta[r]
+    err = y - acc  # y(k) - phi^T theta(k-1)
+    for r in range(n):
+        theta[r] += gain[r] * err
+    for c in range(n):  # phi^T P(k-1)
+        acc = phi[0] * cov[0, c]
+        for r in range(1, n):
+            acc += phi[r] * cov[r, c]
+        phi_p[c] = acc
+    for r in range(n):  # P(k) = (I - K phi^T) P(k-1) / lam
+        for c in range(n):
+            cov[r, c] = (cov[r, c] - gain[r] * phi_p[c]) / lam
 
 
 @jit
-def robust_rls_update(theta, cov, phi0, phi1, y, lam, excitation, trace_max, lower, upper):
-    """controllers.estimation.robust_rls_update in place for n = 2: eq. 7, then symmetrise,
-    bound the trace, freeze when not excited, project onto [lower, upper]."""
-    if phi0 * phi0 + phi1 * phi1 >= excitation:
-        rls_update(theta, cov, phi0, phi1, y, lam)
-        off = 0.5 * (cov[0, 1] + cov[1, 0])
-        cov[0, 1] = off
-        cov[1, 0] = off
-        tr = cov[0, 0] + cov[1, 1]
+def robust_update(theta, cov, phi, z, n, y, lam, excitation, trace_max, lower, upper, symmetrise, work):
+    """controllers.estimation.robust_rls_update in place (``instrument`` z; RLS when z is
+    phi, then ``symmetrise``): update, symmetrise, bound the trace, freeze when not
+    excited, project onto [lower, upper]."""
+    acc = z[0] * z[0]
+    for r in range(1, n):
+        acc += z[r] * z[r]
+    if acc >= excitation:
+        iv_update(theta, cov, phi, z, n, y, lam, work)
+        if symmetrise:
+            for r in range(n):
+                for c in range(r + 1, n):
+                    off = 0.5 * (cov[r, c] + cov[c, r])
+                    cov[r, c] = off
+                    cov[c, r] = off
+        tr = cov[0, 0]
+        for r in range(1, n):
+            tr += cov[r, r]
         if tr > trace_max:
             scale = trace_max / tr
-            for r in range(2):
-                for c in range(2):
+            for r in range(n):
+                for c in range(n):
                     cov[r, c] *= scale
-    for a in range(2):
-        theta[a] = min(max(theta[a], lower[a]), upper[a])
+    for r in range(n):
+        theta[r] = min(max(theta[r], lower[r]), upper[r])
+
+
+@jit
+def highpass_update(P, s, u):
+    """controllers.estimation.HighPassFilter.update in place on the states s = [s1, s2]."""
+    y = P[HP_B0] * u + s[0]
+    s[0] = P[HP_B1] * u - P[HP_A1] * y + s[1]
+    s[1] = P[HP_B2] * u - P[HP_A2] * y
+    return y
+
+
+@jit
+def highpass_rest(P, s, u):
+    """controllers.estimation.HighPassFilter.reset: at rest on a constant input u."""
+    s[0] = (P[HP_B1] + P[HP_B2]) * u
+    s[1] = P[HP_B2] * u
 
 
 @jit
@@ -574,7 +682,7 @@ def ls_update(theta, cov, rhs, phi0, phi1, y):
 
 
 @jit
-def command(P, L, dx, dv, torque, stiffness, requested, tank, measured, step, plan, person, act, ctrl):
+def command(P, L, dx, dv, torque, stiffness, requested, tank, measured, step, plan, person, probe, act, ctrl):
     """The chain of Fig. 3 for every arm; writes ctrl (N, nu). See module docstring."""
     dt = P[DT]
     for i in range(dx.shape[0]):
@@ -584,8 +692,13 @@ def command(P, L, dx, dv, torque, stiffness, requested, tank, measured, step, pl
         f0, f1 = measured[i, MEAS_FORCE, 0], measured[i, MEAS_FORCE, 1]
         dx[i, 0], dv[i, 0] = admittance_step(P[MASS_X], P[DAMPING_X], k0, dt, dx[i, 0], dv[i, 0], f0)
         dx[i, 1], dv[i, 1] = admittance_step(P[MASS_Y], P[DAMPING_Y], k1, dt, dx[i, 1], dv[i, 1], f1)
-        # X_r = X_d(t + dt) + dx, kept inside the workspace, then IK
-        x, y = clamp_to_annulus(plan[m + 1, 0] + dx[i, 0], plan[m + 1, 1] + dx[i, 1], P[R_MIN], P[R_MAX])
+        # X_r = X_d(t + dt) + dx + probe(t + dt), kept inside the workspace, then IK
+        x, y = clamp_to_annulus(
+            plan[m + 1, 0] + dx[i, 0] + probe[i, m + 1, 0],
+            plan[m + 1, 1] + dx[i, 1] + probe[i, m + 1, 1],
+            P[R_MIN],
+            P[R_MAX],
+        )
         q1, q2 = inverse_kinematics(x, y, P[L1], P[L2], P[ELBOW])
         # theta = q_r + tau_f / K_s, tau_f low-passed; set-point rate toward it, speed-limited
         q, ks, speed = (q1, q2), (P[KS_1], P[KS_2]), (P[SPEED_1], P[SPEED_2])
@@ -604,27 +717,31 @@ def command(P, L, dx, dv, torque, stiffness, requested, tank, measured, step, pl
 
 
 @jit
-def sense(P, L, svf, sensordata, noise, j, plan, step, filters, velocity, theta, cov, rhs, measured,
-          reward, bad, advance, reset):  # fmt: skip
+def sense(P, L, svf, sensordata, noise, j, plan, probe, step, filters, highpass, velocity, theta, cov, rhs,
+          work, measured, reward, bad, advance, reset):  # fmt: skip
     """Sensors, identification and reward for every arm after the physics. See module docstring."""
     dt = P[DT]
-    lower, upper = (P[LOWER_K], P[LOWER_B]), (P[UPPER_K], P[UPPER_B])
+    lower = np.array([P[LOWER_K], P[LOWER_B], P[LOWER_2], P[LOWER_3]])
+    upper = np.array([P[UPPER_K], P[UPPER_B], P[UPPER_2], P[UPPER_3]])
+    n = int(P[N_THETA])
+    kind, instrumental, with_mass = P[ESTIMATOR], P[INSTRUMENTAL] != 0.0, P[WITH_MASS] != 0.0
+    offset, hp = P[OFFSET] != 0.0, P[HIGHPASS] != 0.0
     for i in range(sensordata.shape[0]):
         if advance:
             step[i] += 1
         m = step[i]
-        s, n = sensordata[i], noise[i, j]
+        s, nz = sensordata[i], noise[i, j]
         # true interaction force: minus the F/T reading rotated into the world frame
         fs0, fs1, fs2 = s[L[S_FT]], s[L[S_FT] + 1], s[L[S_FT] + 2]
         fx = -(s[L[S_XAXIS]] * fs0 + s[L[S_YAXIS]] * fs1 + s[L[S_ZAXIS]] * fs2)
         fy = -(s[L[S_XAXIS] + 1] * fs0 + s[L[S_YAXIS] + 1] * fs1 + s[L[S_ZAXIS] + 1] * fs2)
         motor0, motor1 = s[L[S_MOTOR_1]], s[L[S_MOTOR_2]]
-        th0 = motor0 + P[ENCODER_STD] * n[0]
-        th1 = motor1 + P[ENCODER_STD] * n[1]
-        q0 = (motor0 + s[L[S_DEFL_1]]) + P[ENCODER_STD] * n[2]
-        q1 = (motor1 + s[L[S_DEFL_2]]) + P[ENCODER_STD] * n[3]
-        f0 = fx + P[FORCE_STD] * n[4]
-        f1 = fy + P[FORCE_STD] * n[5]
+        th0 = motor0 + P[ENCODER_STD] * nz[0]
+        th1 = motor1 + P[ENCODER_STD] * nz[1]
+        q0 = (motor0 + s[L[S_DEFL_1]]) + P[ENCODER_STD] * nz[2]
+        q1 = (motor1 + s[L[S_DEFL_2]]) + P[ENCODER_STD] * nz[3]
+        f0 = fx + P[FORCE_STD] * nz[4]
+        f1 = fy + P[FORCE_STD] * nz[5]
         x0, x1 = forward_kinematics(q0, q1, P[L1], P[L2])
         e0, e1 = plan[m, 0] - s[L[S_POS]], plan[m, 1] - s[L[S_POS] + 1]
         power = P[A1] * (fx * s[L[S_VEL]] + fy * s[L[S_VEL] + 1])
@@ -646,26 +763,54 @@ def sense(P, L, svf, sensordata, noise, j, plan, step, filters, velocity, theta,
         zf = filters[i]
         for a in range(2):
             x_ref = plan[m, a]
-            inputs = (x_ref - xs[a], x_ref, fs[a])  # [error, reference, force]
+            inputs = (x_ref - xs[a], x_ref, fs[a], probe[i, m, a])  # [error, reference, force, probe]
             if reset:  # filters at rest on the first sample, estimate at zero
-                for flt in range(3):
+                for flt in range(4):
                     zf[flt, a, 0] = zf[flt, a, 3] = inputs[flt]
                     zf[flt, a, 1] = zf[flt, a, 2] = 0.0
                 theta[i, a, :] = 0.0
                 rhs[i, a, :] = 0.0
                 cov[i, a, :, :] = 0.0
-                if P[ESTIMATOR] != EST_LS:
-                    cov[i, a, 0, 0] = cov[i, a, 1, 1] = P[P0]  # P(0) = p0 I
+                if kind != EST_LS:
+                    for r in range(n):
+                        cov[i, a, r, r] = P[P0]  # P(0) = p0 I
                 velocity[i, a] = 0.0
-            for flt in range(3):
+                if hp:  # at rest on [F, e, -0(, -0)(, 1), -p, -0(, -0)]
+                    rest = work[i, a, WORK_PHI]
+                    rest[:] = 0.0
+                    rest[0] = inputs[0]
+                    if offset:
+                        rest[n - 1] = 1.0
+                    highpass_rest(P, highpass[i, a, 0], inputs[2])
+                    for c in range(n):
+                        highpass_rest(P, highpass[i, a, 1 + c], rest[c])
+                        highpass_rest(P, highpass[i, a, 1 + n + c], -inputs[3] if c == 0 else 0.0)
+            for flt in range(4):
                 svf_update(svf, zf[flt, a], inputs[flt], dt)
             velocity[i, a] = zf[FILTER_REF, a, 1] - zf[FILTER_ERROR, a, 1]  # x'_f = x_ref'_f - e'_f
-            phi0, phi1, y = zf[FILTER_ERROR, a, 0], -velocity[i, a], zf[FILTER_FORCE, a, 0]
-            kind = P[ESTIMATOR]
+            # regressor [e_f, -x'_f(, -x''_f)(, 1)] and instrument [-p_f, -p'_f(, -p''_f)]
+            phi, z = work[i, a, WORK_PHI], work[i, a, WORK_Z]
+            phi[0], phi[1] = zf[FILTER_ERROR, a, 0], -velocity[i, a]
+            z[0], z[1] = -zf[FILTER_PROBE, a, 0], -zf[FILTER_PROBE, a, 1]
+            c = 2
+            if with_mass:
+                phi[c] = -(zf[FILTER_REF, a, 2] - zf[FILTER_ERROR, a, 2])  # -x''_f
+                z[c] = -zf[FILTER_PROBE, a, 2]
+                c += 1
+            if offset:
+                phi[c] = 1.0
+                z[c] = 1.0
+            y = zf[FILTER_FORCE, a, 0]
+            if hp:  # the same high-pass on every signal of the regression
+                y = highpass_update(P, highpass[i, a, 0], y)
+                for c in range(n):
+                    phi[c] = highpass_update(P, highpass[i, a, 1 + c], phi[c])
+                    z[c] = highpass_update(P, highpass[i, a, 1 + n + c], z[c])
+            inst = z if instrumental else phi
             if kind == EST_LS:
-                ls_update(theta[i, a], cov[i, a], rhs[i, a], phi0, phi1, y)
+                ls_update(theta[i, a], cov[i, a], rhs[i, a], phi[0], phi[1], y)
             elif kind == EST_RLS:
-                rls_update(theta[i, a], cov[i, a], phi0, phi1, y, P[LAM])
+                iv_update(theta[i, a], cov[i, a], phi, inst, n, y, P[LAM], work[i, a])
             else:
-                robust_rls_update(theta[i, a], cov[i, a], phi0, phi1, y, P[LAM], P[EXCITATION],
-                                  P[TRACE_MAX], lower, upper)  # fmt: skip
+                robust_update(theta[i, a], cov[i, a], phi, inst, n, y, P[LAM], P[EXCITATION], P[TRACE_MAX],
+                              lower, upper, not instrumental, work[i, a])  # fmt: skip

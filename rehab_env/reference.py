@@ -38,8 +38,7 @@ Array = NDArray[np.float64]
 class ReferenceEpisode:
     """One episode of ``RehabArmEnv(**env_kwargs)`` with ``profile`` at ``seed``, in numpy.
 
-    Only the environment's defaults for what is not in ``env_kwargs`` are assumed
-    (admittance mass 5 kg, filter cut-off 5 Hz, compensation time constant 1 s).
+    Every setting is read from the environment built with ``env_kwargs``.
     """
 
     def __init__(self, env_kwargs: dict[str, Any], profile: HumanProfile, seed: int) -> None:
@@ -47,13 +46,16 @@ class ReferenceEpisode:
         self.env, self.rng = env, np.random.default_rng(seed)
         self.plant, self.task, dt = RehabPlant(timestep=env.plant.timestep), env.task, env.control_dt
         self.human = Human(profile, self.task, self.rng)
+        self.probe = env.probe_table(self.rng, env.n_steps * env.n_ctrl + 2)
         self.plant.reset(self.task.start)
         self.plant.set_hand_mass(profile.mass)
         mass = env.admittance.mass
         self.admittance = AdmittanceFilter(mass, env.admittance_damping, dt)
-        self.compensator = DeflectionCompensator(self.plant.spring_stiffness, dt, 1.0)
+        self.compensator = DeflectionCompensator(
+            self.plant.spring_stiffness, dt, env.compensation_time_constant
+        )
         self.limiter = StiffnessRateLimiter(float(mass[0]), env.admittance_damping, dt)
-        self.identifier = HandImpedanceIdentifier(env.estimator_name, dt, 5.0)
+        self.identifier = HandImpedanceIdentifier(env.estimator_name, dt, env.filter_cutoff)
         self.limiter.reset(np.full(2, env.k_max))
         r_in, r_out = reachable_annulus(*self.plant.link_lengths)
         self.r_min, self.r_max = r_in + WORKSPACE_MARGIN, r_out - WORKSPACE_MARGIN
@@ -62,8 +64,8 @@ class ReferenceEpisode:
         self.stiffness = np.full(2, env.k_max)
         self.position, self.force, self.torque = self.measure()
         x_d = self.task.evaluate(0.0)[0]
-        self.identifier.reset(x_d, self.position, self.force)
-        self.estimate = self.identifier.update(x_d, self.position, self.force)
+        self.identifier.reset(x_d, self.position, self.force, self.probe[0])
+        self.estimate = self.identifier.update(x_d, self.position, self.force, self.probe[0])
 
     def measure(self) -> tuple[Array, Array, Array]:
         """Noisy handle position (m), interaction force (N) and joint torque (N m)."""
@@ -78,7 +80,9 @@ class ReferenceEpisode:
         env, plant, task, dt = self.env, self.plant, self.task, self.dt
         k = self.limiter(requested, self.admittance.dx, self.admittance.dv, env.passivity_filter)
         self.stiffness = k
-        target = task.evaluate((self.m + 1) * dt)[0] + self.admittance.step(self.force, k)
+        target = (
+            task.evaluate((self.m + 1) * dt)[0] + self.admittance.step(self.force, k) + self.probe[self.m + 1]
+        )
         x_r = clamp_to_annulus(target, self.r_min, self.r_max)
         self.clamped += int(not np.array_equal(x_r, target))
         q_r = inverse_kinematics(x_r, *plant.link_lengths)
@@ -91,7 +95,7 @@ class ReferenceEpisode:
         x_d = task.evaluate(self.m * dt)[0]
         power = env.a1 * float(plant.interaction_force() @ plant.handle_velocity())
         error = -float(np.sum((env.a2 * (x_d - plant.handle_position())) ** 2))
-        self.estimate = self.identifier.update(x_d, self.position, self.force)
+        self.estimate = self.identifier.update(x_d, self.position, self.force, self.probe[self.m])
         return power, error
 
     def step(self, action: Array) -> tuple[NDArray[np.float32], float]:

@@ -62,6 +62,7 @@ class _Group:
     hi: int
     state: ChainState
     person: np.ndarray
+    probe: np.ndarray
     noise: np.ndarray
     ctrl: np.ndarray
     act: np.ndarray
@@ -111,6 +112,7 @@ class BatchedRehabArm(VecEnv):
         self.ctrl = np.zeros((n_envs, model.nu))
         self._plan = np.zeros((rows, 4))
         self._person = np.zeros((n_envs, rows, 6))
+        self._probe = np.zeros((n_envs, rows, 2))
         self._noise = np.zeros((n_envs, self.n_ctrl, NOISE_PER_STEP))
         nstate = mujoco.mj_stateSize(model, STATE)
         act0 = mujoco.mj_stateSize(
@@ -144,6 +146,7 @@ class BatchedRehabArm(VecEnv):
             hi,
             view,
             self._person[lo:hi],
+            self._probe[lo:hi],
             self._noise[lo:hi],
             self.ctrl[lo:hi],
             self._act[lo:hi],
@@ -278,7 +281,7 @@ class BatchedRehabArm(VecEnv):
             self.envs[i].np_random.standard_normal(out=self._noise[i])
         chain, plan = g.chain, self._plan
         for j in range(self.n_ctrl):
-            chain.command(plan, g.person, g.act, g.ctrl)
+            chain.command(plan, g.person, g.probe, g.act, g.ctrl)
             if self.physics == "loop":
                 for i, e in enumerate(self.envs[g.lo : g.hi]):
                     d = e.plant.data
@@ -300,7 +303,7 @@ class BatchedRehabArm(VecEnv):
                     chunk_size=g.hi - g.lo,
                 )
                 g.phys[:] = g.state_out[:, -1]
-            chain.sense(g.sens, g.noise, j, plan)
+            chain.sense(g.sens, g.noise, j, plan, g.probe)
         st = g.state
         obs = chain_observation(st, plan, self.dt, self.envs[0].task.total_time)
         signals = true_signals(g.sens, self.chain.signal_columns, self.envs[0].plant.spring_stiffness)
@@ -319,6 +322,7 @@ class BatchedRehabArm(VecEnv):
                 )
             self._plan[:] = e._plan
             self._person[i] = e._person[0]
+            self._probe[i] = e._probe[0]
             if self.physics == "rollout":  # arms with the same hand mass step one shared model
                 g = self._group_of[i]
                 g.models[i - g.lo] = self._shared_model(e)

@@ -94,7 +94,7 @@ def test_rls_and_ffrls_equal_the_reference():
         theta, cov = np.zeros(2), 1e4 * np.eye(2)
         for phi, y in zip(*_regression_samples(400), strict=True):
             ref.update(phi, y)
-            hotpath.rls_update(theta, cov, phi[0], phi[1], y, lam)
+            hotpath.iv_update(theta, cov, phi, phi, 2, y, lam, np.zeros((5, 4)))
             np.testing.assert_allclose(theta, ref.theta, rtol=1e-9)
             np.testing.assert_allclose(cov, ref.P, rtol=1e-9, atol=1e-9 * np.abs(ref.P).max())
 
@@ -120,7 +120,9 @@ def test_robust_update_equals_the_reference_with_every_safeguard_active():
             lower=lower,
             upper=upper,
         )
-        hotpath.robust_rls_update(theta, cov, ph[0], ph[1], yy, 0.95, 1e-8, trace_max, lower, upper)
+        hotpath.robust_update(
+            theta, cov, ph, ph, 2, yy, 0.95, 1e-8, trace_max, lower, upper, True, np.zeros((5, 4))
+        )
         np.testing.assert_allclose(theta, ref_theta, rtol=1e-9, atol=1e-12)
         np.testing.assert_allclose(cov, ref_cov, rtol=1e-9, atol=1e-9 * np.abs(ref_cov).max())
         gated += ph @ ph < 1e-8
@@ -176,6 +178,10 @@ PERSON = HumanProfile(
         {"estimator": "LS"},
         {"estimator": "RLS", "passivity_filter": True},
         {"estimator": "FFRLS-robust", "action_rate": 20.0},
+        {"estimator": "FFRLS-mass-offset"},
+        {"estimator": "closed_loop"},
+        {"estimator": "closed_loop", "passivity_filter": True, "probe_amplitude": 0.004},
+        {"estimator": "FFRLS", "probe_amplitude": 0.003},
     ],
 )
 def test_episode_equals_the_numpy_reference_chain(env_kwargs):
@@ -191,6 +197,10 @@ def test_episode_equals_the_numpy_reference_chain(env_kwargs):
         # (velocities ~1e-7 m/s) to 1e-9 of their unit (the chains differ by ~1e-11 relative)
         np.testing.assert_allclose(obs, obs_ref, rtol=3e-7, atol=1e-9, err_msg=f"step {k}")
         assert r == pytest.approx(r_ref, rel=1e-8, abs=1e-12), k
+        # every estimated parameter, the mass and offset columns included
+        theta_ref = reference.identifier.theta
+        np.testing.assert_allclose(env.theta, theta_ref, rtol=1e-7, atol=1e-9 * np.abs(theta_ref).max())
+    assert env.theta.shape == (2, env.compiled.n_theta)
 
 
 def test_episode_with_the_workspace_clamp_active_equals_the_reference():
@@ -218,7 +228,7 @@ def test_a_broken_sensor_sample_changes_nothing_and_flags_the_arm():
     before = {f: getattr(st, f).copy() for f in ("measured", "filters", "theta", "cov", "velocity", "reward")}
     sens = env._sensordata.copy()
     sens[0, env.compiled.layout[hotpath.S_FT]] = np.nan
-    env._bound.sense(sens, np.zeros((1, 1, 6)), 0, env._plan)
+    env._bound.sense(sens, np.zeros((1, 1, 6)), 0, env._plan, env._probe)
     assert st.bad[0] == 1
     for name, value in before.items():
         np.testing.assert_array_equal(getattr(st, name), value, err_msg=name)

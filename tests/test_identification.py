@@ -107,6 +107,6 @@ def test_table2_paper_rows_regenerate_from_the_committed_runs():
     committed = committed[(committed.scenario == "paper") & (committed.seed == 0)]
     fresh = pd.DataFrame(table2.run_metrics(table2.run_scenario(table2.SCENARIOS["paper"], 0), 10.0))
     merged = committed.merge(fresh, on="estimator", suffixes=("", "_fresh"))
-    assert len(merged) == len(ESTIMATORS)
+    assert len(merged) == len(table2.ESTIMATORS)
     for col in ("rms_error", "max_error", "convergence_time", "tracking_rms"):
         np.testing.assert_allclose(merged[f"{col}_fresh"], merged[col], rtol=1e-6, atol=1e-9)
