@@ -131,6 +131,8 @@ class RLSConfig:
     Attributes:
         lam: forgetting factor lambda in (0, 1] [-]; 1 is plain RLS. Prefer ``from_memory_time``.
         p0: initial covariance ``P(0) = p0 I`` [units of theta^2 / y^2]; large = weak prior.
+            A tuple (one per parameter) gives ``P(0) = diag(p0)``: a prior scaled to columns
+            of different magnitude.
         preset: ``"paper"`` (eq. 7 exactly) or ``"robust"`` (safeguards of ``robust_rls_update``).
         excitation_threshold: robust gate on ``|phi|^2`` [units of phi^2]; set a few times the
             noise variance of phi (1e-8 ~ (0.1 mm)^2 for the hand regressor in m, m/s).
@@ -139,7 +141,7 @@ class RLSConfig:
     """
 
     lam: float = 1.0
-    p0: float = 1e4
+    p0: float | tuple[float, ...] = 1e4
     preset: str = "paper"
     excitation_threshold: float = 1e-8
     trace_max: float = 1e6
@@ -149,8 +151,11 @@ class RLSConfig:
     def __post_init__(self) -> None:
         if not (0.0 < self.lam <= 1.0):
             raise ValueError(f"lam={self.lam!r} must be in (0, 1]; use forgetting_factor(dt, T)")
-        if not (math.isfinite(self.p0) and self.p0 > 0):
-            raise ValueError(f"p0={self.p0!r} must be finite and > 0; e.g. 1e4")
+        if isinstance(self.p0, list | tuple):
+            object.__setattr__(self, "p0", tuple(float(v) for v in self.p0))
+        for v in self.p0 if isinstance(self.p0, tuple) else (self.p0,):
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"p0={self.p0!r} must be finite and > 0; e.g. 1e4")
         if self.preset not in PRESETS:
             raise ValueError(f"preset={self.preset!r} is unknown; choose one of {PRESETS}")
         if not (self.trace_max > 0 and self.excitation_threshold >= 0):
@@ -239,13 +244,15 @@ class RecursiveLeastSquares:
             bound = getattr(config, name)
             if bound is not None and len(bound) != n_params:
                 raise ValueError(f"config.{name}={bound} must have n_params={n_params} entries")
+        if isinstance(config.p0, tuple) and len(config.p0) != n_params:
+            raise ValueError(f"config.p0={config.p0} must have n_params={n_params} entries")
         self.n_params, self.config, self.batch_shape = int(n_params), config, tuple(batch_shape)
         self.reset(theta0)
 
     def reset(self, theta0: ArrayLike | None = None) -> None:
         """Restart from ``theta0`` (zeros if None) with ``P = p0 I`` and ``n_updates = 0``."""
         self.theta = _initial_theta(theta0, self.batch_shape, self.n_params)
-        eye = self.config.p0 * np.eye(self.n_params)  # P(0) = p0 I
+        eye = np.diag(np.broadcast_to(self.config.p0, (self.n_params,)))  # P(0) = p0 I or diag(p0)
         self.P = np.broadcast_to(eye, (*self.batch_shape, self.n_params, self.n_params)).copy()
         self.n_updates = 0
 
@@ -284,7 +291,7 @@ def batch_instrumental_variables(
     Z: ArrayLike,
     Y: ArrayLike,
     lam: float = 1.0,
-    p0: float | None = None,
+    p0: float | ArrayLike | None = None,
     theta0: ArrayLike | None = None,
 ) -> FloatArray:
     """Exponentially weighted IV solution over samples (L, n): ``theta = R^-1 r`` with
@@ -298,8 +305,9 @@ def batch_instrumental_variables(
     r = (Z * w[:, None]).T @ Y
     if p0 is not None:
         t0 = np.zeros(n) if theta0 is None else np.asarray(theta0, dtype=float)
-        R = R + lam**L * np.eye(n) / p0
-        r = r + lam**L * t0 / p0
+        prior = np.diag(1.0 / np.broadcast_to(np.asarray(p0, dtype=float), (n,)))  # P(0)^-1
+        R = R + lam**L * prior
+        r = r + lam**L * prior @ t0
     return np.linalg.solve(R, r)
 
 

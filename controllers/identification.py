@@ -26,10 +26,10 @@ constant ``d``, not one that follows the person's intent (one who leads the plan
 The ``closed_loop`` estimator removes the correlation instead of modelling ``d``:
 
 1. the robot adds a known multisine ``p(t)`` to its reference (:mod:`controllers.probe`),
-   in a band (1-2.2 Hz) above the movement and below the arm's 2.7 Hz link mode;
+   in a band (0.8-2 Hz) above the movement and below the arm's 2.7 Hz link mode;
 2. every signal of the regression (``F``, ``e``, ``x'``, ``x''``) and the probe's own
    ``[-p, -p', -p'']`` (the regressor a motion ``x = p`` would give) pass the same
-   state-variable filter and the same high-pass ``H`` (2nd-order Butterworth, 0.5 Hz). A
+   state-variable filter and the same high-pass ``H`` (2nd-order Butterworth, 0.4 Hz). A
    linear filter applied to both sides keeps the equation: ``H F = (H phi)^T theta + H d``;
 3. ``theta = [K, B, M]`` by recursive instrumental variables with forgetting,
    ``z = H [-p, -p', -p'']`` the instrument
@@ -104,14 +104,17 @@ ESTIMATORS: dict[str, dict] = {
     "closed_loop": {
         "kind": "robust",
         "memory_time": 2.0,
+        # P(0) scaled to the columns' magnitudes (e ~ mm, x' ~ cm/s, x'' ~ dm/s^2 at the probe):
+        # a prior worth about the same few samples on K, B and M
+        "p0": (1e4, 1e2, 1.0),
         "excitation_threshold": 1e-10,
         "trace_max": 1e5,
         "lower": (0.0, 0.0, 0.0),
         "upper": (5000.0, 500.0, 20.0),
         "with_mass": True,
         "instrument": "probe",
-        "highpass_hz": 0.5,
-        "probe": {"amplitude": 0.002, "f_low": 1.0, "f_high": 2.2},
+        "highpass_hz": 0.4,
+        "probe": {"amplitude": 0.002, "f_low": 0.8, "f_high": 2.0},
     },
 }
 #: Keys of an ESTIMATORS entry that configure the identifier rather than the estimator.
@@ -178,6 +181,8 @@ class HandImpedanceIdentifier:
         self.shape = tuple(batch_shape) + (2,)  # (..., axis)
         n = 2 + self.with_mass + self.offset
         self.n_params = n
+        if isinstance(spec.get("p0"), list | tuple):
+            spec["p0"] = tuple(spec["p0"])[:n]
         for bound in ("lower", "upper"):  # presets give bounds for [K, B]; extra columns are free
             if spec.get(bound) is not None and len(spec[bound]) < n:
                 spec[bound] = tuple(spec[bound]) + ((-np.inf if bound == "lower" else np.inf),) * (

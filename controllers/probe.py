@@ -47,8 +47,8 @@ class ProbeConfig:
     """
 
     amplitude: float = 0.002
-    f_low: float = 1.0
-    f_high: float = 2.2
+    f_low: float = 0.8
+    f_high: float = 2.0
     resolution: float = 0.1
     fade_in: float = 0.5
 

@@ -191,6 +191,7 @@ def _variant(name: str, amplitude: float, band: tuple[float, float], **changes: 
     spec.update(changes)
     if not spec.get("with_mass", False):
         spec["lower"], spec["upper"] = spec["lower"][:2], spec["upper"][:2]
+        spec["p0"] = spec["p0"][:2] if isinstance(spec["p0"], tuple) else spec["p0"]
     return name, spec
 
 
@@ -202,12 +203,14 @@ def choice_variants() -> list[tuple[str, dict, dict]]:
     out = []
     for amp in (0.0005, 0.001, 0.002, 0.004):
         out.append((*_variant(f"{1e3 * amp:g} mm, {band[0]:g}-{band[1]:g} Hz", amp, band), {}))
-    for b in ((0.4, 1.0), (1.6, 2.6)):
+    for b in ((0.4, 1.0), (1.0, 2.2), (1.6, 2.6)):
         out.append((*_variant(f"2 mm, {b[0]:g}-{b[1]:g} Hz", 0.002, b), {}))
     quiet = {"sensor_noise": {"encoder_std": 0.0, "force_std": 0.0}}
     out.append((*_variant("2 mm, no mass column", 0.002, band, with_mass=False), {}))
     out.append((*_variant("2 mm, noise off", 0.002, band), quiet))
     out.append((*_variant("2 mm, no mass column, noise off", 0.002, band, with_mass=False), quiet))
+    unscaled = {"p0": 1e4}
+    out.append((*_variant("2 mm, unscaled prior P(0) = 1e4 I", 0.002, band, **unscaled), {}))
     out.append(("FFRLS-robust, noise off", ESTIMATORS["FFRLS-robust"], quiet))
     out.append(("FFRLS-mass-offset, noise off", ESTIMATORS["FFRLS-mass-offset"], quiet))
     return out

@@ -98,7 +98,7 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     | width | 480 | render width (px) |
     | height | 480 | render height (px) |
 
-    ``estimator="closed_loop"`` adds a known multisine probe (2 mm RMS, 1-2.2 Hz) to the
+    ``estimator="closed_loop"`` adds a known multisine probe (2 mm RMS, 0.8-2 Hz) to the
     robot's reference and identifies [K_h, B_h, M_h] by instrumental variables, which stay
     unbiased in closed loop (:mod:`controllers.identification`); the paper's estimators
     (eq. 9 by least squares) have no probe unless ``probe_amplitude`` asks for one.

@@ -87,6 +87,9 @@ PARAMS = (
     "lower_3",
     "upper_2",
     "upper_3",
+    "p0_1",  # initial covariance of the second to fourth parameter (P(0) = diag(p0, p0_1, ...))
+    "p0_2",
+    "p0_3",
 )
 (
     DT,
@@ -136,6 +139,9 @@ PARAMS = (
     LOWER_3,
     UPPER_2,
     UPPER_3,
+    P0_1,
+    P0_2,
+    P0_3,
 ) = range(len(PARAMS))
 #: Most parameters per axis the compiled estimators hold: [K, B, M, F0].
 N_THETA_MAX = 4
@@ -317,10 +323,11 @@ class CompiledChain:
                     "the compiled LS estimates [K, B] only; use an RLS / FFRLS preset for the mass "
                     "or offset columns"
                 )
-            kind, lam, p0, exc, trace, lower, upper = EST_LS, 1.0, 1.0, 0.0, np.inf, None, None
+            kind, lam, p0, exc, trace, lower, upper = EST_LS, 1.0, (1.0,) * N_THETA_MAX, 0.0, np.inf, None, None
         else:
             kind = EST_ROBUST if config.preset == "robust" else EST_RLS
             lam, p0, exc, trace = config.lam, config.p0, config.excitation_threshold, config.trace_max
+            p0 = tuple(np.broadcast_to(np.asarray(p0, dtype=float), (n,))) + (1.0,) * (N_THETA_MAX - n)
             lower, upper = config.lower, config.upper
         lower = (-np.inf,) * N_THETA_MAX if lower is None else tuple(lower) + (-np.inf,) * (N_THETA_MAX - n)
         upper = (np.inf,) * N_THETA_MAX if upper is None else tuple(upper) + (np.inf,) * (N_THETA_MAX - n)
@@ -353,7 +360,10 @@ class CompiledChain:
             "force_std": force_std,
             "estimator": kind,
             "lam": lam,
-            "p0": p0,
+            "p0": p0[0],
+            "p0_1": p0[1],
+            "p0_2": p0[2],
+            "p0_3": p0[3],
             "excitation": exc,
             "trace_max": trace,
             "lower_k": lower[0],
@@ -772,8 +782,9 @@ def sense(P, L, svf, sensordata, noise, j, plan, probe, step, filters, highpass,
                 rhs[i, a, :] = 0.0
                 cov[i, a, :, :] = 0.0
                 if kind != EST_LS:
-                    for r in range(n):
-                        cov[i, a, r, r] = P[P0]  # P(0) = p0 I
+                    cov[i, a, 0, 0] = P[P0]  # P(0) = diag(p0, p0_1, ...), p0 I for a scalar p0
+                    for r in range(1, n):
+                        cov[i, a, r, r] = P[P0_1 + r - 1]
                 velocity[i, a] = 0.0
                 if hp:  # at rest on [F, e, -0(, -0)(, 1), -p, -0(, -0)]
                     rest = work[i, a, WORK_PHI]
