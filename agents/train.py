@@ -62,6 +62,7 @@ def train(config: TrainConfig, out: Path, progress_bar: bool = True, verbose: in
     venv = make_env(config, config.seed, config.n_envs, out)
     eval_env = make_env(config, config.seed + EVAL_SEED_OFFSET, 1, None)
     if isinstance(venv, VecNormalize):
+        assert isinstance(eval_env, VecNormalize)  # same config.normalize as venv
         eval_env.training, eval_env.norm_reward = False, False
         eval_env.obs_rms = venv.obs_rms  # share the statistics
     on_best = (

@@ -27,11 +27,11 @@ def quintic_profile(s: ArrayLike) -> tuple[Array, Array, Array]:
 
     ``s`` is clipped to [0, 1], so the profile holds its end values outside.
     """
-    s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
-    s2, s3 = s * s, s * s * s
-    pos = s3 * (10.0 - 15.0 * s + 6.0 * s2)
-    vel = 30.0 * s2 * (1.0 - 2.0 * s + s2)
-    acc = 60.0 * s * (1.0 - 3.0 * s + 2.0 * s2)
+    x: Array = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
+    s2, s3 = x * x, x * x * x
+    pos = s3 * (10.0 - 15.0 * x + 6.0 * s2)
+    vel = 30.0 * s2 * (1.0 - 2.0 * x + s2)
+    acc = 60.0 * x * (1.0 - 3.0 * x + 2.0 * s2)
     return pos, vel, acc
 
 

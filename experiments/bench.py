@@ -22,6 +22,7 @@ import statistics
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
 
 import gymnasium as gym
 import mujoco
@@ -31,6 +32,9 @@ import pandas as pd
 import rehab_env
 from experiments.io import write_table
 from rehab_env.env import RehabArmEnv
+
+if TYPE_CHECKING:
+    from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 
 
 def _rate(fn: Callable[[], int]) -> float:
@@ -85,7 +89,11 @@ def env_runner(env_id: str, steps: int, **kwargs) -> tuple[Callable[[], int], fl
         return steps
 
     run()  # warm up (compilation is cached on disk, but caches and branch predictors are not)
-    dt = float(env.unwrapped.action_dt if hasattr(env.unwrapped, "action_dt") else env.unwrapped.dt)
+    dt = float(
+        env.unwrapped.action_dt
+        if hasattr(env.unwrapped, "action_dt")
+        else cast("MujocoEnv", env.unwrapped).dt
+    )
     return run, dt, env.close
 
 
@@ -147,7 +155,13 @@ def control_step_breakdown(repeats: int, steps: int = 2000) -> pd.DataFrame:
         "chain: command (compiled)": lambda j: chain.command(plan, person, env._probe, env._act, env._ctrl),
         "chain: sense (compiled)": lambda j: chain.sense(env._sensordata, noise, j, plan, env._probe),
     }
-    rows = [{"piece": name, "us_per_control_step": timed(fn)} for name, fn in pieces.items()]
+    rows: list[dict[str, Any]] = [
+        {"piece": name, "us_per_control_step": timed(fn)} for name, fn in pieces.items()
+    ]
+    closed_loop_us = _closed_loop_sense(repeats, steps, noise, plan)
+    rows.append(
+        {"piece": "chain: sense (compiled), estimator closed_loop", "us_per_control_step": closed_loop_us}
+    )
     genv = gym.make(rehab_env.ENV_ID)
     genv.reset(seed=0)
     action = np.zeros(2, np.float32)
@@ -163,7 +177,7 @@ def control_step_breakdown(repeats: int, steps: int = 2000) -> pd.DataFrame:
     rows.append(
         {"piece": "gymnasium.make env.step (+ reset), per control step", "us_per_control_step": total}
     )
-    inside = sum(r["us_per_control_step"] for r in rows[:3])
+    inside = sum(r["us_per_control_step"] for r in rows[:3])  # the default chain's pieces
     rows.append({"piece": "rest: per-action Python, wrappers, reset", "us_per_control_step": total - inside})
     # the same control step in plain numpy (controllers/ and the plant's accessors), as before
     from rehab_env.human import profile_from_participation
@@ -186,6 +200,22 @@ def control_step_breakdown(repeats: int, steps: int = 2000) -> pd.DataFrame:
     return out
 
 
+def _closed_loop_sense(repeats: int, steps: int, noise: np.ndarray, plan: np.ndarray) -> float:
+    """Microseconds of one ``sense`` call with the closed-loop estimator (probe filter,
+    high-passes and the 3-parameter IV update) on a live episode."""
+    env = RehabArmEnv(estimator="closed_loop")
+    env.reset(seed=0)
+    probe = np.concatenate([env._probe] + [env._probe[:, -1:]] * steps, axis=1)
+    best = []
+    for _ in range(repeats):
+        env.chain_state.step[:] = 0
+        start = time.perf_counter()
+        for j in range(steps):
+            env._bound.sense(env._sensordata, noise, j, plan, probe)
+        best.append((time.perf_counter() - start) / steps * 1e6)
+    return statistics.median(best)
+
+
 def end_to_end(repeats: int) -> dict[str, float]:
     """Wall seconds of Table 3 (both policies, one seed) and SB3 training steps/s."""
     import torch
@@ -196,7 +226,7 @@ def end_to_end(repeats: int) -> dict[str, float]:
     from experiments.table3 import ENV_KWARGS, person
 
     torch.set_num_threads(1)
-    env = RehabArmEnv(**ENV_KWARGS)
+    env = RehabArmEnv(**cast(dict[str, Any], ENV_KWARGS))
 
     def table3() -> float:
         start = time.perf_counter()
@@ -284,13 +314,15 @@ def ppo_batched_throughput(n_envs: int = 16, steps: int = 2048) -> float:
 
 def run(out: Path, repeats: int = 5, env_steps: int = 300, physics_steps: int = 20000) -> pd.DataFrame:
     ours, start = rehab_start_state()
-    reacher = gym.make("Reacher-v5").unwrapped.model  # its default state is near its reset state
+    # its default state is near its reset state
+    reacher = cast("MujocoEnv", gym.make("Reacher-v5").unwrapped).model
     rows = []
-    for name, env_id, model, state in (
-        ("RehabArm-v0", rehab_env.ENV_ID, ours, start),
-        ("Reacher-v5", "Reacher-v5", reacher, None),
+    for name, env_id, model, state, kwargs in (
+        ("RehabArm-v0", rehab_env.ENV_ID, ours, start, {}),
+        ("RehabArm-v0, estimator closed_loop", rehab_env.ENV_ID, ours, start, {"estimator": "closed_loop"}),
+        ("Reacher-v5", "Reacher-v5", reacher, None, {}),
     ):
-        run_env, dt, close = env_runner(env_id, env_steps)
+        run_env, dt, close = env_runner(env_id, env_steps, **kwargs)
         raw_run = raw_physics_runner(model, physics_steps, state)
         rate, raw, ratio = paired(run_env, dt, raw_run, model.opt.timestep, repeats)
         close()
@@ -323,7 +355,7 @@ def run(out: Path, repeats: int = 5, env_steps: int = 300, physics_steps: int = 
 def print_table(table: pd.DataFrame) -> None:
     for _, r in table.iterrows():
         print(
-            f"{r.environment:12s} raw {r.raw_physics_steps_per_s:9.0f} steps/s"
+            f"{r.environment:36s} raw {r.raw_physics_steps_per_s:9.0f} steps/s"
             f" = {r.raw_sim_s_per_wall_s:6.1f}x "
             f"real time | env {r.env_steps_per_s:8.0f} steps/s = {r.env_sim_s_per_wall_s:6.1f}x real time | "
             f"env/raw {r.env_over_raw:.3f}"

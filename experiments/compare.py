@@ -12,6 +12,7 @@ group) and ``compare.png``.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -33,7 +34,7 @@ CONSTANT_GRID = (10.0, 30.0, 100.0, 200.0, 400.0)
 LEARNED = {"SAC": "sac", "PPO": "ppo", "SAC (trained with filter)": "sac_passive"}
 #: Policies run on an environment other than the default: the paper's law fed by the
 #: closed-loop estimator (probe + instrumental variables).
-POLICY_ENV = {"adaptive (closed_loop)": {"estimator": "closed_loop"}}
+POLICY_ENV: dict[str, dict[str, Any]] = {"adaptive (closed_loop)": {"estimator": "closed_loop"}}
 MODEL_FILE = "model.zip"  # the final model, the one its vecnormalize.pkl belongs to
 TRAINING_PEOPLE = 20  # people of the training stream used to pick the best constant
 METRICS = ("mean_reward", "tracking_rms", "human_power", "peak_force", "switching_rate", "min_energy_margin")

@@ -101,6 +101,11 @@ def episode(
     late = df[df.time >= SETTLE - 1e-9]
     k_true, b_true = late[["k_x", "k_y"]].to_numpy(), late[["b_x", "b_y"]].to_numpy()
     k_err = np.abs(late[["k_hat_x", "k_hat_y"]].to_numpy() - k_true) / k_true
+    # how far the person's own K_h moves within one memory time of closed_loop (a floor for
+    # any estimator that averages over that memory)
+    memory = float(ESTIMATORS["closed_loop"]["memory_time"])
+    k_then = np.stack([np.interp(late.time - memory, df.time, df[c]) for c in ("k_x", "k_y")], axis=1)
+    k_drift = np.abs(k_then - k_true) / k_true
     b_err = np.abs(late[["b_hat_x", "b_hat_y"]].to_numpy() - b_true) / b_true
     out = {
         "behaviour": behaviour,
@@ -117,6 +122,8 @@ def episode(
         "k_err_p90": float(np.quantile(k_err, 0.9)),
         "k_err_median_x": float(np.median(k_err[:, 0])),
         "k_err_median_y": float(np.median(k_err[:, 1])),
+        "k_drift_memory": float(np.median(k_drift)),
+        "k_h_min": float(k_true.min()),
         "b_err_median": float(np.median(b_err)),
         "b_err_p90": float(np.quantile(b_err, 0.9)),
         "k_hat_median_x": float(late.k_hat_x.median()),
@@ -157,6 +164,7 @@ def summarize(runs: pd.DataFrame) -> pd.DataFrame:
     seed and constant K_r (the estimator does not act on a constant K_r)."""
     metrics = ["k_err_median", "k_err_p90", "b_err_median", "b_err_p90", "k_err_median_x", "k_err_median_y"]
     metrics += ["tracking_rms_mm", "mean_reward", "mean_reward_power", "mean_reward_error"]
+    metrics += ["k_drift_memory", "k_h_min"]
     summary = runs.groupby(CELL, sort=False)[metrics].median().reset_index()
     counted = runs.assign(k_err_counted=np.where(runs.k_h_y >= 30.0, runs.k_err_median, runs.k_err_median_x))
     summary["k_err_counted"] = counted.groupby(CELL, sort=False).k_err_counted.median().to_numpy()

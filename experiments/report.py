@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -126,6 +127,25 @@ def _sentence_table3(summary: pd.DataFrame) -> str:
         f"and scores {o.mean_reward:.4f}: with a realistic arm the formula itself asks for the "
         f"softest robot (DESIGN.md section 2). The adaptive law reaches other stiffnesses only "
         f"through estimation errors (mean K_r {a.mean_robot_stiffness:.0f} N/m)."
+    ) + _sentence_table3_closed_loop(sim)
+
+
+def _sentence_table3_closed_loop(sim: pd.DataFrame) -> str:
+    if "adaptive (closed_loop)" not in sim.index:
+        return ""
+    cl, o, a = sim.loc["adaptive (closed_loop)"], sim.loc["oracle (privileged)"], sim.loc["adaptive"]
+    like = abs(cl.at_k_min - o.at_k_min) <= 0.1
+    return (
+        f" Fed by the closed-loop estimator the law sits at K_min {cl.at_k_min:.0%} of the time "
+        f"(oracle {o.at_k_min:.0%}, the law on FFRLS {a.at_k_min:.0%}), mean K_r "
+        f"{cl.mean_robot_stiffness:.0f} N/m, and scores {cl.mean_reward:.4f} (oracle {o.mean_reward:.4f}; "
+        f"the probe's own cost included)"
+        + (
+            ": with working identification the law does what eq. 15 asks, so Table 3 is decided by "
+            "eq. 15, not by the estimate."
+            if like
+            else ": it does not follow the oracle, so the estimate still decides."
+        )
     )
 
 
@@ -181,6 +201,7 @@ def write_report(results: Path) -> Path:
         "",
         _sentence_participation(part),
         "",
+        *_identification_section(results),
         "## Figs. 8-10: variable impedance (section 3.2)",
         "",
         markdown_table(vi, digits=4),
@@ -208,6 +229,31 @@ def write_report(results: Path) -> Path:
     path = results / "REPORT.md"
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def _identification_section(results: Path) -> list[str]:
+    if not (results / "closed_loop_identification_summary.csv").exists():
+        return []
+    ident = pd.read_csv(results / "closed_loop_identification_summary.csv")
+    return [
+        "## Beyond the paper: identification in closed loop",
+        "",
+        "Median relative error of K_hat over t >= 3 s (median over seeds, then over each behaviour's "
+        "cells of K_h and K_r):",
+        "",
+        identification_markdown(ident),
+        "",
+        "![closed-loop identification](closed_loop_identification.png)",
+        "",
+        identification_sentence(ident),
+        "",
+        "How the probe was chosen (`closed_loop_probe_choice.csv`):",
+        "",
+        probe_choice_markdown(pd.read_csv(results / "closed_loop_probe_choice.csv")),
+        "",
+        probe_choice_sentence(pd.read_csv(results / "closed_loop_probe_choice.csv")),
+        "",
+    ]
 
 
 def _sentence_table2(t2: pd.DataFrame) -> str:
@@ -251,16 +297,24 @@ def _sentence_participation(part: pd.DataFrame) -> str:
                 np.median(np.abs(d.estimated_stiffness_x - d.human_stiffness_x) / d.human_stiffness_x)
             )
         )
+        late = rows[rows.time >= 3.0].groupby("participation")
+        k_late = (late.robot_stiffness_x.mean() + late.robot_stiffness_y.mean()) / 2
         direction = (
             "higher participation gets the softer robot, Fig. 12's direction"
             if k["high"] < k["low"]
             else "not Fig. 12's direction (the paper: lower for high participation)"
         )
+        after = (
+            f"after 3 s both sit within 1 N/m of K_min ({k_late['high']:.1f} and {k_late['low']:.1f} N/m), "
+            "so the difference is the start-up, while K_hat is still below eq. 15's threshold"
+            if max(abs(k_late["high"] - 10.0), abs(k_late["low"] - 10.0)) < 1.0
+            else f"after 3 s {k_late['high']:.0f} and {k_late['low']:.0f} N/m"
+        )
         sentences.append(
             f"Fed by {estimator}: mean robot stiffness over both axes {k['high']:.0f} N/m for high and "
-            f"{k['low']:.0f} N/m for low participation, {direction}; the x-estimate of K_h is negative "
-            f"{neg['high']:.0%} (high) and {neg['low']:.0%} (low) of the time, its median relative error "
-            f"{err['high']:.0%} (high) and {err['low']:.0%} (low)."
+            f"{k['low']:.0f} N/m for low participation, {direction}; {after}. The x-estimate of K_h is "
+            f"negative {neg['high']:.0%} (high) and {neg['low']:.0%} (low) of the time, its median relative "
+            f"error {err['high']:.0%} (high) and {err['low']:.0%} (low)."
         )
     return " ".join(sentences)
 
@@ -292,6 +346,128 @@ def _sentence_variable(worst: float) -> str:
     return f"The steady-state joint error reaches {worst:.4f} rad, above the paper's 0.06."
 
 
+def identification_markdown(summary: pd.DataFrame) -> str:
+    """Median relative error of K_hat over each behaviour's 16 cells (K_h x K_r), per
+    estimator, and how many cells each estimator has within 20 % (K) and 30 % (B)."""
+    from experiments.identification import GOAL_B, GOAL_K
+
+    med = summary.pivot_table(
+        index="behaviour", columns="estimator", values="k_err_counted", aggfunc="median"
+    )
+    order = list(dict.fromkeys(summary.estimator))
+    med = med[order].reindex(list(dict.fromkeys(summary.behaviour)))
+    within = summary.assign(ok=(summary.k_err_counted <= GOAL_K) & (summary.b_err_median <= GOAL_B))
+    counts = within.groupby("estimator").ok.agg(["sum", "size"]).reindex(order)
+    rows = [[b, *(_fmt(v, 3) for v in med.loc[b])] for b in med.index]
+    cells = [f"{int(c['sum'])} / {int(c['size'])}" for _, c in counts.iterrows()]
+    rows.append(["cells within 20 % (K) and 30 % (B)", *cells])
+    header = "| behaviour | " + " | ".join(order) + " |"
+    lines = [header, "|" + "---|" * (len(order) + 1)] + ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def identification_sentence(summary: pd.DataFrame) -> str:
+    """The goal check of closed_loop, its misses with the measured reason, the probe's cost."""
+    c = summary[summary.estimator == "closed_loop"]
+    ok = c.meets_goal.astype(bool)
+    paper = summary[summary.estimator == "FFRLS"]
+    paper_ok = int(((paper.k_err_counted <= 0.2) & (paper.b_err_median <= 0.3)).sum())
+    text = (
+        f"`closed_loop` is within 20 % of K_h (median over t >= 3 s and seeds) and within 30 % of "
+        f"B_h in {int(ok.sum())} of {len(c)} cells (the median cell: {c.k_err_counted.median():.1%} "
+        f"for K_h, {c.b_err_median.median():.1%} for B_h); the paper's FFRLS in "
+        f"{paper_ok} of {len(paper)}."
+    )
+    misses = c[~ok]
+    if len(misses):
+        cells = c.set_index(["behaviour", "k_h", "robot"])
+
+        def reason(r: Any) -> str:
+            why = []
+            if r.k_drift_memory > 0.05:
+                floor = ", below the goal's 30 N/m floor," if r.k_h_min < 30 else ""
+                why.append(
+                    f"K_h falls to {r.k_h_min:.0f} N/m{floor} and by {r.k_drift_memory:.0%} within one "
+                    "2 s memory"
+                )
+            if r.robot == "adaptive":
+                const = cells.k_err_counted.get((r.behaviour, r.k_h, "10"), np.nan)
+                why.append(
+                    f"the law moves K_r while the estimate converges; the same person at a constant "
+                    f"K_r = 10 N/m: {const:.0%}"
+                )
+            why.append(f"tracking {r.tracking_rms_mm:.0f} mm")
+            return f"{r.behaviour}, K_h = {r.k_h:g} N/m, K_r = {r.robot}: {r.k_err_counted:.0%} " + (
+                f"(B_h {r.b_err_median:.0%}; " + "; ".join(why) + ")"
+            )
+
+        parts = [reason(r) for r in misses.itertuples()]
+        text += " It misses " + "; ".join(parts) + "."
+    cost = c.dropna(subset=["probe_tracking_cost_mm"])
+    text += (
+        f" The probe's price, paired on the same person, seed and constant K_r against the same "
+        f"chain without it: {cost.probe_tracking_cost_mm.median():.2f} mm more tracking RMS and "
+        f"{cost.probe_reward_cost.median():+.3f} of eq. 8's mean reward (median over cells; range "
+        f"{cost.probe_reward_cost.min():+.3f} to {cost.probe_reward_cost.max():+.3f}): the person's "
+        "damping absorbs the probe's power."
+    )
+    return text
+
+
+def identification_headline(summary: pd.DataFrame) -> str:
+    """One line for README's summary: how many cells each estimator gets right."""
+    from experiments.identification import GOAL_B, GOAL_K
+
+    ok = (summary.k_err_counted <= GOAL_K) & (summary.b_err_median <= GOAL_B)
+    counts = summary.assign(ok=ok).groupby("estimator", sort=False).ok.agg(["sum", "size"])
+    c = counts.loc["closed_loop"]
+    others = ", ".join(f"{name} {int(r['sum'])}" for name, r in counts.iterrows() if name != "closed_loop")
+    return (
+        f"`closed_loop` recovers K_h within 20 % and B_h within 30 % in {int(c['sum'])} of "
+        f"{int(c['size'])} closed-loop cells (the paper's estimators and the cheap fixes: {others})"
+    )
+
+
+def probe_choice_sentence(table: pd.DataFrame) -> str:
+    """Why the probe is 2 mm at 0.8-2 Hz with a mass column, read from the choice table."""
+    t = table.set_index("variant")
+    rows = [v for v in t.index if v.startswith("2 mm, ") and "Hz" in v and "mass" not in v]
+    default = "2 mm, 0.8-2 Hz"
+    d = t.loc[default]
+    best_worst = t.loc[[v for v in t.index if "Hz" in v]].k_err_worst_cell.idxmin()
+    big = t.loc["4 mm, 0.8-2 Hz"]
+    high = t.loc["2 mm, 1.6-2.6 Hz"]
+    nomass, quiet_nomass = t.loc["2 mm, no mass column"], t.loc["2 mm, no mass column, noise off"]
+    unscaled = t.loc["2 mm, unscaled prior P(0) = 1e4 I"]
+    return (
+        f"Of the amplitudes and bands tried ({len(rows)} bands at 2 mm, four amplitudes), "
+        f"{best_worst} has the smallest worst-cell error ({t.loc[best_worst].k_err_worst_cell:.0%}; the "
+        f"default {default}: median {d.k_err_median:.1%}, worst cell {d.k_err_worst_cell:.0%}). "
+        f"Doubling the amplitude to 4 mm lowers the median error to {big.k_err_median:.1%} but costs "
+        f"{big.mean_reward - d.mean_reward:+.3f} more mean reward and "
+        f"{big.tracking_rms_mm - d.tracking_rms_mm:.1f} mm more tracking RMS, and its worst cell is "
+        f"{big.k_err_worst_cell:.0%}; a band at 1.6-2.6 Hz, near the arm's 2.7 Hz link mode, tracks at "
+        f"{high.tracking_rms_mm:.0f} mm RMS. Without the mass column K_hat is biased by "
+        f"{nomass.k_bias_follower_300:+.0f} N/m for a follower of 300 N/m, and by "
+        f"{quiet_nomass.k_bias_follower_300:+.0f} N/m with the sensor noise off: the bias is the "
+        f"model's (M w^2 at the probe's frequencies), not the noise's. With an unscaled prior "
+        f"P(0) = 1e4 I the recursion blows up in start-up transients (worst cell "
+        f"{unscaled.k_err_worst_cell:.0%})."
+    )
+
+
+def probe_choice_markdown(table: pd.DataFrame) -> str:
+    df = table.copy()
+    return markdown_table(
+        df,
+        ["variant", "k_err_median", "k_err_worst_cell", "b_err_median", "k_bias_follower_300",
+         "tracking_rms_mm", "mean_reward"],  # fmt: skip
+        headers=["variant", "K_hat median error", "worst cell", "B_hat median error",
+                 "K_hat bias, follower K_h = 300 (N/m)", "tracking RMS (mm)", "mean reward"],  # fmt: skip
+        digits=3,
+    )
+
+
 def readme_blocks(results: Path) -> dict[str, str]:
     """The README's generated tables, by marker name, rendered from the CSVs."""
     from experiments.sensitivity import advantage
@@ -312,6 +488,9 @@ def readme_blocks(results: Path) -> dict[str, str]:
     extra = {}
     if (results / "compare.csv").exists():
         extra["compare"] = compare_markdown(pd.read_csv(results / "compare.csv"))
+    runs_path = results / "compare_runs.csv"
+    if runs_path.exists() and "adaptive (closed_loop)" in set(pd.read_csv(runs_path).policy):
+        extra["compare_closed_loop"] = compare_closed_loop_sentence(pd.read_csv(runs_path))
     if (results / "bench.csv").exists():
         bench = pd.read_csv(results / "bench.csv")
         extra["bench"] = bench_markdown(bench)
@@ -329,6 +508,17 @@ def readme_blocks(results: Path) -> dict[str, str]:
             digits=3,
             headers=["piece", "µs per control step", "fraction of env.step"],
         )
+    if (results / "closed_loop_identification_summary.csv").exists():
+        ident = pd.read_csv(results / "closed_loop_identification_summary.csv")
+        extra["identification"] = identification_markdown(ident)
+        extra["identification_reading"] = identification_sentence(ident)
+        choice = pd.read_csv(results / "closed_loop_probe_choice.csv")
+        extra["probe_choice"] = probe_choice_markdown(choice)
+        extra["probe_choice_reading"] = probe_choice_sentence(choice)
+        extra["identification_headline"] = identification_headline(ident)
+    t3_sim = pd.read_csv(results / "table3.csv").query("source == 'simulation'").set_index("policy")
+    extra["table3_closed_loop"] = _sentence_table3_closed_loop(t3_sim).strip()
+    extra["participation_reading"] = _sentence_participation(pd.read_csv(results / "participation.csv"))
     if (results / "sweep_bench.csv").exists():
         extra["sweep_bench"] = markdown_table(pd.read_csv(results / "sweep_bench.csv"), digits=2)
     if (results / "sweeps" / "participation" / "summary.csv").exists():
@@ -450,6 +640,27 @@ def sweep_markdown(summary: pd.DataFrame) -> str:
     return markdown_table(wide)
 
 
+def compare_closed_loop_sentence(runs: pd.DataFrame) -> str:
+    """The law fed by closed_loop against the law on FFRLS and the oracle, paired over the
+    same held-out people (filter off, in distribution): mean difference, 95 % CI, wins."""
+    from experiments.stats import mean_ci
+
+    r = runs[(~runs.passivity_filter) & (runs.group == "in_distribution")]
+    wide = r.pivot(index="person", columns="policy", values="mean_reward")
+    cl = wide["adaptive (closed_loop)"]
+    parts = []
+    for other in ("adaptive (paper)", "oracle (privileged)"):
+        d = cl - wide[other]
+        m, lo, hi = mean_ci(d.to_numpy())
+        parts.append(
+            f"{m:+.3f} [{lo:+.3f}, {hi:+.3f}] against {other} (ahead for {int((d > 0).sum())} of {len(d)})"
+        )
+    return (
+        f"Paired over the {len(wide)} in-distribution held-out people (filter off), the law fed by "
+        f"`closed_loop` differs in mean reward by " + " and by ".join(parts) + "."
+    )
+
+
 def _learned_section(results: Path) -> list[str]:
     """Beyond the paper: learned policies on held-out people, and the participation sweep."""
     lines: list[str] = []
@@ -469,6 +680,8 @@ def _learned_section(results: Path) -> list[str]:
         for group in ("in_distribution", "ood_all"):
             for name, text in verdict(summary, group).items():
                 lines.append(f"- {group}, filter off: {name} {text}.")
+        if (results / "compare_runs.csv").exists():
+            lines += ["", compare_closed_loop_sentence(pd.read_csv(results / "compare_runs.csv"))]
     sweep = results / "sweeps" / "participation" / "summary.csv"
     if sweep.exists():
         lines += [

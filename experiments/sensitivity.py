@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -35,7 +36,7 @@ from rehab_env.env import RehabArmEnv  # noqa: E402
 from rehab_env.human import HumanProfile  # noqa: E402
 
 HUMAN_STIFFNESS = (1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0)
-BEHAVIOURS = {
+BEHAVIOURS: dict[str, dict[str, Any]] = {
     "follower": {},
     "effort": {"effort": 2.0},
     "leading": {"intent_lead": 0.5},

@@ -33,7 +33,7 @@ import os
 import signal
 import tempfile
 import traceback
-from collections.abc import Iterator
+from collections.abc import Generator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -46,7 +46,7 @@ import yaml
 from tqdm import tqdm
 
 ROOT = Path(__file__).resolve().parents[1]
-FIELDS: dict[str, tuple[type, ...]] = {
+FIELDS: dict[str, tuple[type[Any], ...]] = {
     "policy": (str,),
     "participation": (int, float),
     "human": (dict,),
@@ -297,7 +297,9 @@ def _failed(config: dict[str, Any], exc: BaseException) -> pd.DataFrame:
 
 
 # ---------------------------------------------------------------------------- backends
-def _local(runs: list[dict[str, Any]], workers: int) -> Iterator[tuple[dict[str, Any], pd.DataFrame]]:
+def _local(
+    runs: list[dict[str, Any]], workers: int
+) -> Generator[tuple[dict[str, Any], pd.DataFrame], None, None]:
     from experiments.parallel import _init_worker
 
     pool = ProcessPoolExecutor(workers, initializer=_init_worker)
@@ -318,7 +320,7 @@ def _local(runs: list[dict[str, Any]], workers: int) -> Iterator[tuple[dict[str,
 
 def _ray(
     runs: list[dict[str, Any]], address: str | None, workers: int
-) -> Iterator[tuple[dict[str, Any], pd.DataFrame]]:
+) -> Generator[tuple[dict[str, Any], pd.DataFrame], None, None]:
     import ray
 
     if not ray.is_initialized():

@@ -323,7 +323,8 @@ class CompiledChain:
                     "the compiled LS estimates [K, B] only; use an RLS / FFRLS preset for the mass "
                     "or offset columns"
                 )
-            kind, lam, p0, exc, trace, lower, upper = EST_LS, 1.0, (1.0,) * N_THETA_MAX, 0.0, np.inf, None, None
+            kind, lam, exc, trace, lower, upper = EST_LS, 1.0, 0.0, np.inf, None, None
+            p0 = (1.0,) * N_THETA_MAX
         else:
             kind = EST_ROBUST if config.preset == "robust" else EST_RLS
             lam, p0, exc, trace = config.lam, config.p0, config.excitation_threshold, config.trace_max

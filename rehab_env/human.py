@@ -31,8 +31,9 @@ The paper only states the direction (high participation <-> high K_h).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -183,6 +184,23 @@ class HumanProfile:
     stiffness_schedule: tuple[Schedule, Schedule] = field(default=(Schedule(), Schedule()))
     damping_schedule: tuple[Schedule, Schedule] = field(default=(Schedule(), Schedule()))
     effort_schedule: Schedule = Schedule()
+
+    if TYPE_CHECKING:
+        # What the generated __init__ accepts: __post_init__ normalises scalars to (x, y) pairs,
+        # one schedule to a pair and dicts to Schedules; the fields above are the stored types.
+        def __init__(
+            self,
+            stiffness: float | Sequence[float] = ...,
+            damping: float | Sequence[float] = ...,
+            mass: float | Sequence[float] = ...,
+            intent_gain: float = ...,
+            intent_lead: float = ...,
+            intent_offset: float | Sequence[float] = ...,
+            effort: float = ...,
+            stiffness_schedule: Schedule | dict[str, Any] | Sequence[Schedule | dict[str, Any]] = ...,
+            damping_schedule: Schedule | dict[str, Any] | Sequence[Schedule | dict[str, Any]] = ...,
+            effort_schedule: Schedule | dict[str, Any] = ...,
+        ) -> None: ...
 
     def __post_init__(self) -> None:
         for name in ("stiffness", "damping", "intent_offset"):
@@ -346,7 +364,10 @@ class PersonDistribution:
             prof = replace(
                 prof,
                 effort_schedule=Schedule("ramp", value=1.0, end_value=end, t_end=self.horizon),
-                stiffness_schedule=Schedule("ramp", value=1.0, end_value=0.5 * (1 + end), t_end=self.horizon),
+                # one schedule for both axes (see HumanProfile.__init__); mypy types replace() by the fields
+                stiffness_schedule=Schedule(  # type: ignore[arg-type]
+                    "ramp", value=1.0, end_value=0.5 * (1 + end), t_end=self.horizon
+                ),
             )
         if rng.uniform() < self.effort_drop_probability:
             t = float(rng.uniform(*self.effort_drop_time))
@@ -360,7 +381,8 @@ class PersonDistribution:
         """A preset name of :data:`DISTRIBUTIONS` or a dict of fields (unknown keys raise)."""
         if isinstance(spec, dict):
             reject_unknown_keys(cls, spec, "person distribution")
-            return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in spec.items()})
+            kwargs: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in spec.items()}
+            return cls(**kwargs)
         if spec not in DISTRIBUTIONS:
             raise ValueError(f"unknown person distribution {spec!r}; presets are {sorted(DISTRIBUTIONS)}")
         return DISTRIBUTIONS[spec]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -174,3 +176,38 @@ def test_the_papers_ffrls_identifies_minus_k_r_when_the_person_pushes(k_r):
     k_hat = _closed_loop_estimate("FFRLS", "pushes", k_r)[0, 0]
     assert k_hat < 0
     assert k_hat == pytest.approx(-k_r, rel=0.3, abs=10.0)
+
+
+@pytest.mark.parametrize(
+    "behaviour, k_h, robot, estimator",
+    [
+        ("leads", 300.0, "100", "closed_loop"),
+        ("pushes", 100.0, "adaptive", "FFRLS"),
+        ("fatigue", 30.0, "10", "closed_loop"),
+    ],
+)
+def test_committed_identification_rows_regenerate(behaviour, k_h, robot, estimator):
+    """results/closed_loop_identification.csv is what the code produces (seed 0 rows)."""
+    import pandas as pd
+
+    from experiments import identification
+
+    results = Path(__file__).resolve().parents[1] / "results"
+    committed = pd.read_csv(results / "closed_loop_identification.csv")
+    row = committed[
+        (committed.behaviour == behaviour)
+        & (committed.k_h == k_h)
+        & (committed.robot == robot)
+        & (committed.estimator == estimator)
+        & (committed.seed == 0)
+    ].iloc[0]
+    fresh = identification.episode(behaviour, k_h, robot, estimator, 0)
+    for key in (
+        "k_err_median",
+        "k_err_p90",
+        "b_err_median",
+        "tracking_rms_mm",
+        "mean_reward",
+        "k_drift_memory",
+    ):
+        assert fresh[key] == pytest.approx(row[key], rel=1e-6, abs=1e-9), key

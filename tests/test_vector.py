@@ -45,9 +45,12 @@ def actions():
     return np.random.default_rng(0).uniform(-1, 1, (100, N, 2)).astype(np.float32)
 
 
-@pytest.mark.parametrize("physics", ["rollout", "loop"])
-def test_batched_episodes_equal_single_environment_episodes(actions, physics):
-    kwargs = {"human_distribution": "train"}
+@pytest.mark.parametrize(
+    "physics, estimator", [("rollout", "FFRLS"), ("loop", "FFRLS"), ("rollout", "closed_loop")]
+)
+def test_batched_episodes_equal_single_environment_episodes(actions, physics, estimator):
+    """Also with the closed-loop estimator: each arm's own probe, drawn from its own stream."""
+    kwargs = {"human_distribution": "train", "estimator": estimator}
     single_obs, single_r, single_pos = singles_rollout(actions, 5, **kwargs)
     batch_obs, batch_r, batch_pos, dones = batched_rollout(actions, 5, physics, **kwargs)
     for a, b in zip(single_obs, batch_obs, strict=True):
