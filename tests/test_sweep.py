@@ -190,3 +190,21 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_finished(tmp_path):
     assert proc.returncode == 130 and "interrupted" in stdout and "rerun to finish" in stdout
     saved = len(list((out / "runs").glob("*.parquet")))
     assert 1 <= saved < 8 and saved == len(sweep.load_results(out).run_id.unique())
+
+
+def test_a_sweep_runs_the_papers_law_on_the_closed_loop_estimator(tmp_path):
+    """``estimator: closed_loop`` in a spec; a ``lam`` override still runs (as a spec dict,
+    without writing into the global ESTIMATORS)."""
+    from controllers.identification import ESTIMATORS
+
+    before = dict(ESTIMATORS)
+    spec = sweep.load_spec(
+        write_spec(tmp_path / "s.yaml", {"policy": ["adaptive"], "estimator": ["FFRLS", "closed_loop"]})
+    )
+    assert sweep.run_sweep(spec, tmp_path, workers=1, progress=False)["ok"] == 2
+    lam = sweep.load_spec(write_spec(tmp_path / "l.yaml", {"policy": ["adaptive"], "lam": [0.9]}, name="l"))
+    assert sweep.run_sweep(lam, tmp_path / "l", workers=1, progress=False)["ok"] == 1
+    assert ESTIMATORS == before
+    long = sweep.load_results(tmp_path)
+    k_hat = long[long.metric == "mean_reward"].set_index("estimator").value
+    assert k_hat["FFRLS"] != k_hat["closed_loop"]  # the estimator changed what the law did
