@@ -1,6 +1,6 @@
 # The two set-up commands of the README:
 #   make demo   creates .venv if missing, installs, runs the paper reproduction into results/
-#   make test   installs what the tests need and runs the whole suite
+#   make test   installs what the tests need, runs the linters (ruff, mypy) and the whole suite
 PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
@@ -27,13 +27,13 @@ headless-gl:
 	  (apt-get update -qq && apt-get install -y -qq libegl1 libegl-mesa0 libgl1-mesa-dri xvfb xauth >/dev/null) \
 	  || echo "warning: could not install Mesa EGL / Xvfb; rendering tests will fail or skip"; }
 
-test: $(VENV)/.installed headless-gl
-	$(VENV)/bin/ruff check rehab_env controllers agents experiments tests
+test: lint headless-gl
 	$(PY) -m pytest -q
 
+# ruff and mypy: part of `make test` (so of CI), so they stay green
 lint: $(VENV)/.installed
 	$(VENV)/bin/ruff check .
-	$(VENV)/bin/mypy rehab_env controllers experiments
+	$(VENV)/bin/mypy rehab_env controllers experiments agents
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .mypy_cache

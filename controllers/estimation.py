@@ -15,7 +15,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Protocol, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -346,7 +346,8 @@ class GrowingLeastSquares:
         phi_a, y_a = _check_sample(phi, y, self.batch_shape, self.n_params)
         self.A = self.A + phi_a[..., :, None] * phi_a[..., None, :]  # A += phi phi^T
         self.b = self.b + phi_a * y_a[..., None]  # b += phi y
-        self.theta = _mv(np.linalg.pinv(self.A, hermitian=True), self.b)  # theta = A^+ b
+        pinv = cast(FloatArray, np.linalg.pinv(self.A, hermitian=True))
+        self.theta = _mv(pinv, self.b)  # theta = A^+ b
         self.n_updates += 1
         return self.theta.copy()
 
@@ -404,7 +405,8 @@ def hand_regressor(
 
 def _expm(M: FloatArray) -> FloatArray:
     """Matrix exponential of a small matrix: scaling and squaring with a 20-term Taylor series."""
-    s = max(0, int(np.ceil(np.log2(max(np.linalg.norm(M, 1), 1e-300) / 0.5))))
+    norm = float(np.linalg.norm(M, 1))
+    s = max(0, int(np.ceil(np.log2(max(norm, 1e-300) / 0.5))))
     A = M / 2.0**s
     E, term = np.eye(len(M)), np.eye(len(M))
     for k in range(1, 21):

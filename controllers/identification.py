@@ -35,24 +35,37 @@ The ``closed_loop`` estimator removes the correlation instead of modelling ``d``
    ``z = H [-p, -p', -p'']`` the instrument
    (:func:`~controllers.estimation.iv_update`): ``theta = (sum z phi^T)^-1 sum z F``.
 
-Why it is consistent: ``sum z F = (sum z phi^T) theta + sum z Hd + sum z Hn``. The probe is
-drawn by the controller (seeded) and the person does not react to it, so ``z`` is
-independent of the person's intent and effort ``d`` and of the sensor noise ``n`` (which
-enters ``phi`` and ``F``: errors in variables, the other bias of least squares here); the
-two sums grow slower than ``sum z phi^T`` does, and ``theta_hat -> theta``. The probe moves
-the handle, so ``z`` is correlated with ``phi`` (``sum z phi^T`` is invertible) whatever the
-person does. The high-pass does not make the estimate consistent (the instrument does); it
-removes the slow part of ``d`` (kN/m times cm of lead: tens of N) that would otherwise
-dominate ``sum z d`` over a memory of a few seconds.
+Why it is unbiased: ``sum z F = (sum z phi^T) theta + sum z Hd + sum z Hn`` (sums weighted
+by the forgetting factor). The probe is drawn by the controller (seeded) and the person does
+not react to it, so ``z`` is independent of the person's intent and effort ``d`` and of the
+sensor noise ``n`` (which enters ``phi`` and ``F``: errors in variables, the other bias of
+least squares here); the last two sums are zero in expectation, and ``theta_hat`` is
+unbiased up to the prior. With forgetting it is a finite-memory estimator (about 2 s of
+data): its variance does not vanish, it falls with the memory and the probe's power. The
+probe moves the handle, so ``z`` is correlated with ``phi`` (``sum z phi^T`` is invertible)
+whatever the person does. The high-pass does not remove the bias (the instrument does); it
+removes the slow part of ``d`` (kN/m times cm of lead: tens of N) whose chance correlation
+with ``z`` over a few seconds would otherwise dominate the variance.
 
-Assumptions: (a) the person's impedance is linear and time-invariant over the memory time
-(2 s; slow fatigue is tracked, a step is followed within about that time); (b) the
-person's intent, effort and reflexes are independent of the probe in its band (a reflex
-that follows the probe is part of the impedance being measured); (c) the impedance is
-diagonal in x, y (the two axes' probes are orthogonal); (d) the hand mass is in the
-regressor: at the probe's frequencies ``M w^2`` is 60-300 N/m for M = 1.6 kg, so omitting
-it biases K_hat by that much (README shows it with the sensor noise off). The price is the
-probe itself: a few mm of deliberate tracking error (reported beside every result).
+Assumptions and limits: (a) the person's impedance is linear and time-invariant over the
+memory time (2 s; slow fatigue is followed with a lag, a step within about that time);
+(b) the person's intent, effort and reflexes are independent of the probe in its band (a
+reflex that follows the probe is part of the impedance being measured); (c) the impedance is
+diagonal in x, y: the two axes' probes are orthogonal over a full period (10 s), not over
+the 2 s memory (over 2 s windows their correlation is about 0.2, up to 0.6), so a
+cross-coupled stiffness would leak between axes (not measured here); (d) the hand mass is in
+the regressor: at the probe's frequencies ``M w^2`` is 40-250 N/m for M = 1.6 kg, so omitting
+it biases K_hat by that much (README shows it with the sensor noise off); (e) in a band of
+0.8-2 Hz the K and M columns are nearly collinear (``p`` and ``p''`` correlate at about
+-0.9); they are told apart only by the spread of ``w^2`` across the band, and an error in
+M_hat leaks into K_hat as about ``-w^2 dM``, which matters most for soft people (K_h of
+30 N/m against ``M w^2`` of 100 N/m); (f) the prior: ``P(0) = diag(1e4, 1e2, 1)`` about
+``theta = 0`` is scaled to the columns' magnitudes and keeps the recursion from blowing up
+in the first second (an unscaled prior does, README), at the price of a pull toward zero
+that fades as ``exp(-t / 2 s)`` relative to the data: strongest where the probe moves the
+hand least (a stiff person, K_h = 1000 N/m, against a soft robot). The price of the whole
+method is the probe itself: a few mm of deliberate tracking error and the power the
+person's damping absorbs from it (reported beside every result).
 """
 
 from __future__ import annotations
@@ -104,10 +117,10 @@ ESTIMATORS: dict[str, dict] = {
     "closed_loop": {
         "kind": "robust",
         "memory_time": 2.0,
-        # P(0) scaled to the columns' magnitudes (e ~ mm, x' ~ cm/s, x'' ~ dm/s^2 at the probe):
-        # a prior worth about the same few samples on K, B and M
+        # P(0) scaled to the columns' magnitudes (e ~ mm, x' ~ cm/s, x'' ~ dm/s^2 at the probe);
+        # its pull toward 0 fades as exp(-t / 2 s) (module docstring, (f))
         "p0": (1e4, 1e2, 1.0),
-        "excitation_threshold": 1e-10,
+        "excitation_threshold": 1e-10,  # on |z|^2 (mixed units): gates only a probe that is off
         "trace_max": 1e5,
         "lower": (0.0, 0.0, 0.0),
         "upper": (5000.0, 500.0, 20.0),
@@ -118,7 +131,7 @@ ESTIMATORS: dict[str, dict] = {
     },
 }
 #: Keys of an ESTIMATORS entry that configure the identifier rather than the estimator.
-IDENTIFIER_KEYS = ("with_mass", "offset", "instrument", "highpass_hz", "probe")
+IDENTIFIER_KEYS = ("with_mass", "offset", "instrument", "highpass_hz", "probe", "theta0")
 
 
 def estimator_probe(estimator: str | dict) -> ProbeConfig:
@@ -137,7 +150,8 @@ class HandImpedanceIdentifier:
             (``with_mass``, ``offset``, ``instrument``, ``highpass_hz``, ``probe``).
         dt: sample period (s) of the identification (the control period).
         cutoff_hz: -3 dB cut-off of the state-variable filter (Hz).
-        theta0: initial estimate (zeros by default), ``[K, B(, M)(, F0)]``.
+        theta0: initial estimate (the preset's ``theta0``, else zeros), ``[K, B(, M)(, F0)]``;
+            with ``p0`` it is the prior's mean.
         with_mass: also estimate the hand mass M (kg) from the filtered acceleration,
             ``F = K e - B x' - M x''`` (eq. 5 with its inertia term); None: the preset's.
         offset: also estimate a constant force F0 (N), e.g. an active effort; None: the preset's.
@@ -182,15 +196,20 @@ class HandImpedanceIdentifier:
         n = 2 + self.with_mass + self.offset
         self.n_params = n
         if isinstance(spec.get("p0"), list | tuple):
-            spec["p0"] = tuple(spec["p0"])[:n]
+            spec["p0"] = tuple(spec["p0"])
         for bound in ("lower", "upper"):  # presets give bounds for [K, B]; extra columns are free
             if spec.get(bound) is not None and len(spec[bound]) < n:
                 spec[bound] = tuple(spec[bound]) + ((-np.inf if bound == "lower" else np.inf),) * (
                     n - len(spec[bound])
                 )
-            elif spec.get(bound) is not None:
-                spec[bound] = tuple(spec[bound])[:n]
+            elif spec.get(bound) is not None and len(spec[bound]) > n:
+                names = "K, B" + (", M" if self.with_mass else "") + (", F0" if self.offset else "")
+                raise ValueError(
+                    f"{bound}={spec[bound]} has {len(spec[bound])} entries for {n} parameters "
+                    f"[{names}]; give at most {n}"
+                )
         self.dt = dt
+        theta0 = ident.get("theta0") if theta0 is None else theta0
         self.theta0 = np.zeros(n) if theta0 is None else np.asarray(theta0, dtype=float)
         if self.theta0.shape != (n,):
             raise ValueError(f"theta0 must have {n} entries for this regressor, got {self.theta0.shape}")

@@ -23,7 +23,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -71,7 +71,7 @@ class ProbeConfig:
     def frequencies(self) -> tuple[Array, Array]:
         """The probe's frequencies (Hz) on the x and the y axis (interleaved grid lines)."""
         n = int(math.floor((self.f_high - self.f_low) / self.resolution + 1e-9)) + 1
-        grid = self.f_low + self.resolution * np.arange(n)
+        grid: Array = self.f_low + self.resolution * np.arange(n, dtype=np.float64)
         return grid[0::2], grid[1::2]
 
     @classmethod
@@ -87,7 +87,9 @@ class ProbeConfig:
 def probe_phases(config: ProbeConfig, rng: np.random.Generator) -> tuple[Array, Array]:
     """Seeded uniform phases (rad) for the x and y frequencies of ``config``."""
     fx, fy = config.frequencies()
-    return rng.uniform(0.0, 2 * math.pi, len(fx)), rng.uniform(0.0, 2 * math.pi, len(fy))
+    return cast(Array, rng.uniform(0.0, 2 * math.pi, len(fx))), cast(
+        Array, rng.uniform(0.0, 2 * math.pi, len(fy))
+    )
 
 
 def probe_signal(config: ProbeConfig, phases: tuple[Array, Array], times: ArrayLike) -> Array:

@@ -43,6 +43,7 @@ ESTIMATOR_NAMES = ("FFRLS", "FFRLS-robust", "FFRLS-mass-offset", "closed_loop")
 STIFFNESSES = (30.0, 100.0, 300.0, 1000.0)
 ROBOT = ("10", "100", "400", "adaptive")
 SETTLE = 3.0  # s: errors are taken over t >= SETTLE
+LATE = 6.0  # s: and over t >= LATE, once the estimator's prior has faded (exp(-3) at a 2 s memory)
 GOAL_K, GOAL_B = 0.20, 0.30  # closed_loop: median relative error of K_h and of B_h
 MASS = 1.5  # kg
 ANISOTROPY = 3.0  # K_x / K_y of the anisotropic person
@@ -82,10 +83,11 @@ def episode(
     env = RehabArmEnv(estimator=estimator, **(env_kwargs or {}))
     obs, info = env.reset(seed=seed, options={"human": person(behaviour, k_h)})
     policy = PaperAdaptive.from_env(env) if robot == "adaptive" else None
-    constant = None if policy else stiffness_to_action(np.full(2, float(robot)), env.k_min, env.k_max)
+    k_r = env.k_min if policy else float(robot)  # a constant K_r (unused under the law)
+    constant = stiffness_to_action(np.full(2, k_r), env.k_min, env.k_max).astype(np.float32)
     rows = []
     for _ in range(env.n_steps):
-        action = policy.act(obs) if policy else constant.astype(np.float32)
+        action = policy.act(obs) if policy else constant
         obs, reward, terminated, _, info = env.step(action)
         theta = env.theta
         rows.append(
@@ -124,8 +126,11 @@ def episode(
         "k_err_median_y": float(np.median(k_err[:, 1])),
         "k_drift_memory": float(np.median(k_drift)),
         "k_h_min": float(k_true.min()),
+        "k_err_median_late": float(np.median(k_err[late.time.to_numpy() >= LATE - 1e-9])),
         "b_err_median": float(np.median(b_err)),
         "b_err_p90": float(np.quantile(b_err, 0.9)),
+        "b_err_median_x": float(np.median(b_err[:, 0])),
+        "b_err_median_y": float(np.median(b_err[:, 1])),
         "k_hat_median_x": float(late.k_hat_x.median()),
         "k_hat_median_y": float(late.k_hat_y.median()),
         "b_hat_median_x": float(late.b_hat_x.median()),
@@ -164,13 +169,20 @@ def summarize(runs: pd.DataFrame) -> pd.DataFrame:
     seed and constant K_r (the estimator does not act on a constant K_r)."""
     metrics = ["k_err_median", "k_err_p90", "b_err_median", "b_err_p90", "k_err_median_x", "k_err_median_y"]
     metrics += ["tracking_rms_mm", "mean_reward", "mean_reward_power", "mean_reward_error"]
-    metrics += ["k_drift_memory", "k_h_min"]
+    metrics += ["k_drift_memory", "k_h_min", "k_err_median_late", "b_err_median_x", "b_err_median_y"]
     summary = runs.groupby(CELL, sort=False)[metrics].median().reset_index()
-    counted = runs.assign(k_err_counted=np.where(runs.k_h_y >= 30.0, runs.k_err_median, runs.k_err_median_x))
-    summary["k_err_counted"] = counted.groupby(CELL, sort=False).k_err_counted.median().to_numpy()
+    # the goal is judged per axis: the worse of the axes whose K_h is >= 30 N/m (both axes
+    # but for the anisotropic person's y at K_h = 30 and 100 N/m, where K_y = K_x / 3)
+    y_counts = summary.k_h / np.where(summary.behaviour == "anisotropic", ANISOTROPY, 1.0) >= 30.0
+    summary["k_err_counted"] = np.where(
+        y_counts, np.maximum(summary.k_err_median_x, summary.k_err_median_y), summary.k_err_median_x
+    )
+    summary["b_err_counted"] = np.where(
+        y_counts, np.maximum(summary.b_err_median_x, summary.b_err_median_y), summary.b_err_median_x
+    )
     summary["meets_goal"] = np.where(
         summary.estimator == "closed_loop",
-        (summary.k_err_counted <= GOAL_K) & (summary.b_err_median <= GOAL_B),
+        (summary.k_err_counted <= GOAL_K) & (summary.b_err_counted <= GOAL_B),
         np.nan,
     )
     key = ["behaviour", "k_h", "robot", "seed"]
@@ -208,7 +220,7 @@ def choice_variants() -> list[tuple[str, dict, dict]]:
     mass column off, and the sensor noise off (where the mass column's effect is bias only)."""
     default = ESTIMATORS["closed_loop"]["probe"]
     band = (default["f_low"], default["f_high"])
-    out = []
+    out: list[tuple[str, dict[str, Any], dict[str, Any]]] = []
     for amp in (0.0005, 0.001, 0.002, 0.004):
         out.append((*_variant(f"{1e3 * amp:g} mm, {band[0]:g}-{band[1]:g} Hz", amp, band), {}))
     for b in ((0.4, 1.0), (1.0, 2.2), (1.6, 2.6)):
@@ -219,6 +231,19 @@ def choice_variants() -> list[tuple[str, dict, dict]]:
     out.append((*_variant("2 mm, no mass column, noise off", 0.002, band, with_mass=False), quiet))
     unscaled = {"p0": 1e4}
     out.append((*_variant("2 mm, unscaled prior P(0) = 1e4 I", 0.002, band, **unscaled), {}))
+    p0 = np.asarray(ESTIMATORS["closed_loop"]["p0"])
+    for factor in (0.1, 10.0):
+        out.append((*_variant(f"2 mm, prior P(0) x {factor:g}", 0.002, band, p0=tuple(p0 * factor)), {}))
+    # a prior on the hand's mass at 1.5 kg: every simulated person has exactly that mass, so
+    # this row shows what knowing it would buy; the preset does not use it (it carries the truth)
+    out.append(
+        (*_variant("2 mm, prior mean M = 1.5 kg (the truth)", 0.002, band, theta0=(0.0, 0.0, 1.5)), {})
+    )
+    for hp in (0.2, 0.6):
+        name, spec = _variant(f"2 mm, high-pass {hp:g} Hz", 0.002, band)
+        out.append((name, {**spec, "highpass_hz": hp}, {}))
+    for memory in (1.0, 4.0):
+        out.append((*_variant(f"2 mm, memory {memory:g} s", 0.002, band, memory_time=memory), {}))
     out.append(("FFRLS-robust, noise off", ESTIMATORS["FFRLS-robust"], quiet))
     out.append(("FFRLS-mass-offset, noise off", ESTIMATORS["FFRLS-mass-offset"], quiet))
     return out
@@ -229,10 +254,14 @@ def _choice_episode(variant: str, spec: dict, env_kwargs: dict, behaviour: str, 
     return {"variant": variant, **episode(behaviour, k_h, robot, spec, seed, env_kwargs)}
 
 
+#: The probe choice runs on seeds of its own, disjoint from the main grid's (which judges it).
+CHOICE_SEED_OFFSET = 100
+
+
 def probe_choice(out: Path, seeds: int = 2, base_seed: int = 0, write: bool = True) -> pd.DataFrame:
     """The measurement behind the probe: error and cost per variant (medians over cells)."""
     jobs = [
-        (name, spec, kw, b, k, r, base_seed + s)
+        (name, spec, kw, b, k, r, base_seed + CHOICE_SEED_OFFSET + s)
         for name, spec, kw in choice_variants()
         for b, k in CHOICE_PEOPLE
         for r in CHOICE_ROBOT
@@ -250,6 +279,7 @@ def probe_choice(out: Path, seeds: int = 2, base_seed: int = 0, write: bool = Tr
     table = runs.groupby("variant", sort=False).agg(agg).reset_index()
     worst = runs.groupby(["variant", "behaviour", "k_h", "robot"], sort=False).k_err_median.median()
     table["k_err_worst_cell"] = worst.groupby(level=0, sort=False).max().to_numpy()
+    table["k_err_median_late"] = runs.groupby("variant", sort=False).k_err_median_late.median().to_numpy()
     table["k_bias_follower_300"] = (
         runs[(runs.behaviour == "follower") & (runs.k_h == 300.0)]
         .groupby("variant", sort=False)
@@ -259,7 +289,12 @@ def probe_choice(out: Path, seeds: int = 2, base_seed: int = 0, write: bool = Tr
         - 300.0
     )
     if write:
-        config = {"seeds": seeds, "people": CHOICE_PEOPLE, "robot": CHOICE_ROBOT}
+        config = {
+            "seeds": seeds,
+            "offset": CHOICE_SEED_OFFSET,
+            "people": CHOICE_PEOPLE,
+            "robot": CHOICE_ROBOT,
+        }
         write_table(table, out / "closed_loop_probe_choice.csv", config)
     return table
 
@@ -311,6 +346,7 @@ def plot(summary: pd.DataFrame, traces: dict[str, pd.DataFrame]) -> plt.Figure:
         ax.set_xticks(range(len(columns)), [f"{k:g}|{r[0] if r == 'adaptive' else r}" for k, r in columns],
                       rotation=90, fontsize=6)  # fmt: skip
         ax.set_xlabel("K_h (N/m) | K_r (N/m, a = paper's law)", fontsize=7)
+    assert image is not None
     fig.colorbar(image, ax=fig.axes, shrink=0.5, label="median |K_hat - K_h| / K_h, t >= 3 s")
     ax = fig.add_subplot(grid[1, :])
     for name, df in traces.items():

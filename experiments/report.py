@@ -238,8 +238,8 @@ def _identification_section(results: Path) -> list[str]:
     return [
         "## Beyond the paper: identification in closed loop",
         "",
-        "Median relative error of K_hat over t >= 3 s (median over seeds, then over each behaviour's "
-        "cells of K_h and K_r):",
+        "Median relative error of K_hat over t >= 3 s on each cell's worse counted axis (K_h >= 30 "
+        "N/m), median over seeds, then over each behaviour's cells of K_h and K_r:",
         "",
         identification_markdown(ident),
         "",
@@ -356,7 +356,7 @@ def identification_markdown(summary: pd.DataFrame) -> str:
     )
     order = list(dict.fromkeys(summary.estimator))
     med = med[order].reindex(list(dict.fromkeys(summary.behaviour)))
-    within = summary.assign(ok=(summary.k_err_counted <= GOAL_K) & (summary.b_err_median <= GOAL_B))
+    within = summary.assign(ok=(summary.k_err_counted <= GOAL_K) & (summary.b_err_counted <= GOAL_B))
     counts = within.groupby("estimator").ok.agg(["sum", "size"]).reindex(order)
     rows = [[b, *(_fmt(v, 3) for v in med.loc[b])] for b in med.index]
     cells = [f"{int(c['sum'])} / {int(c['size'])}" for _, c in counts.iterrows()]
@@ -371,11 +371,13 @@ def identification_sentence(summary: pd.DataFrame) -> str:
     c = summary[summary.estimator == "closed_loop"]
     ok = c.meets_goal.astype(bool)
     paper = summary[summary.estimator == "FFRLS"]
-    paper_ok = int(((paper.k_err_counted <= 0.2) & (paper.b_err_median <= 0.3)).sum())
+    paper_ok = int(((paper.k_err_counted <= 0.2) & (paper.b_err_counted <= 0.3)).sum())
     text = (
-        f"`closed_loop` is within 20 % of K_h (median over t >= 3 s and seeds) and within 30 % of "
-        f"B_h in {int(ok.sum())} of {len(c)} cells (the median cell: {c.k_err_counted.median():.1%} "
-        f"for K_h, {c.b_err_median.median():.1%} for B_h); the paper's FFRLS in "
+        f"`closed_loop` is within 20 % of K_h (median over t >= 3 s and seeds, on each axis whose "
+        f"K_h is at least 30 N/m) and within 30 % of B_h in {int(ok.sum())} of {len(c)} cells (the "
+        f"median cell: {c.k_err_counted.median():.1%} for K_h, {c.b_err_counted.median():.1%} for "
+        f"B_h; over t >= 6 s, once its prior has faded, {c.k_err_median_late.median():.1%} for K_h "
+        f"pooled over both axes); the paper's FFRLS in "
         f"{paper_ok} of {len(paper)}."
     )
     misses = c[~ok]
@@ -396,9 +398,10 @@ def identification_sentence(summary: pd.DataFrame) -> str:
                     f"the law moves K_r while the estimate converges; the same person at a constant "
                     f"K_r = 10 N/m: {const:.0%}"
                 )
+            why.append(f"over t >= 6 s, once the prior has faded: {r.k_err_median_late:.0%}")
             why.append(f"tracking {r.tracking_rms_mm:.0f} mm")
             return f"{r.behaviour}, K_h = {r.k_h:g} N/m, K_r = {r.robot}: {r.k_err_counted:.0%} " + (
-                f"(B_h {r.b_err_median:.0%}; " + "; ".join(why) + ")"
+                f"(B_h {r.b_err_counted:.0%}; " + "; ".join(why) + ")"
             )
 
         parts = [reason(r) for r in misses.itertuples()]
@@ -418,7 +421,7 @@ def identification_headline(summary: pd.DataFrame) -> str:
     """One line for README's summary: how many cells each estimator gets right."""
     from experiments.identification import GOAL_B, GOAL_K
 
-    ok = (summary.k_err_counted <= GOAL_K) & (summary.b_err_median <= GOAL_B)
+    ok = (summary.k_err_counted <= GOAL_K) & (summary.b_err_counted <= GOAL_B)
     counts = summary.assign(ok=ok).groupby("estimator", sort=False).ok.agg(["sum", "size"])
     c = counts.loc["closed_loop"]
     others = ", ".join(f"{name} {int(r['sum'])}" for name, r in counts.iterrows() if name != "closed_loop")
@@ -431,14 +434,20 @@ def identification_headline(summary: pd.DataFrame) -> str:
 def probe_choice_sentence(table: pd.DataFrame) -> str:
     """Why the probe is 2 mm at 0.8-2 Hz with a mass column, read from the choice table."""
     t = table.set_index("variant")
-    rows = [v for v in t.index if v.startswith("2 mm, ") and "Hz" in v and "mass" not in v]
+    import re
+
+    probes = [v for v in t.index if re.fullmatch(r"[\d.]+ mm, [\d.]+-[\d.]+ Hz", v)]
+    rows = [v for v in probes if v.startswith("2 mm, ")]
     default = "2 mm, 0.8-2 Hz"
     d = t.loc[default]
-    best_worst = t.loc[[v for v in t.index if "Hz" in v]].k_err_worst_cell.idxmin()
+    best_worst = t.loc[probes].k_err_worst_cell.idxmin()
     big = t.loc["4 mm, 0.8-2 Hz"]
     high = t.loc["2 mm, 1.6-2.6 Hz"]
     nomass, quiet_nomass = t.loc["2 mm, no mass column"], t.loc["2 mm, no mass column, noise off"]
     unscaled = t.loc["2 mm, unscaled prior P(0) = 1e4 I"]
+    weak, strong = t.loc["2 mm, prior P(0) x 10"], t.loc["2 mm, prior P(0) x 0.1"]
+    mem1, mem4 = t.loc["2 mm, memory 1 s"], t.loc["2 mm, memory 4 s"]
+    truth = t.loc["2 mm, prior mean M = 1.5 kg (the truth)"]
     return (
         f"Of the amplitudes and bands tried ({len(rows)} bands at 2 mm, four amplitudes), "
         f"{best_worst} has the smallest worst-cell error ({t.loc[best_worst].k_err_worst_cell:.0%}; the "
@@ -450,9 +459,14 @@ def probe_choice_sentence(table: pd.DataFrame) -> str:
         f"{high.tracking_rms_mm:.0f} mm RMS. Without the mass column K_hat is biased by "
         f"{nomass.k_bias_follower_300:+.0f} N/m for a follower of 300 N/m, and by "
         f"{quiet_nomass.k_bias_follower_300:+.0f} N/m with the sensor noise off: the bias is the "
-        f"model's (M w^2 at the probe's frequencies), not the noise's. With an unscaled prior "
-        f"P(0) = 1e4 I the recursion blows up in start-up transients (worst cell "
-        f"{unscaled.k_err_worst_cell:.0%})."
+        f"model's (M w^2 at the probe's frequencies), not the noise's. The prior trades the early "
+        f"pull toward zero against start-up transients: ten times weaker, median {weak.k_err_median:.1%} "
+        f"(t >= 6 s: {weak.k_err_median_late:.1%}) but worst cell {weak.k_err_worst_cell:.0%}; ten times "
+        f"stronger, median {strong.k_err_median:.1%}; unscaled (1e4 I), median {unscaled.k_err_median:.1%}, "
+        f"worst cell {unscaled.k_err_worst_cell:.0%}. A memory of 1 s gives {mem1.k_err_median:.1%} "
+        f"(worst {mem1.k_err_worst_cell:.0%}), 4 s {mem4.k_err_median:.1%}. A prior mean of 1.5 kg on the "
+        f"mass, the simulated people's own mass and so not used, would give {truth.k_err_median:.1%}. These "
+        "rows run on seeds of their own (100, 101), not the grid's."
     )
 
 
@@ -460,9 +474,9 @@ def probe_choice_markdown(table: pd.DataFrame) -> str:
     df = table.copy()
     return markdown_table(
         df,
-        ["variant", "k_err_median", "k_err_worst_cell", "b_err_median", "k_bias_follower_300",
-         "tracking_rms_mm", "mean_reward"],  # fmt: skip
-        headers=["variant", "K_hat median error", "worst cell", "B_hat median error",
+        ["variant", "k_err_median", "k_err_median_late", "k_err_worst_cell", "b_err_median",
+         "k_bias_follower_300", "tracking_rms_mm", "mean_reward"],  # fmt: skip
+        headers=["variant", "K_hat median error", "t >= 6 s", "worst cell", "B_hat median error",
                  "K_hat bias, follower K_h = 300 (N/m)", "tracking RMS (mm)", "mean reward"],  # fmt: skip
         digits=3,
     )

@@ -14,6 +14,7 @@ Reward eq. 8 (a1 = 10, a2 = 2), averaged (mean) and maximised (max) over the epi
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -31,10 +32,10 @@ from rehab_env.env import RehabArmEnv  # noqa: E402
 from rehab_env.human import sample_profile  # noqa: E402
 
 PARTICIPATION = 1.0
-ENV_KWARGS = {"action_rate": 100.0}
+ENV_KWARGS: dict[str, Any] = {"action_rate": 100.0}
 #: Policies that run on an environment other than ENV_KWARGS: the paper's law fed by the
 #: closed-loop estimator (probe + instrumental variables, controllers.identification).
-POLICY_ENV = {"adaptive (closed_loop)": {"estimator": "closed_loop"}}
+POLICY_ENV: dict[str, dict[str, Any]] = {"adaptive (closed_loop)": {"estimator": "closed_loop"}}
 PAPER = pd.DataFrame(
     {
         "policy": ["constant K=100", "adaptive"],

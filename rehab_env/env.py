@@ -240,9 +240,10 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             raise ValueError(f"unknown reset option(s) {sorted(options)}; the only option is 'human'")
         self.profile = profile
         self.human = Human(profile, self.task, self.np_random)
-        # the probe's phases come from the episode's stream, drawn only when there is a probe
+        # the probe's phases come from a child of the episode's seed (Generator.spawn), so the
+        # person and the sensor noise draw the same numbers with and without a probe
         probe = self.probe_config
-        self._probe_phases = probe_phases(probe, self.np_random) if probe.enabled else None
+        self._probe_phases = probe_phases(probe, self.np_random.spawn(1)[0]) if probe.enabled else None
         self.plant.reset(self.task.start, elbow=self.elbow)
         self.plant.set_hand_mass(profile.mass)
         self._plan = np.zeros((0, 4))
@@ -394,10 +395,11 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     def probe_table(self, rng: np.random.Generator | None, rows: int) -> Array:
         """The probe p (m) on the control grid, (rows, 2); zeros without a probe. With ``rng``
-        the phases are drawn from it (as :meth:`reset` does), else the episode's are used."""
+        the phases are drawn from ``rng.spawn(1)[0]`` (as :meth:`reset` does from the episode's
+        generator), else the episode's are used."""
         if not self.probe_config.enabled:
             return np.zeros((rows, 2))
-        phases = probe_phases(self.probe_config, rng) if rng is not None else self._probe_phases
+        phases = probe_phases(self.probe_config, rng.spawn(1)[0]) if rng is not None else self._probe_phases
         if phases is None:
             raise RuntimeError("call reset() first: the probe's phases are drawn at reset")
         return probe_signal(self.probe_config, phases, np.arange(rows) * self.control_dt)

@@ -90,6 +90,10 @@ PARAMS = (
     "p0_1",  # initial covariance of the second to fourth parameter (P(0) = diag(p0, p0_1, ...))
     "p0_2",
     "p0_3",
+    "theta0_0",  # initial estimate (the prior's mean) of each parameter
+    "theta0_1",
+    "theta0_2",
+    "theta0_3",
 )
 (
     DT,
@@ -142,6 +146,10 @@ PARAMS = (
     P0_1,
     P0_2,
     P0_3,
+    THETA0_0,
+    THETA0_1,
+    THETA0_2,
+    THETA0_3,
 ) = range(len(PARAMS))
 #: Most parameters per axis the compiled estimators hold: [K, B, M, F0].
 N_THETA_MAX = 4
@@ -312,8 +320,6 @@ class CompiledChain:
         encoder_std: float,
         force_std: float,
     ) -> None:
-        if np.any(identifier.theta0 != 0):
-            raise ValueError("the compiled chain starts its estimate from theta0 = 0 only")
         n = identifier.n_params
         est = identifier.estimator
         config = getattr(est, "config", None)
@@ -365,6 +371,7 @@ class CompiledChain:
             "p0_1": p0[1],
             "p0_2": p0[2],
             "p0_3": p0[3],
+            **{f"theta0_{r}": (identifier.theta0[r] if r < n else 0.0) for r in range(N_THETA_MAX)},
             "excitation": exc,
             "trace_max": trace,
             "lower_k": lower[0],
@@ -780,6 +787,8 @@ def sense(P, L, svf, sensordata, noise, j, plan, probe, step, filters, highpass,
                     zf[flt, a, 0] = zf[flt, a, 3] = inputs[flt]
                     zf[flt, a, 1] = zf[flt, a, 2] = 0.0
                 theta[i, a, :] = 0.0
+                for r in range(n):
+                    theta[i, a, r] = P[THETA0_0 + r]  # the prior's mean (0 unless the preset says)
                 rhs[i, a, :] = 0.0
                 cov[i, a, :, :] = 0.0
                 if kind != EST_LS:

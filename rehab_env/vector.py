@@ -290,6 +290,7 @@ class BatchedRehabArm(VecEnv):
                     g.sens[i] = d.sensordata
                     g.act[i] = d.act
             else:
+                assert g.control is not None and g.state_out is not None  # set for rollout physics
                 g.control[:] = g.ctrl[:, None, :]
                 g.rollout.rollout(
                     g.models,

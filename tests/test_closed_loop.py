@@ -44,6 +44,16 @@ def test_recursive_iv_equals_the_batch_iv_solution():
                 np.testing.assert_allclose(theta, batch, rtol=1e-8, atol=1e-8)
 
 
+def test_recursive_iv_with_a_per_parameter_prior_equals_the_batch_solution():
+    phi, z, y, _ = _iv_samples(40)
+    p0 = np.array([1e4, 1e2, 1.0])
+    est = RecursiveLeastSquares(3, RLSConfig(lam=0.98, p0=tuple(p0)), theta0=[0.0, 0.0, 1.5])
+    for k in range(len(y)):
+        est.update(phi[k], y[k], instrument=z[k])
+    batch = batch_instrumental_variables(phi, z, y, 0.98, p0=p0, theta0=[0.0, 0.0, 1.5])
+    np.testing.assert_allclose(est.theta, batch, rtol=1e-9, atol=1e-9)
+
+
 def test_iv_is_consistent_where_least_squares_is_biased():
     phi, z, y, theta = _iv_samples(20000, seed=1)
     iv = batch_instrumental_variables(phi, z, y)
@@ -101,6 +111,10 @@ def test_highpass_removes_dc_passes_the_band_and_equals_the_compiled_one():
     tail = t > 10
     assert abs(y[tail].mean()) < 1e-3  # DC (and the drift) removed
     assert np.std(y[tail]) * np.sqrt(2) == pytest.approx(1.0, rel=0.03)  # the 2 Hz tone passes
+    at_cutoff = HighPassFilter(fc, dt)
+    at_cutoff.reset(0.0)
+    tone = np.array([at_cutoff.update(v) for v in np.sin(2 * np.pi * fc * t)])
+    assert np.std(tone[tail]) * np.sqrt(2) == pytest.approx(1 / np.sqrt(2), rel=0.01)  # -3 dB at fc
     params = np.zeros(len(hotpath.PARAMS))
     params[[hotpath.HP_B0, hotpath.HP_B1, hotpath.HP_B2, hotpath.HP_A1, hotpath.HP_A2]] = hp.coefficients
     s = np.zeros(2)
@@ -145,29 +159,44 @@ BEHAVIOURS = {
 }
 
 
-def _closed_loop_estimate(estimator: str, behaviour: str, k_r: float, seed: int = 0) -> np.ndarray:
-    """Median estimate per axis over t >= 3 s under admittance control at constant K_r."""
+def _closed_loop_estimate(
+    estimator: str | dict, behaviour: str, k_r: float, seed: int = 0, k_h: float = K_H, since: float = 3.0
+) -> np.ndarray:
+    """Median estimate per axis over t >= ``since`` under admittance control at constant K_r."""
     env = RehabArmEnv(estimator=estimator)
-    person = {"stiffness": K_H, "damping": B_H, "mass": M_H, **BEHAVIOURS[behaviour]}
+    person = {"stiffness": k_h, "damping": 0.05 * k_h, "mass": M_H, **BEHAVIOURS[behaviour]}
     env.reset(seed=seed, options={"human": person})
     action = stiffness_to_action(np.full(2, k_r), env.k_min, env.k_max).astype(np.float32)
     estimates = []
     for _ in range(env.n_steps):
         _, _, terminated, _, info = env.step(action)
         assert not terminated
-        if info["time"] >= 3.0:
+        if info["time"] >= since:
             estimates.append(env.theta)
     return np.median(np.array(estimates), axis=0)  # (2 axes, n params)
 
 
 @pytest.mark.parametrize("behaviour", list(BEHAVIOURS))
 @pytest.mark.parametrize("k_r", [10.0, 400.0])
-def test_closed_loop_recovers_the_persons_impedance_in_the_loop(behaviour, k_r):
-    """K_h within 10 %, B_h within 15 %, M_h (hand plus the 0.1 kg handle) within 15 %."""
-    theta = _closed_loop_estimate("closed_loop", behaviour, k_r)
-    np.testing.assert_allclose(theta[:, 0], K_H, rtol=0.10)
-    np.testing.assert_allclose(theta[:, 1], B_H, rtol=0.15)
-    np.testing.assert_allclose(theta[:, 2], M_H + 0.1, rtol=0.15)
+@pytest.mark.parametrize("k_h", [100.0, 300.0, 1000.0])
+def test_closed_loop_recovers_the_persons_impedance_in_the_loop(behaviour, k_r, k_h):
+    """Over t >= 6 s (the prior has faded): K_h and B_h within 8 %, the mass (hand plus the
+    0.1 kg handle) within 10 % where the probe moves the hand (K_h <= 300 N/m; a 1000 N/m
+    hand barely moves and M_hat is 5-17 % low)."""
+    theta = _closed_loop_estimate("closed_loop", behaviour, k_r, k_h=k_h, since=6.0)
+    np.testing.assert_allclose(theta[:, 0], k_h, rtol=0.08)
+    np.testing.assert_allclose(theta[:, 1], 0.05 * k_h, rtol=0.08)
+    if k_h <= 300.0:
+        np.testing.assert_allclose(theta[:, 2], M_H + 0.1, rtol=0.10)
+
+
+def test_closed_loop_needs_its_mass_column():
+    """Without the -x'' column the same estimator is biased by M w^2 at the probe's band."""
+    from experiments.identification import _variant
+
+    _, no_mass = _variant("no mass", 0.002, (0.8, 2.0), with_mass=False)
+    theta = _closed_loop_estimate(no_mass, "follower", 100.0, since=6.0)
+    assert np.all(theta[:, 0] < 0.7 * K_H)  # 40-250 N/m of inertia read as negative stiffness
 
 
 @pytest.mark.parametrize("k_r", [10.0, 100.0, 400.0])
@@ -175,7 +204,7 @@ def test_the_papers_ffrls_identifies_minus_k_r_when_the_person_pushes(k_r):
     """README's claim: with a person who pushes, eq. 9's K_hat along the task sits near -K_r."""
     k_hat = _closed_loop_estimate("FFRLS", "pushes", k_r)[0, 0]
     assert k_hat < 0
-    assert k_hat == pytest.approx(-k_r, rel=0.3, abs=10.0)
+    assert k_hat == pytest.approx(-k_r, rel=0.15, abs=3.0)
 
 
 @pytest.mark.parametrize(
