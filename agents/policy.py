@@ -12,9 +12,11 @@ from numpy.typing import ArrayLike, NDArray
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 
+from agents.config import ALGOS
 from controllers.observation import OBS_SIZE
 
-ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"sac": SAC, "ppo": PPO}
+#: The one algorithm table (training and loading), keyed by ``agents.config.ALGOS``.
+ALGORITHMS: dict[str, type[BaseAlgorithm]] = dict(zip(ALGOS, (SAC, PPO), strict=True))
 
 
 class SB3Policy:

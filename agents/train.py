@@ -14,15 +14,14 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from agents.config import TrainConfig
+from agents.policy import ALGORITHMS
 from rehab_env.env import RehabArmEnv
 
-ALGORITHMS = {"sac": SAC, "ppo": PPO}
 EVAL_SEED_OFFSET = 10_000  # evaluation people come from a different stream than training people
 
 

@@ -71,6 +71,7 @@ person's damping absorbs from it (reported beside every result).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -284,6 +285,26 @@ class HandImpedanceIdentifier:
         phi = np.stack(cols, axis=-1)
         z = np.stack(inst, axis=-1) if self.instrumental else None
         return self.estimator.update(phi, y, z)
+
+    def estimator_settings(self) -> dict[str, Any]:
+        """The estimator's settings as plain values (what the compiled chain needs): ``kind``
+        (``ls``, ``rls`` for eq. 7 / IV, ``robust``), ``lam``, ``p0``, ``excitation_threshold``,
+        ``trace_max``, ``lower``, ``upper`` (the last three per parameter, length n)."""
+        n = self.n_params
+        config = getattr(self.estimator, "config", None)
+        if config is None:  # GrowingLeastSquares
+            free = np.full(n, np.inf)
+            return {"kind": "ls", "lam": 1.0, "p0": np.ones(n), "excitation_threshold": 0.0,
+                    "trace_max": np.inf, "lower": -free, "upper": free}  # fmt: skip
+        return {
+            "kind": "robust" if config.preset == "robust" else "rls",
+            "lam": config.lam,
+            "p0": np.broadcast_to(np.asarray(config.p0, dtype=float), (n,)).copy(),
+            "excitation_threshold": config.excitation_threshold,
+            "trace_max": config.trace_max,
+            "lower": np.full(n, -np.inf) if config.lower is None else np.asarray(config.lower, dtype=float),
+            "upper": np.full(n, np.inf) if config.upper is None else np.asarray(config.upper, dtype=float),
+        }
 
     @property
     def theta(self) -> Array:

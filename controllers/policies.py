@@ -99,7 +99,7 @@ class PaperAdaptive(StiffnessPolicy):
     robot's admittance damping B_r, clamped by eq. 16.
 
     Args:
-        a1, a2: reward weights of eq. 8.
+        power_reward_weight, error_cost_weight: a1 (1/W) and a2 (1/m) of eq. 8.
         robot_damping: B_r (N s/m).
         k_min, k_max: clamp of eq. 16 (N/m).
         nonpositive: what an estimate K_h_hat <= 0 gives, see
@@ -108,28 +108,41 @@ class PaperAdaptive(StiffnessPolicy):
 
     def __init__(
         self,
-        a1: float = 10.0,
-        a2: float = 2.0,
+        power_reward_weight: float = 10.0,
+        error_cost_weight: float = 2.0,
         robot_damping: float = 50.0,
         k_min: float = 10.0,
         k_max: float = 400.0,
         nonpositive: str = "literal",
     ) -> None:
         super().__init__(k_min, k_max)
-        self.a1, self.a2, self.robot_damping = float(a1), float(a2), float(robot_damping)
+        self.power_reward_weight, self.error_cost_weight = (
+            float(power_reward_weight),
+            float(error_cost_weight),
+        )
+        self.robot_damping = float(robot_damping)
         self.nonpositive = nonpositive
         optimal_stiffness(1.0, 1.0, 1.0, 1.0, 1.0, nonpositive)  # validates the rule
 
     @classmethod
     def from_env(cls, env: Any, **kwargs: Any) -> PaperAdaptive:
-        """Read a1, a2, B_r, k_min, k_max from a :class:`rehab_env.env.RehabArmEnv`."""
+        """Read eq. 8's weights, B_r, k_min, k_max from a :class:`rehab_env.env.RehabArmEnv`."""
         e = getattr(env, "unwrapped", env)
-        return cls(e.a1, e.a2, e.admittance_damping, e.k_min, e.k_max, **kwargs)
+        return cls(
+            e.power_reward_weight, e.error_cost_weight, e.admittance_damping, e.k_min, e.k_max, **kwargs
+        )
 
     def stiffness(self, obs: NDArray[np.float64]) -> NDArray[np.float64]:
         k_h, b_h = obs[..., OBS_FIELDS["estimated_stiffness"]], obs[..., OBS_FIELDS["estimated_damping"]]
         return paper_stiffness(
-            k_h, b_h, self.robot_damping, self.a1, self.a2, self.k_min, self.k_max, self.nonpositive
+            k_h,
+            b_h,
+            self.robot_damping,
+            self.power_reward_weight,
+            self.error_cost_weight,
+            self.k_min,
+            self.k_max,
+            self.nonpositive,
         )
 
 
@@ -146,7 +159,14 @@ class Oracle(PaperAdaptive):
 
     def __init__(self, env: Any, **kwargs: Any) -> None:
         base = PaperAdaptive.from_env(env.envs[0] if hasattr(env, "envs") else env)
-        super().__init__(base.a1, base.a2, base.robot_damping, base.k_min, base.k_max, **kwargs)
+        super().__init__(
+            base.power_reward_weight,
+            base.error_cost_weight,
+            base.robot_damping,
+            base.k_min,
+            base.k_max,
+            **kwargs,
+        )
         self.env = env
 
     def _truth(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -157,5 +177,13 @@ class Oracle(PaperAdaptive):
 
     def stiffness(self, obs: NDArray[np.float64]) -> NDArray[np.float64]:
         k_h, b_h = self._truth()
-        k = paper_stiffness(k_h, b_h, self.robot_damping, self.a1, self.a2, self.k_min, self.k_max)
+        k = paper_stiffness(
+            k_h,
+            b_h,
+            self.robot_damping,
+            self.power_reward_weight,
+            self.error_cost_weight,
+            self.k_min,
+            self.k_max,
+        )
         return np.broadcast_to(k, obs.shape[:-1] + (2,)).copy()

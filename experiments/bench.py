@@ -139,6 +139,7 @@ def control_step_breakdown(repeats: int, steps: int = 2000) -> pd.DataFrame:
     noise = env.np_random.standard_normal((1, steps, 6))
     plan = np.concatenate([env._plan] + [env._plan[-1:]] * steps)  # room for `steps` more control steps
     person = np.concatenate([env._person] + [env._person[:, -1:]] * steps, axis=1)
+    probe = np.concatenate([env._probe] + [env._probe[:, -1:]] * steps, axis=1)
 
     def timed(fn: Callable[[int], None]) -> float:
         best = []
@@ -152,8 +153,8 @@ def control_step_breakdown(repeats: int, steps: int = 2000) -> pd.DataFrame:
 
     pieces = {
         "physics: mj_step(nstep=10)": lambda j: mujoco.mj_step(plant.model, plant.data, nstep=env.n_sub),
-        "chain: command (compiled)": lambda j: chain.command(plan, person, env._probe, env._act, env._ctrl),
-        "chain: sense (compiled)": lambda j: chain.sense(env._sensordata, noise, j, plan, env._probe),
+        "chain: command (compiled)": lambda j: chain.command(plan, person, probe, env._act, env._ctrl),
+        "chain: sense (compiled)": lambda j: chain.sense(env._sensordata, noise, j, plan, probe),
     }
     rows: list[dict[str, Any]] = [
         {"piece": name, "us_per_control_step": timed(fn)} for name, fn in pieces.items()

@@ -20,6 +20,8 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+from agents.config import ALGOS
+
 
 def _demo(args: argparse.Namespace) -> None:
     from experiments import demo
@@ -195,7 +197,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="rehab", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     t = sub.add_parser("train", help="train a SAC or PPO stiffness policy (stable-baselines3)")
-    t.add_argument("--algo", choices=("sac", "ppo"), required=True)
+    t.add_argument("--algo", choices=ALGOS, required=True, help="the stable-baselines3 algorithm")
     t.add_argument("--seed", type=int, default=0, help="run seed (default: 0)")
     t.add_argument("--timesteps", type=int, default=None, help="override n_timesteps of the YAML")
     t.add_argument("--passivity", action="store_true", help="train with the passivity filter on")

@@ -12,7 +12,6 @@ group) and ``compare.png``.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import matplotlib
 
@@ -21,7 +20,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from controllers.policies import ConstantStiffness, Oracle, PaperAdaptive  # noqa: E402
+from agents.registry import parse_policy  # noqa: E402
 from experiments import heldout  # noqa: E402
 from experiments.episodes import episode_metrics, run_policy_episode  # noqa: E402
 from experiments.io import save_figure, write_table  # noqa: E402
@@ -32,31 +31,31 @@ from rehab_env.env import RehabArmEnv  # noqa: E402
 MODELS = Path(__file__).resolve().parents[1] / "agents" / "models"
 CONSTANT_GRID = (10.0, 30.0, 100.0, 200.0, 400.0)
 LEARNED = {"SAC": "sac", "PPO": "ppo", "SAC (trained with filter)": "sac_passive"}
-#: Policies run on an environment other than the default: the paper's law fed by the
-#: closed-loop estimator (probe + instrumental variables).
-POLICY_ENV: dict[str, dict[str, Any]] = {"adaptive (closed_loop)": {"estimator": "closed_loop"}}
+#: Analytic rows: table name -> policy name of :mod:`agents.registry`.
+ANALYTIC = {
+    "adaptive (paper)": "adaptive",
+    "adaptive (closed_loop)": "adaptive:closed_loop",
+    "oracle (privileged)": "oracle",
+}
 MODEL_FILE = "model.zip"  # the final model, the one its vecnormalize.pkl belongs to
 TRAINING_PEOPLE = 20  # people of the training stream used to pick the best constant
 METRICS = ("mean_reward", "tracking_rms", "human_power", "peak_force", "switching_rate", "min_energy_margin")
 
 
-def make_policy(name: str, env: RehabArmEnv):
-    """A policy by its table name, built for ``env`` (loads models from agents/models)."""
+def policy_name(name: str) -> str:
+    """The :mod:`agents.registry` name of a table row (``constant K=30`` -> ``constant:30``)."""
     if name.startswith("constant K="):
-        return ConstantStiffness(float(name.split("=")[1]), env.k_min, env.k_max)
-    if name in ("adaptive (paper)", "adaptive (closed_loop)"):
-        return PaperAdaptive.from_env(env)
-    if name == "oracle (privileged)":
-        return Oracle(env)
-    from agents.policy import SB3Policy
-
-    return SB3Policy(MODELS / LEARNED[name], MODEL_FILE)
+        return f"constant:{name.split('=')[1]}"
+    if name in LEARNED:
+        return f"model:{MODELS / LEARNED[name]}"
+    return ANALYTIC[name]
 
 
 def episode(name: str, filtered: bool, person: dict, seed: int) -> dict:
     """One evaluation episode (a picklable job)."""
-    env = RehabArmEnv(passivity_filter=filtered, **POLICY_ENV.get(name, {}))
-    df = run_policy_episode(env, make_policy(name, env), seed, {"human": person["profile"]})
+    spec = parse_policy(policy_name(name))
+    env = RehabArmEnv(**{"passivity_filter": filtered, **spec.env_kwargs})
+    df = run_policy_episode(env, spec.build(env, MODEL_FILE), seed, {"human": person["profile"]})
     return {
         "policy": name,
         "passivity_filter": filtered,
@@ -84,8 +83,7 @@ def available_learned() -> list[str]:
 
 def run(out: Path, workers: int | None = None, people: int | None = None) -> pd.DataFrame:
     k_best = best_constant(workers)
-    names = [f"constant K={k:g}" for k in CONSTANT_GRID] + ["adaptive (paper)", "adaptive (closed_loop)"]
-    names += ["oracle (privileged)"]
+    names = [f"constant K={k:g}" for k in CONSTANT_GRID] + list(ANALYTIC)
     names += available_learned()
     heldout_people = heldout.load()[: people or None]
     jobs = [(n, f, p, i) for n in names for f in (False, True) for i, p in enumerate(heldout_people)]
@@ -170,10 +168,8 @@ def plot(summary: pd.DataFrame) -> plt.Figure:
 
 def evaluate_model(model_dir: Path, episodes: int = 20) -> pd.DataFrame:
     """A trained model on the first ``episodes`` in-distribution held-out people."""
-    from agents.policy import SB3Policy
-
     people = [p for p in heldout.load() if p["group"] == "in_distribution"][:episodes]
-    pol = SB3Policy(model_dir)
+    pol = parse_policy(f"model:{Path(model_dir).resolve()}").build(None)
     rows = []
     for i, person in enumerate(people):
         env = RehabArmEnv(**{k: v for k, v in pol.env_kwargs.items() if k != "human_distribution"})

@@ -161,7 +161,9 @@ def write_report(results: Path) -> Path:
     from rehab_env.env import RehabArmEnv
 
     env = RehabArmEnv()  # the defaults the experiments ran with
-    threshold = k_min_threshold(env.a1, env.a2, env.admittance_damping, env.k_min)
+    threshold = k_min_threshold(
+        env.power_reward_weight, env.error_cost_weight, env.admittance_damping, env.k_min
+    )
 
     adv = advantage(sens).reset_index()
     adv.columns = [str(c) for c in adv.columns]
@@ -474,10 +476,26 @@ def probe_choice_markdown(table: pd.DataFrame) -> str:
     df = table.copy()
     return markdown_table(
         df,
-        ["variant", "k_err_median", "k_err_median_late", "k_err_worst_cell", "b_err_median",
-         "k_bias_follower_300", "tracking_rms_mm", "mean_reward"],  # fmt: skip
-        headers=["variant", "K_hat median error", "t >= 6 s", "worst cell", "B_hat median error",
-                 "K_hat bias, follower K_h = 300 (N/m)", "tracking RMS (mm)", "mean reward"],  # fmt: skip
+        [
+            "variant",
+            "k_err_median",
+            "k_err_median_late",
+            "k_err_worst_cell",
+            "b_err_median",
+            "k_bias_follower_300",
+            "tracking_rms_mm",
+            "mean_reward",
+        ],  # fmt: skip
+        headers=[
+            "variant",
+            "K_hat median error",
+            "t >= 6 s",
+            "worst cell",
+            "B_hat median error",
+            "K_hat bias, follower K_h = 300 (N/m)",
+            "tracking RMS (mm)",
+            "mean reward",
+        ],  # fmt: skip
         digits=3,
     )
 

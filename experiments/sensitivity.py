@@ -27,7 +27,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from controllers.policies import ConstantStiffness, Oracle, PaperAdaptive  # noqa: E402
+from agents.registry import make_policy  # noqa: E402
 from experiments.episodes import episode_metrics, run_policy_episode  # noqa: E402
 from experiments.io import save_figure, write_table  # noqa: E402
 from experiments.parallel import run_jobs  # noqa: E402
@@ -62,23 +62,15 @@ def k_min_threshold(
 SEEDS = 3  # noise and identification seeds per cell
 
 
-def policy_by_name(name: str, env: RehabArmEnv):
-    """The three policies of the map, built for ``env``."""
-    if name == "constant K=100":
-        return ConstantStiffness(100.0, env.k_min, env.k_max)
-    if name == "adaptive":
-        return PaperAdaptive.from_env(env)
-    return Oracle(env)
-
-
-POLICIES = ("constant K=100", "adaptive", "oracle (privileged)")
+#: Table name -> policy name of :mod:`agents.registry`.
+POLICIES = {"constant K=100": "constant:100", "adaptive": "adaptive", "oracle (privileged)": "oracle"}
 
 
 def run_cell(behaviour: str, k_h: float, name: str, seed: int) -> dict:
     """One episode of one cell (builds its own environment: safe in a worker process)."""
     env = RehabArmEnv(action_rate=100.0)
     person = HumanProfile(stiffness=k_h, damping=DAMPING_RATIO * k_h, **BEHAVIOURS[behaviour]).to_dict()
-    df = run_policy_episode(env, policy_by_name(name, env), seed, {"human": person})
+    df = run_policy_episode(env, make_policy(POLICIES[name], env), seed, {"human": person})
     est = df.estimated_stiffness_x.to_numpy()
     return {
         "behaviour": behaviour,
@@ -101,7 +93,9 @@ def run(out: Path, seed: int = 0, seeds: int = SEEDS, workers: int | None = None
     ]
     table = pd.DataFrame(run_jobs(run_cell, jobs, "sensitivity", workers))
     env = RehabArmEnv()
-    threshold = k_min_threshold(env.a1, env.a2, env.admittance_damping, env.k_min)
+    threshold = k_min_threshold(
+        env.power_reward_weight, env.error_cost_weight, env.admittance_damping, env.k_min
+    )
     cfg = {"seed": seed, "seeds": seeds, "behaviours": BEHAVIOURS, "k_min_threshold": threshold}
     write_table(table, out / "sensitivity.csv", cfg)
     save_figure(plot(table, threshold), out / "sensitivity_map.png")

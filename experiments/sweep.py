@@ -27,6 +27,7 @@ action_rate, passivity_filter, seed.
 from __future__ import annotations
 
 import hashlib
+import inspect
 import itertools
 import json
 import os
@@ -46,12 +47,22 @@ import yaml
 from tqdm import tqdm
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def env_defaults(keys: tuple[str, ...]) -> dict[str, Any]:
+    """The defaults of RehabArmEnv's arguments ``keys``, read from its signature."""
+    from rehab_env.env import RehabArmEnv
+
+    params = inspect.signature(RehabArmEnv.__init__).parameters
+    return {key: params[key].default for key in keys}
+
+
 FIELDS: dict[str, tuple[type[Any], ...]] = {
     "policy": (str,),
     "participation": (int, float),
     "human": (dict,),
-    "a1": (int, float),
-    "a2": (int, float),
+    "power_reward_weight": (int, float),
+    "error_cost_weight": (int, float),
     "k_min": (int, float),
     "k_max": (int, float),
     "estimator": (str,),
@@ -61,22 +72,17 @@ FIELDS: dict[str, tuple[type[Any], ...]] = {
     "passivity_filter": (bool,),
     "seed": (int,),
 }
+#: Keys of a run that are arguments of RehabArmEnv (same names): their defaults are the env's.
+ENV_KEYS = ("power_reward_weight", "error_cost_weight", "k_min", "k_max", "estimator", "task", "action_rate",
+            "passivity_filter")  # fmt: skip
 DEFAULTS: dict[str, Any] = {
     "policy": "adaptive",
     "participation": 1.0,
     "human": None,
-    "a1": 10.0,
-    "a2": 2.0,
-    "k_min": 10.0,
-    "k_max": 400.0,
-    "estimator": "FFRLS",
+    **env_defaults(ENV_KEYS),
     "lam": None,
-    "task": "reach_ac",
-    "action_rate": 10.0,
-    "passivity_filter": False,
     "seed": 0,
 }
-POLICY_KINDS = ("constant:", "adaptive", "adaptive_kmax", "oracle", "model:")
 
 
 class SpecError(ValueError):
@@ -114,18 +120,12 @@ def _check_value(key: str, value: Any, where: str) -> None:
             f"{' or '.join(t.__name__ for t in types)}"
         )
     if key == "policy":
-        if not value.startswith(POLICY_KINDS):
-            raise SpecError(
-                f"{where}.policy = {value!r}: use one of constant:K, adaptive, adaptive_kmax, "
-                "oracle, model:PATH"
-            )
-        if value.startswith("model:") and not (_model_dir(value) / "model.zip").exists():
-            raise SpecError(f"{where}.policy = {value!r}: no model.zip in {_model_dir(value)}")
-        if value.startswith("constant:"):
-            try:
-                float(value.split(":", 1)[1])
-            except ValueError as exc:
-                raise SpecError(f"{where}.policy = {value!r}: constant:K needs a number K (N/m)") from exc
+        from agents.registry import parse_policy
+
+        try:
+            parse_policy(value)
+        except ValueError as exc:
+            raise SpecError(f"{where}.policy = {value!r}: {exc}") from exc
     if key == "participation" and not 0 <= value <= 1:
         raise SpecError(f"{where}.participation = {value!r} must be in [0, 1]")
     _check_named(key, value, where)
@@ -148,11 +148,6 @@ def _check_named(key: str, value: Any, where: str) -> None:
             HumanProfile.from_dict(value)
         except ValueError as exc:
             raise SpecError(f"{where}.human: {exc}") from exc
-
-
-def _model_dir(policy: str) -> Path:
-    path = Path(policy.split(":", 1)[1])
-    return path if path.is_absolute() else ROOT / path
 
 
 def load_spec(path: str | Path) -> Spec:
@@ -187,22 +182,6 @@ def load_spec(path: str | Path) -> Spec:
 
 
 # ---------------------------------------------------------------------------- one run
-def _policy(name: str, env: Any) -> Any:
-    from controllers.policies import ConstantStiffness, Oracle, PaperAdaptive
-
-    if name.startswith("constant:"):
-        return ConstantStiffness(float(name.split(":", 1)[1]), env.k_min, env.k_max)
-    if name == "adaptive":
-        return PaperAdaptive.from_env(env)
-    if name == "adaptive_kmax":
-        return PaperAdaptive.from_env(env, nonpositive="k_max")
-    if name == "oracle":
-        return Oracle(env)
-    from agents.policy import SB3Policy
-
-    return SB3Policy(_model_dir(name))
-
-
 def execute(config: dict[str, Any]) -> pd.DataFrame:
     """Run one configuration; tidy long rows (one per metric). Never raises: a failure
     becomes a row with ``status = 'failed'`` and the error."""
@@ -217,20 +196,15 @@ def execute(config: dict[str, Any]) -> pd.DataFrame:
         "versions": json.dumps(versions(), sort_keys=True),
     }
     try:
+        from agents.registry import parse_policy
+
         lam = config["lam"]
         estimator = config["estimator"] if lam is None else {"kind": "ffrls", "lam": float(lam)}
-        env = RehabArmEnv(
-            task=config["task"],
-            power_reward_weight=config["a1"],
-            error_cost_weight=config["a2"],
-            k_min=config["k_min"],
-            k_max=config["k_max"],
-            estimator=estimator,
-            action_rate=config["action_rate"],
-            passivity_filter=config["passivity_filter"],
-        )
+        policy = parse_policy(config["policy"])
+        estimator = policy.env_kwargs.get("estimator", estimator)  # adaptive:ESTIMATOR wins
+        env = RehabArmEnv(**{**{key: config[key] for key in ENV_KEYS}, "estimator": estimator})
         person = config["human"] or profile_from_participation(config["participation"]).to_dict()
-        df = run_policy_episode(env, _policy(config["policy"], env), config["seed"], {"human": person})
+        df = run_policy_episode(env, policy.build(env), config["seed"], {"human": person})
         metrics = episode_metrics(df, env.k_min, env.k_max)
         rows = [
             {**base, "status": "ok", "error": "", "metric": k, "value": float(v)} for k, v in metrics.items()

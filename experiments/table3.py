@@ -23,7 +23,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from controllers.policies import ConstantStiffness, Oracle, PaperAdaptive, StiffnessPolicy  # noqa: E402
+from agents.registry import parse_policy  # noqa: E402
 from experiments.episodes import episode_metrics, run_policy_episode  # noqa: E402
 from experiments.io import label_time_axes, save_figure, write_table  # noqa: E402
 from experiments.parallel import run_jobs  # noqa: E402
@@ -33,9 +33,6 @@ from rehab_env.human import sample_profile  # noqa: E402
 
 PARTICIPATION = 1.0
 ENV_KWARGS: dict[str, Any] = {"action_rate": 100.0}
-#: Policies that run on an environment other than ENV_KWARGS: the paper's law fed by the
-#: closed-loop estimator (probe + instrumental variables, controllers.identification).
-POLICY_ENV: dict[str, dict[str, Any]] = {"adaptive (closed_loop)": {"estimator": "closed_loop"}}
 PAPER = pd.DataFrame(
     {
         "policy": ["constant K=100", "adaptive"],
@@ -45,15 +42,14 @@ PAPER = pd.DataFrame(
 )
 
 
-def policies(env: RehabArmEnv) -> dict[str, StiffnessPolicy]:
-    """The policies compared, by name."""
-    return {
-        "constant K=100": ConstantStiffness(100.0, env.k_min, env.k_max),
-        "adaptive": PaperAdaptive.from_env(env),
-        "adaptive (K_hat<=0 -> k_max)": PaperAdaptive.from_env(env, nonpositive="k_max"),
-        "adaptive (closed_loop)": PaperAdaptive.from_env(env),
-        "oracle (privileged)": Oracle(env),
-    }
+#: The policies compared: table name -> policy name of :mod:`agents.registry`.
+POLICIES = {
+    "constant K=100": "constant:100",
+    "adaptive": "adaptive",
+    "adaptive (K_hat<=0 -> k_max)": "adaptive_kmax",
+    "adaptive (closed_loop)": "adaptive:closed_loop",
+    "oracle (privileged)": "oracle",
+}
 
 
 def person(seed: int, participation: float = PARTICIPATION) -> dict:
@@ -63,14 +59,15 @@ def person(seed: int, participation: float = PARTICIPATION) -> dict:
 
 def episode(name: str, seed: int) -> tuple[dict, pd.DataFrame]:
     """One episode of policy ``name`` with the seed's person (builds its own env)."""
-    env = RehabArmEnv(**ENV_KWARGS, **POLICY_ENV.get(name, {}))
-    df = run_policy_episode(env, policies(env)[name], seed, {"human": person(seed)})
+    spec = parse_policy(POLICIES[name])
+    env = RehabArmEnv(**{**ENV_KWARGS, **spec.env_kwargs})
+    df = run_policy_episode(env, spec.build(env), seed, {"human": person(seed)})
     return episode_metrics(df, env.k_min, env.k_max), df
 
 
 def run(out: Path, seeds: int = 10, base_seed: int = 0, write: bool = True) -> pd.DataFrame:
     """Run every policy on every seed's person; write table3.csv, table3_runs.csv, figure."""
-    names = list(policies(RehabArmEnv(**ENV_KWARGS)))
+    names = list(POLICIES)
     jobs = [(name, base_seed + i) for i in range(seeds) for name in names]
     rows, traces = [], {}
     for (name, seed), (metrics, df) in zip(jobs, run_jobs(episode, jobs, "table3"), strict=True):
@@ -85,7 +82,7 @@ def run(out: Path, seeds: int = 10, base_seed: int = 0, write: bool = True) -> p
             "base_seed": base_seed,
             "participation": PARTICIPATION,
             "env": ENV_KWARGS,
-            "policy_env": POLICY_ENV,
+            "policies": POLICIES,
         }
         write_table(runs, out / "table3_runs.csv", config)
         write_table(summary, out / "table3.csv", config)

@@ -10,20 +10,82 @@ as in the paper's identification experiment (section 3.1).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Any
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from controllers.admittance import AdmittanceFilter
+from controllers.config import check_number
+from controllers.identification import ESTIMATORS
 from controllers.joint_control import DeflectionCompensator
 from controllers.kinematics import clamp_to_annulus, inverse_kinematics, reachable_annulus
 from controllers.trajectory import Task
-from rehab_env.plant import Measurement, RehabPlant
+from rehab_env.plant import RehabPlant
 
 Array = NDArray[np.float64]
 
 #: X_r is kept this far (m) inside the reachable annulus, away from the singular
 #: stretched-out and folded postures; a workspace safety limit of the chain.
 WORKSPACE_MARGIN = 0.02
+
+
+@dataclass(frozen=True)
+class ChainConfig:
+    """The control chain's settings, validated (SI units). :class:`~rehab_env.env.RehabArmEnv`
+    builds one from its arguments; :meth:`rehab_env.hotpath.CompiledChain.from_config`
+    compiles it and :class:`ControlChain` runs it in numpy. Field names are those of the
+    env's arguments and of :meth:`~rehab_env.hotpath.CompiledChain.set`.
+
+    Attributes:
+        control_dt: control period of the chain and the estimator (s).
+        n_ctrl: control steps per action (the reward is averaged over them).
+        admittance_mass, admittance_damping: M_r (kg) and B_r (N s/m) of the admittance filter.
+        compensation_time_constant: low-pass of the deflection compensation (s).
+        estimator: a key of ``controllers.identification.ESTIMATORS`` or such a spec dict.
+        filter_cutoff: state-variable filter cut-off (Hz).
+        passivity_filter: the rate-bound and energy-tank filter acts on K_r.
+        power_reward_weight, error_cost_weight: a1 (1/W) and a2 (1/m) of eq. 8.
+        encoder_std, force_std: sensor noise (rad, N).
+        elbow: IK branch, +1 or -1.
+        workspace_margin: X_r is kept this far inside the reachable annulus (m).
+    """
+
+    control_dt: float
+    n_ctrl: int = 1
+    admittance_mass: float = 5.0
+    admittance_damping: float = 50.0
+    compensation_time_constant: float = 1.0
+    estimator: str | dict[str, Any] = "FFRLS"
+    filter_cutoff: float = 5.0
+    passivity_filter: bool = False
+    power_reward_weight: float = 10.0
+    error_cost_weight: float = 2.0
+    encoder_std: float = 2e-5
+    force_std: float = 0.1
+    elbow: int = 1
+    workspace_margin: float = WORKSPACE_MARGIN
+
+    def __post_init__(self) -> None:
+        check_number("control_dt (s)", self.control_dt, minimum=1e-9)
+        if int(self.n_ctrl) != self.n_ctrl or self.n_ctrl < 1:
+            raise ValueError(f"n_ctrl must be a positive integer, got {self.n_ctrl!r}")
+        check_number("admittance_mass (kg)", self.admittance_mass, minimum=1e-6)
+        check_number("admittance_damping (N s/m)", self.admittance_damping, minimum=0.0)
+        check_number("compensation_time_constant (s)", self.compensation_time_constant, minimum=0.0)
+        check_number("filter_cutoff (Hz)", self.filter_cutoff, minimum=1e-9)
+        check_number("power_reward_weight (1/W)", self.power_reward_weight, minimum=0.0)
+        check_number("error_cost_weight (1/m)", self.error_cost_weight, minimum=0.0)
+        check_number("encoder_std (rad)", self.encoder_std, minimum=0.0)
+        check_number("force_std (N)", self.force_std, minimum=0.0)
+        check_number("workspace_margin (m)", self.workspace_margin, minimum=0.0)
+        if self.elbow not in (1, -1):
+            raise ValueError(f"elbow must be +1 or -1, got {self.elbow!r}")
+        if isinstance(self.estimator, str) and self.estimator not in ESTIMATORS:
+            raise ValueError(f"estimator {self.estimator!r} is unknown; choose one of {sorted(ESTIMATORS)}")
+        if not isinstance(self.estimator, str | dict):
+            raise ValueError(f"estimator must be an ESTIMATORS name or a spec dict, got {self.estimator!r}")
 
 
 class ControlChain:
@@ -48,13 +110,29 @@ class ControlChain:
         admittance_damping: ArrayLike = 50.0,
         compensation_time_constant: float = 1.0,
         elbow: int = 1,
+        workspace_margin: float = WORKSPACE_MARGIN,
     ) -> None:
         self.plant, self.task, self.dt, self.elbow = plant, task, dt, elbow
         self.admittance = AdmittanceFilter(admittance_mass, admittance_damping, dt)
         self.compensator = DeflectionCompensator(plant.spring_stiffness, dt, compensation_time_constant)
         r_in, r_out = reachable_annulus(*plant.link_lengths)
-        self._r_min, self._r_max = r_in + WORKSPACE_MARGIN, r_out - WORKSPACE_MARGIN
+        self._r_min, self._r_max = r_in + workspace_margin, r_out - workspace_margin
         self.reference = task.start.copy()
+        self.clamped = 0  # control steps whose reference the workspace clamp moved
+
+    @classmethod
+    def from_config(cls, plant: RehabPlant, task: Task, config: ChainConfig) -> ControlChain:
+        """The chain of ``config`` (the one :class:`~rehab_env.env.RehabArmEnv` compiles)."""
+        return cls(
+            plant,
+            task,
+            config.control_dt,
+            config.admittance_mass,
+            config.admittance_damping,
+            config.compensation_time_constant,
+            config.elbow,
+            config.workspace_margin,
+        )
 
     def reset(self) -> None:
         """Zero the admittance state and the compensation filter."""
@@ -62,14 +140,25 @@ class ControlChain:
         self.compensator.reset()
         self.reference = self.task.start.copy()
 
-    def step(self, t: float, meas: Measurement, stiffness: ArrayLike | None) -> Array:
-        """Command the motors for the next period from the measurement at ``t`` (s).
+    def step(
+        self,
+        t: float,
+        force: ArrayLike,
+        joint_torque: ArrayLike,
+        stiffness: ArrayLike | None,
+        offset: ArrayLike | None = None,
+    ) -> Array:
+        """Command the motors for the next period from the measured interaction force (N)
+        and joint torque (N m) at ``t`` (s); ``offset`` (m) is added to the reference (the
+        identification probe).
 
         Returns the reference X_r (m) the arm is sent to for ``t + dt``.
         """
         x_d = self.task.evaluate(t + self.dt)[0]
-        dx = np.zeros(2) if stiffness is None else self.admittance.step(meas.interaction_force, stiffness)
-        self.reference = clamp_to_annulus(x_d + dx, self._r_min, self._r_max)
+        dx = np.zeros(2) if stiffness is None else self.admittance.step(force, stiffness)
+        target = x_d + dx if offset is None else x_d + dx + np.asarray(offset, dtype=float)
+        self.reference = clamp_to_annulus(target, self._r_min, self._r_max)
+        self.clamped += int(not np.array_equal(self.reference, target))
         q_r = inverse_kinematics(self.reference, *self.plant.link_lengths, elbow=self.elbow)
-        self.plant.command_motors(self.compensator(q_r, meas.joint_torque), self.dt)
+        self.plant.command_motors(self.compensator(q_r, joint_torque), self.dt)
         return self.reference

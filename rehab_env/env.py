@@ -7,6 +7,7 @@ import math
 import os
 import sys
 import time
+from dataclasses import replace
 from typing import Any
 
 import gymnasium as gym
@@ -15,17 +16,13 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from controllers.admittance import AdmittanceFilter
 from controllers.config import check_number
-from controllers.identification import ESTIMATORS, HandImpedanceIdentifier, estimator_probe
-from controllers.joint_control import DeflectionCompensator
-from controllers.kinematics import reachable_annulus
+from controllers.identification import estimator_probe
 from controllers.observation import OBS_SIZE, build_observation
-from controllers.passivity import StiffnessRateLimiter
 from controllers.probe import ProbeConfig, probe_phases, probe_signal
 from controllers.stiffness import action_to_stiffness
 from controllers.trajectory import Task, get_task
-from rehab_env.chain import WORKSPACE_MARGIN
+from rehab_env.chain import ChainConfig
 from rehab_env.hotpath import NOISE_PER_STEP, ChainState, CompiledChain, TrueSignals, true_signals
 from rehab_env.human import Human, HumanProfile, HumanState, PersonDistribution, profile_from_participation
 from rehab_env.plant import RehabPlant, SensorNoise
@@ -132,37 +129,15 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         width: int = 480,
         height: int = 480,
     ) -> None:
-        check_number("power_reward_weight", power_reward_weight, minimum=0.0)
-        check_number("error_cost_weight", error_cost_weight, minimum=0.0)
-        check_number("k_min", k_min, minimum=0.0)
-        check_number("k_max", k_max, minimum=0.0)
-        if k_max <= k_min:
-            raise ValueError(f"k_max ({k_max}) must exceed k_min ({k_min}); both in N/m")
-        if passivity_filter and k_min <= 0:
-            raise ValueError(
-                f"passivity_filter needs k_min > 0 (the rate bound multiplies K), got k_min={k_min}"
-            )
-        check_number("admittance_mass", admittance_mass, minimum=1e-6)
-        check_number("admittance_damping", admittance_damping, minimum=0.0)
-        check_number("control_rate", control_rate, minimum=1e-6)
-        check_number("action_rate", action_rate, minimum=1e-6)
-        if isinstance(estimator, str) and estimator not in ESTIMATORS:
-            raise ValueError(f"estimator {estimator!r} is unknown; choose one of {sorted(ESTIMATORS)}")
-        if not isinstance(estimator, str | dict):
-            raise ValueError(f"estimator must be an ESTIMATORS name or a spec dict, got {estimator!r}")
-        for name, px in (("width", width), ("height", height)):
-            if not isinstance(px, int) or not 16 <= px <= 640:
-                raise ValueError(
-                    f"{name} must be an int in [16, 640] px (the MJCF's offscreen buffer), got {px!r}"
-                )
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"render_mode {render_mode!r} is not one of {self.metadata['render_modes']}")
+        self.k_min, self.k_max = _stiffness_range(k_min, k_max, passivity_filter)
+        check_number("control_rate (Hz)", control_rate, minimum=1e-6)
+        check_number("action_rate (Hz)", action_rate, minimum=1e-6)
+        self.render_mode, self.width, self.height = _render_settings(
+            render_mode, width, height, self.metadata
+        )
         self.task = get_task(task)
         self.default_human = _profile(human)
-        self.a1, self.a2 = float(power_reward_weight), float(error_cost_weight)
-        self.k_min, self.k_max = float(k_min), float(k_max)
-        self._admittance_damping = float(admittance_damping)
-        self.noise = (
+        self._noise = (
             sensor_noise
             if isinstance(sensor_noise, SensorNoise)
             else SensorNoise.from_dict(sensor_noise or {})
@@ -173,43 +148,25 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.n_ctrl = substeps(action_rate, self.control_dt)
         self.action_dt = self.n_ctrl * self.control_dt
         self.n_steps = int(round(self.task.total_time / self.action_dt))
-        self.elbow = 1
-        # The chain's parts as the numpy reference objects of controllers/ (they validate
-        # their arguments); the compiled hot path reads its parameters from them.
-        self.admittance = AdmittanceFilter(admittance_mass, admittance_damping, self.control_dt)
-        self.compensator = DeflectionCompensator(
-            self.plant.spring_stiffness, self.control_dt, compensation_time_constant
+        # the chain's settings, validated once; the compiled hot path is built from them
+        self.chain_config = ChainConfig(
+            control_dt=self.control_dt,
+            n_ctrl=self.n_ctrl,
+            admittance_mass=admittance_mass,
+            admittance_damping=admittance_damping,
+            compensation_time_constant=compensation_time_constant,
+            estimator=estimator,
+            filter_cutoff=filter_cutoff,
+            passivity_filter=bool(passivity_filter),
+            power_reward_weight=power_reward_weight,
+            error_cost_weight=error_cost_weight,
+            encoder_std=self._noise.encoder_std,
+            force_std=self._noise.force_std,
         )
-        self.passivity = StiffnessRateLimiter(admittance_mass, admittance_damping, self.control_dt)
-        self.passivity_filter = bool(passivity_filter)
+        self.compiled = CompiledChain.from_config(self.chain_config, self.plant)
+        self.probe_config = _probe(estimator, probe_amplitude)
         self.human_distribution = (
             None if human_distribution is None else PersonDistribution.get(human_distribution)
-        )
-        self.estimator_name = estimator
-        self.filter_cutoff, self.compensation_time_constant = filter_cutoff, compensation_time_constant
-        self.identifier = HandImpedanceIdentifier(estimator, self.control_dt, filter_cutoff)
-        probe = estimator_probe(estimator)
-        if probe_amplitude is not None:
-            check_number("probe_amplitude", probe_amplitude, minimum=0.0)
-            probe = ProbeConfig.from_dict({**probe.to_dict(), "amplitude": float(probe_amplitude)})
-        self.probe_config = probe
-        r_in, r_out = reachable_annulus(*self.plant.link_lengths)
-        self.compiled = CompiledChain(
-            self.plant,
-            self.control_dt,
-            self.n_ctrl,
-            self.admittance,
-            self.compensator,
-            self.passivity,
-            self.identifier,
-            r_in + WORKSPACE_MARGIN,
-            r_out - WORKSPACE_MARGIN,
-            self.elbow,
-            self.passivity_filter,
-            self.a1,
-            self.a2,
-            self.noise.encoder_std,
-            self.noise.force_std,
         )
         self.chain_state = ChainState.zeros(1)  # the single env is a batch of one arm
         self._bound = self.compiled.bind(self.chain_state)
@@ -219,12 +176,12 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._person = np.zeros((1, 0, 6))
         self._probe = np.zeros((1, 0, 2))
         self._probe_phases: tuple[Array, Array] | None = None
-        self.render_mode, self.width, self.height = render_mode, int(width), int(height)
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32)
         self._renderer: mujoco.Renderer | None = None
         self._viewer: Any = None
         self.human: Human | None = None
+        self.elapsed_steps = 0
 
     # ------------------------------------------------------------------ API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -244,14 +201,14 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         # person and the sensor noise draw the same numbers with and without a probe
         probe = self.probe_config
         self._probe_phases = probe_phases(probe, self.np_random.spawn(1)[0]) if probe.enabled else None
-        self.plant.reset(self.task.start, elbow=self.elbow)
+        self.plant.reset(self.task.start, elbow=self.chain_config.elbow)
         self.plant.set_hand_mass(profile.mass)
         self._plan = np.zeros((0, 4))
         self._ensure_tables(self.n_steps * self.n_ctrl + 2)
         self.compiled.reset_rows(self.chain_state, np.array([0]), self.k_max)
         noise = self.np_random.standard_normal((1, 1, NOISE_PER_STEP))
         self._bound.sense(self._sensordata, noise, 0, self._plan, self._probe, advance=False, reset=True)
-        self.k = 0
+        self.elapsed_steps = 0
         if self.render_mode == "human":
             self.render()
         return self._observation(), self._info(0.0, 0.0)
@@ -273,11 +230,11 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             chain.command(plan, person, probe, self._act, self._ctrl)
             mujoco.mj_step(model, data, nstep=n_sub)
             chain.sense(self._sensordata, noise, j, plan, probe)
-        self.k += 1
+        self.elapsed_steps += 1
         power, error = float(st.reward[0, 0]), float(st.reward[0, 1])
         obs = self._observation()
         terminated = bool(st.bad[0]) or not (np.all(np.isfinite(obs)) and math.isfinite(power + error))
-        truncated = self.k >= self.n_steps
+        truncated = self.elapsed_steps >= self.n_steps
         if self.render_mode == "human":
             self.render()
         return obs, power + error, terminated, bool(truncated), self._info(power, error)
@@ -315,43 +272,40 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             time.sleep(0.2)
             self._viewer = None
 
-    # Settings the compiled chain reads from its parameter vector: assigning them after
+    # Settings the compiled chain reads from its parameter record: assigning them after
     # construction (or through SB3's ``set_attr``) takes effect at the next step.
+    def _configure(self, **changes: Any) -> None:
+        """Replace fields of ``chain_config`` (validated) and push them to the compiled chain."""
+        self.chain_config = replace(self.chain_config, **changes)
+        self.compiled.set(**{name: float(value) for name, value in changes.items()})
+
     @property
-    def a1(self) -> float:
+    def power_reward_weight(self) -> float:
         """a1 of eq. 8 (1/W)."""
-        return self._a1
+        return self.chain_config.power_reward_weight
 
-    @a1.setter
-    def a1(self, value: float) -> None:
-        check_number("power_reward_weight", value, minimum=0.0)
-        self._a1 = float(value)
-        self._push("a1", self._a1)
+    @power_reward_weight.setter
+    def power_reward_weight(self, value: float) -> None:
+        self._configure(power_reward_weight=value)
 
     @property
-    def a2(self) -> float:
+    def error_cost_weight(self) -> float:
         """a2 of eq. 8 (1/m)."""
-        return self._a2
+        return self.chain_config.error_cost_weight
 
-    @a2.setter
-    def a2(self, value: float) -> None:
-        check_number("error_cost_weight", value, minimum=0.0)
-        self._a2 = float(value)
-        self._push("a2", self._a2)
+    @error_cost_weight.setter
+    def error_cost_weight(self, value: float) -> None:
+        self._configure(error_cost_weight=value)
 
     @property
     def passivity_filter(self) -> bool:
         """Whether the rate-bound and energy-tank filter acts on K_r."""
-        return self._passivity_filter
+        return self.chain_config.passivity_filter
 
     @passivity_filter.setter
     def passivity_filter(self, value: bool) -> None:
-        if value and self.k_min <= 0:
-            raise ValueError(
-                f"passivity_filter needs k_min > 0 (the rate bound multiplies K), got k_min={self.k_min}"
-            )
-        self._passivity_filter = bool(value)
-        self._push("enforce", float(self._passivity_filter))
+        _stiffness_range(self.k_min, self.k_max, value)
+        self._configure(passivity_filter=bool(value))
 
     @property
     def noise(self) -> SensorNoise:
@@ -360,18 +314,14 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     @noise.setter
     def noise(self, value: SensorNoise | dict[str, Any]) -> None:
-        self._noise = value if isinstance(value, SensorNoise) else SensorNoise.from_dict(value)
-        self._push("encoder_std", self._noise.encoder_std)
-        self._push("force_std", self._noise.force_std)
+        noise = value if isinstance(value, SensorNoise) else SensorNoise.from_dict(value)
+        self._configure(encoder_std=noise.encoder_std, force_std=noise.force_std)
+        self._noise = noise
 
     @property
     def admittance_damping(self) -> float:
         """B_r of the admittance filter (N s/m), fixed at construction."""
-        return self._admittance_damping
-
-    def _push(self, name: str, value: float) -> None:
-        if "compiled" in self.__dict__:
-            self.compiled.set(**{name: value})
+        return self.chain_config.admittance_damping
 
     def true_impedance(self) -> tuple[Array, Array]:
         """Privileged ground truth: the person's K_h (N/m) and B_h (N s/m) now."""
@@ -393,16 +343,11 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         """The estimate [K_h (N/m), B_h (N s/m)(, M_h (kg))(, F0 (N))] per axis, shape (2, n)."""
         return self.chain_state.theta[0, :, : self.compiled.n_theta].copy()
 
-    def probe_table(self, rng: np.random.Generator | None, rows: int) -> Array:
-        """The probe p (m) on the control grid, (rows, 2); zeros without a probe. With ``rng``
-        the phases are drawn from ``rng.spawn(1)[0]`` (as :meth:`reset` does from the episode's
-        generator), else the episode's are used."""
-        if not self.probe_config.enabled:
+    def probe_table(self, rows: int) -> Array:
+        """The episode's probe p (m) on the control grid, (rows, 2); zeros without a probe."""
+        if self._probe_phases is None:
             return np.zeros((rows, 2))
-        phases = probe_phases(self.probe_config, rng.spawn(1)[0]) if rng is not None else self._probe_phases
-        if phases is None:
-            raise RuntimeError("call reset() first: the probe's phases are drawn at reset")
-        return probe_signal(self.probe_config, phases, np.arange(rows) * self.control_dt)
+        return probe_signal(self.probe_config, self._probe_phases, np.arange(rows) * self.control_dt)
 
     @property
     def plan(self) -> tuple[Array, Array, Array]:
@@ -424,7 +369,7 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         rows = max(rows, 2 * self._plan.shape[0])
         self._plan, person = episode_tables(self.task, self.human, rows, self.control_dt)  # type: ignore[arg-type]
         self._person = person[None]
-        self._probe = np.ascontiguousarray(self.probe_table(None, rows)[None])
+        self._probe = np.ascontiguousarray(self.probe_table(rows)[None])
 
     def _observation(self) -> NDArray[np.float32]:
         return chain_observation(self.chain_state, self._plan, self.control_dt, self.task.total_time)[0]
@@ -515,6 +460,40 @@ def episode_tables(task: Task, human: Human, rows: int, dt: float) -> tuple[Arra
     hs = human.trajectory(t)
     person = np.concatenate([hs.stiffness, hs.damping, hs.stiffness * hs.intent + hs.effort], axis=1)
     return np.ascontiguousarray(np.concatenate([x_d, v_d], axis=1)), np.ascontiguousarray(person)
+
+
+def _stiffness_range(k_min: float, k_max: float, passivity_filter: bool) -> tuple[float, float]:
+    """Validated (k_min, k_max) in N/m; the passivity filter's rate bound needs k_min > 0."""
+    check_number("k_min (N/m)", k_min, minimum=0.0)
+    check_number("k_max (N/m)", k_max, minimum=0.0)
+    if k_max <= k_min:
+        raise ValueError(f"k_max ({k_max}) must exceed k_min ({k_min}); both in N/m")
+    if passivity_filter and k_min <= 0:
+        raise ValueError(f"passivity_filter needs k_min > 0 (the rate bound multiplies K), got k_min={k_min}")
+    return float(k_min), float(k_max)
+
+
+def _render_settings(
+    render_mode: str | None, width: int, height: int, metadata: dict[str, Any]
+) -> tuple[str | None, int, int]:
+    """Validated render mode and size (px)."""
+    for name, px in (("width", width), ("height", height)):
+        if not isinstance(px, int) or not 16 <= px <= 640:
+            raise ValueError(
+                f"{name} must be an int in [16, 640] px (the MJCF's offscreen buffer), got {px!r}"
+            )
+    if render_mode not in (None, *metadata["render_modes"]):
+        raise ValueError(f"render_mode {render_mode!r} is not one of {metadata['render_modes']}")
+    return render_mode, int(width), int(height)
+
+
+def _probe(estimator: str | dict[str, Any], amplitude: float | None) -> ProbeConfig:
+    """The estimator's probe, its RMS replaced by ``amplitude`` (m) when given."""
+    probe = estimator_probe(estimator)
+    if amplitude is None:
+        return probe
+    check_number("probe_amplitude (m)", amplitude, minimum=0.0)
+    return ProbeConfig.from_dict({**probe.to_dict(), "amplitude": float(amplitude)})
 
 
 def _profile(human: HumanProfile | dict[str, Any] | None) -> HumanProfile:

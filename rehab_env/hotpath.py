@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from enum import IntEnum
+from typing import TYPE_CHECKING, Any
 
 import numba
 import numpy as np
@@ -33,173 +35,103 @@ from numpy.typing import NDArray
 from controllers.admittance import AdmittanceFilter
 from controllers.identification import HandImpedanceIdentifier
 from controllers.joint_control import DeflectionCompensator
+from controllers.kinematics import reachable_annulus
 from controllers.passivity import StiffnessRateLimiter
+
+if TYPE_CHECKING:
+    from rehab_env.chain import ChainConfig
 
 Array = NDArray[np.float64]
 jit = numba.njit(cache=True, nogil=True)
 
-# ---------------------------------------------------------------- parameter vector P
-PARAMS = (
-    "dt",  # control period (s)
-    "n_ctrl",  # control steps per action (reward average)
-    "mass_x",  # admittance M_r (kg)
-    "mass_y",
-    "damping_x",  # admittance B_r (N s/m)
-    "damping_y",
-    "r_min",  # workspace clamp radii (m)
-    "r_max",
-    "l1",  # link lengths (m)
-    "l2",
-    "elbow",  # IK branch, +1 or -1
-    "ks_1",  # joint spring stiffness K_s (N m/rad)
-    "ks_2",
-    "comp_alpha",  # deflection-compensation low-pass gain per step
-    "speed_1",  # motor set-point speed limits (rad/s)
-    "speed_2",
-    "enforce",  # passivity filter on (1) or accounting only (0)
-    "tank_damping",  # B_r that fills the energy tank (N s/m)
-    "growth",  # rate bound exp(2 alpha dt)
-    "tank_max",  # tank capacity (J)
-    "a1",  # eq. 8 weights
-    "a2",
-    "encoder_std",  # sensor noise (rad, N)
-    "force_std",
-    "estimator",  # 0 LS, 1 RLS/FFRLS (eq. 7), 2 robust FFRLS
-    "lam",  # forgetting factor
-    "p0",  # initial covariance P(0) = p0 I
-    "excitation",  # robust: gate on |phi|^2
-    "trace_max",  # robust: bound on trace(P)
-    "lower_k",  # robust: projection bounds on [K, B]
-    "lower_b",
-    "upper_k",
-    "upper_b",
-    "n_theta",  # parameters per axis: [K, B(, M)(, F0)]
-    "with_mass",  # 1: the regressor has the -x'' column
-    "offset",  # 1: the regressor has the constant column
-    "instrumental",  # 1: recursive IV with the probe's regressor as instrument
-    "highpass",  # 1: every regression signal high-passed (biquad below)
-    "hp_b0",  # high-pass coefficients (controllers.estimation.highpass_coefficients)
-    "hp_b1",
-    "hp_b2",
-    "hp_a1",
-    "hp_a2",
-    "lower_2",  # robust: projection bounds on the third and fourth parameter
-    "lower_3",
-    "upper_2",
-    "upper_3",
-    "p0_1",  # initial covariance of the second to fourth parameter (P(0) = diag(p0, p0_1, ...))
-    "p0_2",
-    "p0_3",
-    "theta0_0",  # initial estimate (the prior's mean) of each parameter
-    "theta0_1",
-    "theta0_2",
-    "theta0_3",
+# ---------------------------------------------------------------- parameters
+#: The compiled chain's scalar parameters, each declared once: (name, meaning and unit). The
+#: kernels read them by name from a record of :data:`PARAM_DTYPE` (``p.dt``);
+#: :meth:`CompiledChain.from_config` fills the record by name. Names of the settings a user
+#: changes are those of :class:`~rehab_env.chain.ChainConfig`.
+PARAMS: tuple[tuple[str, str], ...] = (
+    ("dt", "control period (s)"),
+    ("n_ctrl", "control steps per action (reward average)"),
+    ("mass_x", "admittance M_r along x (kg)"),
+    ("mass_y", "admittance M_r along y (kg)"),
+    ("damping_x", "admittance B_r along x (N s/m)"),
+    ("damping_y", "admittance B_r along y (N s/m)"),
+    ("r_min", "workspace clamp, inner radius (m)"),
+    ("r_max", "workspace clamp, outer radius (m)"),
+    ("l1", "link 1 length (m)"),
+    ("l2", "link 2 length (m)"),
+    ("elbow", "IK branch, +1 or -1"),
+    ("ks_1", "joint 1 spring stiffness K_s (N m/rad)"),
+    ("ks_2", "joint 2 spring stiffness K_s (N m/rad)"),
+    ("comp_alpha", "deflection-compensation low-pass gain per step"),
+    ("speed_1", "motor 1 set-point speed limit (rad/s)"),
+    ("speed_2", "motor 2 set-point speed limit (rad/s)"),
+    ("passivity_filter", "1: the passivity filter acts on K_r; 0: it only keeps the account"),
+    ("tank_damping", "B_r that fills the energy tank (N s/m)"),
+    ("growth", "stiffness rate bound exp(2 alpha dt) per step"),
+    ("tank_max", "tank capacity (J)"),
+    ("power_reward_weight", "a1 of eq. 8 (1/W)"),
+    ("error_cost_weight", "a2 of eq. 8 (1/m)"),
+    ("encoder_std", "encoder noise (rad)"),
+    ("force_std", "force sensor noise (N)"),
+    ("estimator", "0 LS, 1 RLS / FFRLS / IV (eq. 7), 2 robust"),
+    ("lam", "forgetting factor"),
+    ("excitation", "robust: gate on |phi|^2 (|z|^2 for IV)"),
+    ("trace_max", "robust: bound on trace(P)"),
+    ("n_theta", "parameters per axis: [K, B(, M)(, F0)]"),
+    ("with_mass", "1: the regressor has the -x'' column"),
+    ("offset", "1: the regressor has the constant column"),
+    ("instrumental", "1: recursive IV with the probe's regressor as instrument"),
+    ("highpass", "1: every regression signal high-passed"),
+    ("hp_b0", "high-pass numerator (controllers.estimation.highpass_coefficients)"),
+    ("hp_b1", "high-pass numerator"),
+    ("hp_b2", "high-pass numerator"),
+    ("hp_a1", "high-pass denominator"),
+    ("hp_a2", "high-pass denominator"),
 )
-(
-    DT,
-    N_CTRL,
-    MASS_X,
-    MASS_Y,
-    DAMPING_X,
-    DAMPING_Y,
-    R_MIN,
-    R_MAX,
-    L1,
-    L2,
-    ELBOW,
-    KS_1,
-    KS_2,
-    COMP_ALPHA,
-    SPEED_1,
-    SPEED_2,
-    ENFORCE,
-    TANK_DAMPING,
-    GROWTH,
-    TANK_MAX,
-    A1,
-    A2,
-    ENCODER_STD,
-    FORCE_STD,
-    ESTIMATOR,
-    LAM,
-    P0,
-    EXCITATION,
-    TRACE_MAX,
-    LOWER_K,
-    LOWER_B,
-    UPPER_K,
-    UPPER_B,
-    N_THETA,
-    WITH_MASS,
-    OFFSET,
-    INSTRUMENTAL,
-    HIGHPASS,
-    HP_B0,
-    HP_B1,
-    HP_B2,
-    HP_A1,
-    HP_A2,
-    LOWER_2,
-    LOWER_3,
-    UPPER_2,
-    UPPER_3,
-    P0_1,
-    P0_2,
-    P0_3,
-    THETA0_0,
-    THETA0_1,
-    THETA0_2,
-    THETA0_3,
-) = range(len(PARAMS))
+PARAM_DTYPE = np.dtype([(name, np.float64) for name, _ in PARAMS])
+PARAM_NAMES = tuple(name for name, _ in PARAMS)
+EST_LS, EST_RLS, EST_ROBUST = 0, 1, 2
 #: Most parameters per axis the compiled estimators hold: [K, B, M, F0].
 N_THETA_MAX = 4
-EST_LS, EST_RLS, EST_ROBUST = 0, 1, 2
 
-# ---------------------------------------------------------------- layout vector L (ints)
-LAYOUT = (
-    "s_motor_1",  # sensordata addresses
-    "s_motor_2",
-    "s_defl_1",
-    "s_defl_2",
-    "s_ft",  # 3: F/T force, site frame
-    "s_pos",  # 3: handle position
-    "s_vel",  # 3: handle velocity
-    "s_xaxis",  # 3 each: handle frame axes in the world
-    "s_yaxis",
-    "s_zaxis",
-    "c_servo_1",  # ctrl indices
-    "c_servo_2",
-    "c_hand_k_x",
-    "c_hand_k_y",
-    "c_hand_b_x",
-    "c_hand_b_y",
-    "c_hand_f_x",
-    "c_hand_f_y",
-    "a_servo_1",  # act indices (the servo set-points)
-    "a_servo_2",
+
+class Vec(IntEnum):
+    """Rows of ``CompiledChain.vectors`` (Vec, N_THETA_MAX): one value per estimated parameter."""
+
+    P0 = 0  # initial covariance diagonal P(0)
+    THETA0 = 1  # initial estimate (the prior's mean)
+    LOWER = 2  # robust: projection bounds
+    UPPER = 3
+
+
+# ---------------------------------------------------------------- layout of the model
+#: Where the kernels read and write MjData, each declared once: (name, (kind, MJCF name)) with
+#: kind ``sensor`` (its sensordata address), ``ctrl`` (the actuator's control index) or
+#: ``act`` (the actuator's activation index). :func:`plant_layout` resolves them by name.
+LAYOUT: tuple[tuple[str, tuple[str, str]], ...] = (
+    ("s_motor_1", ("sensor", "motor_1_pos")),
+    ("s_motor_2", ("sensor", "motor_2_pos")),
+    ("s_defl_1", ("sensor", "defl_1_pos")),
+    ("s_defl_2", ("sensor", "defl_2_pos")),
+    ("s_ft", ("sensor", "ft_force")),  # 3: F/T force, site frame
+    ("s_pos", ("sensor", "handle_pos")),  # 3: handle position
+    ("s_vel", ("sensor", "handle_vel")),  # 3: handle velocity
+    ("s_xaxis", ("sensor", "handle_xaxis")),  # 3 each: handle frame axes in the world
+    ("s_yaxis", ("sensor", "handle_yaxis")),
+    ("s_zaxis", ("sensor", "handle_zaxis")),
+    ("c_servo_1", ("ctrl", "servo_1")),
+    ("c_servo_2", ("ctrl", "servo_2")),
+    ("c_hand_k_x", ("ctrl", "hand_stiffness_x")),
+    ("c_hand_k_y", ("ctrl", "hand_stiffness_y")),
+    ("c_hand_b_x", ("ctrl", "hand_damping_x")),
+    ("c_hand_b_y", ("ctrl", "hand_damping_y")),
+    ("c_hand_f_x", ("ctrl", "hand_force_x")),
+    ("c_hand_f_y", ("ctrl", "hand_force_y")),
+    ("a_servo_1", ("act", "servo_1")),  # the servo set-points
+    ("a_servo_2", ("act", "servo_2")),
 )
-(
-    S_MOTOR_1,
-    S_MOTOR_2,
-    S_DEFL_1,
-    S_DEFL_2,
-    S_FT,
-    S_POS,
-    S_VEL,
-    S_XAXIS,
-    S_YAXIS,
-    S_ZAXIS,
-    C_SERVO_1,
-    C_SERVO_2,
-    C_HAND_K_X,
-    C_HAND_K_Y,
-    C_HAND_B_X,
-    C_HAND_B_Y,
-    C_HAND_F_X,
-    C_HAND_F_Y,
-    A_SERVO_1,
-    A_SERVO_2,
-) = range(len(LAYOUT))
+LAYOUT_DTYPE = np.dtype([(name, np.int64) for name, _ in LAYOUT])
 
 #: Columns of the plan table (M, 4) and of the person table (N, M, 6).
 PLAN_COLUMNS = ("x_d", "y_d", "vx_d", "vy_d")
@@ -289,95 +221,76 @@ class ChainState:
 
 
 class CompiledChain:
-    """Parameters of the compiled chain, read from the numpy reference objects.
+    """The compiled chain's parameters for one :class:`~rehab_env.chain.ChainConfig` and plant.
 
-    Args:
-        plant: the :class:`~rehab_env.plant.RehabPlant` (sensor and actuator layout, links,
-            springs, speed limits).
-        dt: control period (s). n_ctrl: control steps per action.
-        admittance, compensator, limiter, identifier: the reference objects of
-            ``controllers/`` whose parameters the compiled code uses.
-        r_min, r_max: workspace clamp (m). elbow: IK branch.
-        enforce_passivity: apply the passivity filter (else account only).
-        a1, a2: eq. 8 weights. encoder_std (rad), force_std (N): sensor noise.
+    ``params`` is a record of :data:`PARAM_DTYPE` (shape (1,)), ``vectors`` the estimator's
+    per-parameter values (rows :class:`Vec`), ``layout`` a record of :data:`LAYOUT_DTYPE`,
+    ``svf`` the state-variable filter's matrices. Build with :meth:`from_config`.
     """
 
     def __init__(
         self,
-        plant,
-        dt: float,
-        n_ctrl: int,
-        admittance: AdmittanceFilter,
-        compensator: DeflectionCompensator,
-        limiter: StiffnessRateLimiter,
-        identifier: HandImpedanceIdentifier,
-        r_min: float,
-        r_max: float,
-        elbow: int,
-        enforce_passivity: bool,
-        a1: float,
-        a2: float,
-        encoder_std: float,
-        force_std: float,
+        params: NDArray[Any],
+        vectors: Array,
+        layout: NDArray[Any],
+        svf: Array,
+        tank_initial: float,
+        n_theta: int,
     ) -> None:
-        n = identifier.n_params
-        est = identifier.estimator
-        config = getattr(est, "config", None)
-        if config is None:
-            if n != 2:
-                raise ValueError(
-                    "the compiled LS estimates [K, B] only; use an RLS / FFRLS preset for the mass "
-                    "or offset columns"
-                )
-            kind, lam, exc, trace, lower, upper = EST_LS, 1.0, 0.0, np.inf, None, None
-            p0 = (1.0,) * N_THETA_MAX
-        else:
-            kind = EST_ROBUST if config.preset == "robust" else EST_RLS
-            lam, p0, exc, trace = config.lam, config.p0, config.excitation_threshold, config.trace_max
-            p0 = tuple(np.broadcast_to(np.asarray(p0, dtype=float), (n,))) + (1.0,) * (N_THETA_MAX - n)
-            lower, upper = config.lower, config.upper
-        lower = (-np.inf,) * N_THETA_MAX if lower is None else tuple(lower) + (-np.inf,) * (N_THETA_MAX - n)
-        upper = (np.inf,) * N_THETA_MAX if upper is None else tuple(upper) + (np.inf,) * (N_THETA_MAX - n)
+        self.params, self.vectors, self.layout, self.svf = params, vectors, layout, svf
+        self.signal_columns = signal_columns(layout)  # for true_signals
+        self.tank_initial, self.n_theta = float(tank_initial), int(n_theta)
+        self.dt, self.n_ctrl = float(params[0]["dt"]), int(params[0]["n_ctrl"])
+
+    @classmethod
+    def from_config(cls, config: ChainConfig, plant: Any) -> CompiledChain:
+        """Compile ``config`` for ``plant`` (:class:`~rehab_env.plant.RehabPlant`: links,
+        springs, speed limits and the model's layout). The chain's formulas stay in
+        ``controllers/``: the admittance, compensation, passivity and identification objects
+        built here give the derived values (gains, rate bound, estimator settings)."""
+        dt = config.control_dt
+        admittance = AdmittanceFilter(config.admittance_mass, config.admittance_damping, dt)
+        compensator = DeflectionCompensator(plant.spring_stiffness, dt, config.compensation_time_constant)
+        limiter = StiffnessRateLimiter(config.admittance_mass, config.admittance_damping, dt)
+        identifier = HandImpedanceIdentifier(config.estimator, dt, config.filter_cutoff)
+        est, n = identifier.estimator_settings(), identifier.n_params
+        if est["kind"] == "ls" and n != 2:
+            raise ValueError(
+                "the compiled LS estimates [K, B] only; use an RLS / FFRLS preset for the mass or "
+                "offset columns"
+            )
         hp = identifier.highpass
-        b0, b1, b2, a1_, a2_ = (0.0,) * 5 if hp is None else hp.coefficients
+        b0, b1, b2, ha1, ha2 = (0.0,) * 5 if hp is None else hp.coefficients
+        r_in, r_out = reachable_annulus(*plant.link_lengths)
         values = {
             "dt": dt,
-            "n_ctrl": n_ctrl,
+            "n_ctrl": config.n_ctrl,
             "mass_x": admittance.mass[0],
             "mass_y": admittance.mass[1],
             "damping_x": admittance.damping[0],
             "damping_y": admittance.damping[1],
-            "r_min": r_min,
-            "r_max": r_max,
+            "r_min": r_in + config.workspace_margin,
+            "r_max": r_out - config.workspace_margin,
             "l1": plant.link_lengths[0],
             "l2": plant.link_lengths[1],
-            "elbow": elbow,
+            "elbow": config.elbow,
             "ks_1": compensator.spring_stiffness[0],
             "ks_2": compensator.spring_stiffness[1],
             "comp_alpha": compensator.alpha,
             "speed_1": plant.speed_limit[0],
             "speed_2": plant.speed_limit[1],
-            "enforce": float(enforce_passivity),
+            "passivity_filter": float(config.passivity_filter),
             "tank_damping": limiter.damping,
             "growth": limiter.growth,
             "tank_max": limiter.tank_max,
-            "a1": a1,
-            "a2": a2,
-            "encoder_std": encoder_std,
-            "force_std": force_std,
-            "estimator": kind,
-            "lam": lam,
-            "p0": p0[0],
-            "p0_1": p0[1],
-            "p0_2": p0[2],
-            "p0_3": p0[3],
-            **{f"theta0_{r}": (identifier.theta0[r] if r < n else 0.0) for r in range(N_THETA_MAX)},
-            "excitation": exc,
-            "trace_max": trace,
-            "lower_k": lower[0],
-            "lower_b": lower[1],
-            "upper_k": upper[0],
-            "upper_b": upper[1],
+            "power_reward_weight": config.power_reward_weight,
+            "error_cost_weight": config.error_cost_weight,
+            "encoder_std": config.encoder_std,
+            "force_std": config.force_std,
+            "estimator": {"ls": EST_LS, "rls": EST_RLS, "robust": EST_ROBUST}[est["kind"]],
+            "lam": est["lam"],
+            "excitation": est["excitation_threshold"],
+            "trace_max": est["trace_max"],
             "n_theta": n,
             "with_mass": float(identifier.with_mass),
             "offset": float(identifier.offset),
@@ -386,27 +299,28 @@ class CompiledChain:
             "hp_b0": b0,
             "hp_b1": b1,
             "hp_b2": b2,
-            "hp_a1": a1_,
-            "hp_a2": a2_,
-            "lower_2": lower[2],
-            "lower_3": lower[3],
-            "upper_2": upper[2],
-            "upper_3": upper[3],
+            "hp_a1": ha1,
+            "hp_a2": ha2,
         }
-        self.params = np.array([float(values[name]) for name in PARAMS])
+        params = np.zeros(1, PARAM_DTYPE)
+        for name in PARAM_NAMES:
+            params[0][name] = float(values[name])
+        vectors = np.zeros((len(Vec), N_THETA_MAX))
+        vectors[Vec.P0] = 1.0
+        vectors[Vec.LOWER], vectors[Vec.UPPER] = -np.inf, np.inf
+        vectors[Vec.P0, :n] = est["p0"]
+        vectors[Vec.THETA0, :n] = identifier.theta0
+        vectors[Vec.LOWER, :n], vectors[Vec.UPPER, :n] = est["lower"], est["upper"]
         f = identifier.error_filter
-        self.svf = np.column_stack([f.Ad, f.G0, f.G1])  # (3, 5): z' = Ad z + G0 u + G1 slope
-        self.layout = plant_layout(plant)
-        self.signal_columns = signal_columns(self.layout)  # for true_signals
-        self.tank_initial, self.dt, self.n_ctrl = limiter.tank_initial, float(dt), int(n_ctrl)
-        self.n_theta = n
+        svf = np.column_stack([f.Ad, f.G0, f.G1])  # (3, 5): z' = Ad z + G0 u + G1 slope
+        return cls(params, vectors, plant_layout(plant), svf, limiter.tank_initial, n)
 
     def set(self, **values: float) -> None:
-        """Change parameters by their ``PARAMS`` name (takes effect at the next call)."""
+        """Change parameters by name (:data:`PARAMS`); they take effect at the next call."""
         for name, value in values.items():
-            if name not in PARAMS:
-                raise ValueError(f"unknown chain parameter {name!r}; names are {PARAMS}")
-            self.params[PARAMS.index(name)] = float(value)
+            if name not in PARAM_NAMES:
+                raise ValueError(f"unknown chain parameter {name!r}; names are {PARAM_NAMES}")
+            self.params[0][name] = float(value)
 
     def reset_rows(self, state: ChainState, rows: NDArray[np.int64], stiffness: float) -> None:
         """Arms ``rows`` start at rest with K_r = ``stiffness`` (N/m); call :meth:`sense`
@@ -425,12 +339,12 @@ class CompiledChain:
 
 class BoundChain:
     """:class:`CompiledChain` bound to one :class:`ChainState` (whose arrays are updated in
-    place, never rebound; the parameter vector too)."""
+    place, never rebound; the parameter record too)."""
 
     def __init__(self, chain: CompiledChain, st: ChainState) -> None:
         self._command = (chain.params, chain.layout, st.dx, st.dv, st.torque, st.stiffness,
                          st.requested, st.tank, st.measured, st.step)  # fmt: skip
-        self._sense = (chain.params, chain.layout, chain.svf)
+        self._sense = (chain.params, chain.vectors, chain.layout, chain.svf)
         self._state = (st.step, st.filters, st.highpass, st.velocity, st.theta, st.cov, st.rhs,
                        st.work, st.measured, st.reward, st.bad)  # fmt: skip
 
@@ -464,10 +378,10 @@ class TrueSignals:
     joint_torque: Array  # spring torques K_s (theta - q) (N m)
 
 
-def signal_columns(layout: NDArray[np.int64]) -> NDArray[np.int64]:
+def signal_columns(layout: NDArray[Any]) -> NDArray[np.int64]:
     """sensordata columns gathered by :func:`true_signals`: handle position (2), velocity (2),
     F/T force (3), handle x, y, z axes' world x-y (6), spring deflections (2)."""
-    adr = {name: int(layout[LAYOUT.index(name)]) for name in LAYOUT if name.startswith("s_")}
+    adr = {name: int(layout[0][name]) for name, (kind, _) in LAYOUT if kind == "sensor"}
     cols = [adr["s_pos"], adr["s_pos"] + 1, adr["s_vel"], adr["s_vel"] + 1]
     cols += [adr["s_ft"] + r for r in range(3)]
     cols += [adr[k] + r for k in ("s_xaxis", "s_yaxis", "s_zaxis") for r in (0, 1)]
@@ -483,36 +397,18 @@ def true_signals(sensordata: Array, columns: NDArray[np.int64], spring_stiffness
     return TrueSignals(v[:, 0:2], v[:, 2:4], force, -np.asarray(spring_stiffness) * v[:, 13:15])
 
 
-def plant_layout(plant) -> NDArray[np.int64]:
-    """Sensor addresses, actuator and activation indices of the plant's model, as ``LAYOUT``."""
+def plant_layout(plant: Any) -> NDArray[Any]:
+    """:data:`LAYOUT` resolved by name in the plant's model: a record of :data:`LAYOUT_DTYPE`."""
     m = plant.model
-
-    def adr(name: str) -> int:
-        return int(m.sensor_adr[m.sensor(name).id])
-
-    values = {
-        "s_motor_1": adr("motor_1_pos"),
-        "s_motor_2": adr("motor_2_pos"),
-        "s_defl_1": adr("defl_1_pos"),
-        "s_defl_2": adr("defl_2_pos"),
-        "s_ft": adr("ft_force"),
-        "s_pos": adr("handle_pos"),
-        "s_vel": adr("handle_vel"),
-        "s_xaxis": adr("handle_xaxis"),
-        "s_yaxis": adr("handle_yaxis"),
-        "s_zaxis": adr("handle_zaxis"),
-        "c_servo_1": plant._act_servo[0],
-        "c_servo_2": plant._act_servo[1],
-        "c_hand_k_x": plant._act_hand_stiffness[0],
-        "c_hand_k_y": plant._act_hand_stiffness[1],
-        "c_hand_b_x": plant._act_hand_damping[0],
-        "c_hand_b_y": plant._act_hand_damping[1],
-        "c_hand_f_x": plant._act_hand_force[0],
-        "c_hand_f_y": plant._act_hand_force[1],
-        "a_servo_1": plant._act_state[0],
-        "a_servo_2": plant._act_state[1],
+    resolve = {
+        "sensor": lambda name: m.sensor_adr[m.sensor(name).id],
+        "ctrl": lambda name: m.actuator(name).id,
+        "act": lambda name: m.actuator_actadr[m.actuator(name).id],
     }
-    return np.array([int(values[name]) for name in LAYOUT], dtype=np.int64)
+    layout = np.zeros(1, LAYOUT_DTYPE)
+    for field, (kind, name) in LAYOUT:
+        layout[0][field] = int(resolve[kind](name))
+    return layout
 
 
 # ================================================================ compiled pieces
@@ -520,12 +416,12 @@ def plant_layout(plant) -> NDArray[np.int64]:
 
 
 @jit
-def limit_stiffness(P, k_req, k_cur, dx, dv, tank):
+def limit_stiffness(p, k_req, k_cur, dx, dv, tank):
     """controllers.passivity.StiffnessRateLimiter.__call__ for one arm: (k_x, k_y, tank)."""
-    tank = min(tank + P[TANK_DAMPING] * (dv[0] ** 2 + dv[1] ** 2) * P[DT], P[TANK_MAX])
-    enforce = P[ENFORCE] != 0.0
-    k0 = min(k_req[0], k_cur[0] * P[GROWTH]) if enforce else k_req[0]
-    k1 = min(k_req[1], k_cur[1] * P[GROWTH]) if enforce else k_req[1]
+    tank = min(tank + p.tank_damping * (dv[0] ** 2 + dv[1] ** 2) * p.dt, p.tank_max)
+    enforce = p.passivity_filter != 0.0
+    k0 = min(k_req[0], k_cur[0] * p.growth) if enforce else k_req[0]
+    k1 = min(k_req[1], k_cur[1] * p.growth) if enforce else k_req[1]
     rise0, rise1 = max(k0 - k_cur[0], 0.0), max(k1 - k_cur[1], 0.0)
     total = 0.5 * rise0 * dx[0] ** 2 + 0.5 * rise1 * dx[1] ** 2
     if enforce:
@@ -640,19 +536,19 @@ def robust_update(theta, cov, phi, z, n, y, lam, excitation, trace_max, lower, u
 
 
 @jit
-def highpass_update(P, s, u):
+def highpass_update(p, s, u):
     """controllers.estimation.HighPassFilter.update in place on the states s = [s1, s2]."""
-    y = P[HP_B0] * u + s[0]
-    s[0] = P[HP_B1] * u - P[HP_A1] * y + s[1]
-    s[1] = P[HP_B2] * u - P[HP_A2] * y
+    y = p.hp_b0 * u + s[0]
+    s[0] = p.hp_b1 * u - p.hp_a1 * y + s[1]
+    s[1] = p.hp_b2 * u - p.hp_a2 * y
     return y
 
 
 @jit
-def highpass_rest(P, s, u):
+def highpass_rest(p, s, u):
     """controllers.estimation.HighPassFilter.reset: at rest on a constant input u."""
-    s[0] = (P[HP_B1] + P[HP_B2]) * u
-    s[1] = P[HP_B2] * u
+    s[0] = (p.hp_b1 + p.hp_b2) * u
+    s[1] = p.hp_b2 * u
 
 
 @jit
@@ -700,70 +596,72 @@ def ls_update(theta, cov, rhs, phi0, phi1, y):
 
 
 @jit
-def command(P, L, dx, dv, torque, stiffness, requested, tank, measured, step, plan, person, probe, act, ctrl):
+def command(params, layout, dx, dv, torque, stiffness, requested, tank, measured, step, plan, person, probe,
+            act, ctrl):  # fmt: skip
     """The chain of Fig. 3 for every arm; writes ctrl (N, nu). See module docstring."""
-    dt = P[DT]
+    p, lay = params[0], layout[0]
+    dt = p.dt
     for i in range(dx.shape[0]):
         m = step[i]
-        k0, k1, tank[i] = limit_stiffness(P, requested[i], stiffness[i], dx[i], dv[i], tank[i])
+        k0, k1, tank[i] = limit_stiffness(p, requested[i], stiffness[i], dx[i], dv[i], tank[i])
         stiffness[i, 0], stiffness[i, 1] = k0, k1
         f0, f1 = measured[i, MEAS_FORCE, 0], measured[i, MEAS_FORCE, 1]
-        dx[i, 0], dv[i, 0] = admittance_step(P[MASS_X], P[DAMPING_X], k0, dt, dx[i, 0], dv[i, 0], f0)
-        dx[i, 1], dv[i, 1] = admittance_step(P[MASS_Y], P[DAMPING_Y], k1, dt, dx[i, 1], dv[i, 1], f1)
+        dx[i, 0], dv[i, 0] = admittance_step(p.mass_x, p.damping_x, k0, dt, dx[i, 0], dv[i, 0], f0)
+        dx[i, 1], dv[i, 1] = admittance_step(p.mass_y, p.damping_y, k1, dt, dx[i, 1], dv[i, 1], f1)
         # X_r = X_d(t + dt) + dx + probe(t + dt), kept inside the workspace, then IK
         x, y = clamp_to_annulus(
             plan[m + 1, 0] + dx[i, 0] + probe[i, m + 1, 0],
             plan[m + 1, 1] + dx[i, 1] + probe[i, m + 1, 1],
-            P[R_MIN],
-            P[R_MAX],
+            p.r_min,
+            p.r_max,
         )
-        q1, q2 = inverse_kinematics(x, y, P[L1], P[L2], P[ELBOW])
+        q1, q2 = inverse_kinematics(x, y, p.l1, p.l2, p.elbow)
         # theta = q_r + tau_f / K_s, tau_f low-passed; set-point rate toward it, speed-limited
-        q, ks, speed = (q1, q2), (P[KS_1], P[KS_2]), (P[SPEED_1], P[SPEED_2])
-        servo, setpoint = (L[C_SERVO_1], L[C_SERVO_2]), (L[A_SERVO_1], L[A_SERVO_2])
+        q, ks, speed = (q1, q2), (p.ks_1, p.ks_2), (p.speed_1, p.speed_2)
+        servo, setpoint = (lay.c_servo_1, lay.c_servo_2), (lay.a_servo_1, lay.a_servo_2)
         for a in range(2):
-            torque[i, a] = torque[i, a] + P[COMP_ALPHA] * (measured[i, MEAS_TORQUE, a] - torque[i, a])
+            torque[i, a] = torque[i, a] + p.comp_alpha * (measured[i, MEAS_TORQUE, a] - torque[i, a])
             target = q[a] + torque[i, a] / ks[a]
             ctrl[i, servo[a]] = min(max((target - act[i, setpoint[a]]) / dt, -speed[a]), speed[a])
         # the person during [t_m, t_m+1]: K_h, B_h and K_h x_h + f_effort
-        ctrl[i, L[C_HAND_K_X]] = person[i, m, 0]
-        ctrl[i, L[C_HAND_K_Y]] = person[i, m, 1]
-        ctrl[i, L[C_HAND_B_X]] = person[i, m, 2]
-        ctrl[i, L[C_HAND_B_Y]] = person[i, m, 3]
-        ctrl[i, L[C_HAND_F_X]] = person[i, m, 4]
-        ctrl[i, L[C_HAND_F_Y]] = person[i, m, 5]
+        ctrl[i, lay.c_hand_k_x] = person[i, m, 0]
+        ctrl[i, lay.c_hand_k_y] = person[i, m, 1]
+        ctrl[i, lay.c_hand_b_x] = person[i, m, 2]
+        ctrl[i, lay.c_hand_b_y] = person[i, m, 3]
+        ctrl[i, lay.c_hand_f_x] = person[i, m, 4]
+        ctrl[i, lay.c_hand_f_y] = person[i, m, 5]
 
 
 @jit
-def sense(P, L, svf, sensordata, noise, j, plan, probe, step, filters, highpass, velocity, theta, cov, rhs,
-          work, measured, reward, bad, advance, reset):  # fmt: skip
+def sense(params, vectors, layout, svf, sensordata, noise, j, plan, probe, step, filters, highpass, velocity,
+          theta, cov, rhs, work, measured, reward, bad, advance, reset):  # fmt: skip
     """Sensors, identification and reward for every arm after the physics. See module docstring."""
-    dt = P[DT]
-    lower = np.array([P[LOWER_K], P[LOWER_B], P[LOWER_2], P[LOWER_3]])
-    upper = np.array([P[UPPER_K], P[UPPER_B], P[UPPER_2], P[UPPER_3]])
-    n = int(P[N_THETA])
-    kind, instrumental, with_mass = P[ESTIMATOR], P[INSTRUMENTAL] != 0.0, P[WITH_MASS] != 0.0
-    offset, hp = P[OFFSET] != 0.0, P[HIGHPASS] != 0.0
+    p, lay = params[0], layout[0]
+    dt = p.dt
+    lower, upper = vectors[Vec.LOWER], vectors[Vec.UPPER]
+    n = int(p.n_theta)
+    kind, instrumental, with_mass = p.estimator, p.instrumental != 0.0, p.with_mass != 0.0
+    offset, hp = p.offset != 0.0, p.highpass != 0.0
     for i in range(sensordata.shape[0]):
         if advance:
             step[i] += 1
         m = step[i]
         s, nz = sensordata[i], noise[i, j]
         # true interaction force: minus the F/T reading rotated into the world frame
-        fs0, fs1, fs2 = s[L[S_FT]], s[L[S_FT] + 1], s[L[S_FT] + 2]
-        fx = -(s[L[S_XAXIS]] * fs0 + s[L[S_YAXIS]] * fs1 + s[L[S_ZAXIS]] * fs2)
-        fy = -(s[L[S_XAXIS] + 1] * fs0 + s[L[S_YAXIS] + 1] * fs1 + s[L[S_ZAXIS] + 1] * fs2)
-        motor0, motor1 = s[L[S_MOTOR_1]], s[L[S_MOTOR_2]]
-        th0 = motor0 + P[ENCODER_STD] * nz[0]
-        th1 = motor1 + P[ENCODER_STD] * nz[1]
-        q0 = (motor0 + s[L[S_DEFL_1]]) + P[ENCODER_STD] * nz[2]
-        q1 = (motor1 + s[L[S_DEFL_2]]) + P[ENCODER_STD] * nz[3]
-        f0 = fx + P[FORCE_STD] * nz[4]
-        f1 = fy + P[FORCE_STD] * nz[5]
-        x0, x1 = forward_kinematics(q0, q1, P[L1], P[L2])
-        e0, e1 = plan[m, 0] - s[L[S_POS]], plan[m, 1] - s[L[S_POS] + 1]
-        power = P[A1] * (fx * s[L[S_VEL]] + fy * s[L[S_VEL] + 1])
-        error = -((P[A2] * e0) ** 2 + (P[A2] * e1) ** 2)
+        fs0, fs1, fs2 = s[lay.s_ft], s[lay.s_ft + 1], s[lay.s_ft + 2]
+        fx = -(s[lay.s_xaxis] * fs0 + s[lay.s_yaxis] * fs1 + s[lay.s_zaxis] * fs2)
+        fy = -(s[lay.s_xaxis + 1] * fs0 + s[lay.s_yaxis + 1] * fs1 + s[lay.s_zaxis + 1] * fs2)
+        motor0, motor1 = s[lay.s_motor_1], s[lay.s_motor_2]
+        th0 = motor0 + p.encoder_std * nz[0]
+        th1 = motor1 + p.encoder_std * nz[1]
+        q0 = (motor0 + s[lay.s_defl_1]) + p.encoder_std * nz[2]
+        q1 = (motor1 + s[lay.s_defl_2]) + p.encoder_std * nz[3]
+        f0 = fx + p.force_std * nz[4]
+        f1 = fy + p.force_std * nz[5]
+        x0, x1 = forward_kinematics(q0, q1, p.l1, p.l2)
+        e0, e1 = plan[m, 0] - s[lay.s_pos], plan[m, 1] - s[lay.s_pos + 1]
+        power = p.power_reward_weight * (fx * s[lay.s_vel] + fy * s[lay.s_vel + 1])
+        error = -((p.error_cost_weight * e0) ** 2 + (p.error_cost_weight * e1) ** 2)
         if not (
             math.isfinite(x0 + x1 + f0 + f1 + th0 + th1 + q0 + q1) and math.isfinite(power + error)
         ):  # a broken sample (the physics diverged): keep every state as it was, flag the arm
@@ -772,11 +670,11 @@ def sense(P, L, svf, sensordata, noise, j, plan, probe, step, filters, highpass,
         meas = measured[i]
         meas[MEAS_POSITION, 0], meas[MEAS_POSITION, 1] = x0, x1
         meas[MEAS_FORCE, 0], meas[MEAS_FORCE, 1] = f0, f1
-        meas[MEAS_TORQUE, 0] = P[KS_1] * (th0 - q0)
-        meas[MEAS_TORQUE, 1] = P[KS_2] * (th1 - q1)
+        meas[MEAS_TORQUE, 0] = p.ks_1 * (th0 - q0)
+        meas[MEAS_TORQUE, 1] = p.ks_2 * (th1 - q1)
         if advance:  # eq. 8 from the true signals, averaged over the action period
-            reward[i, 0] += power / P[N_CTRL]
-            reward[i, 1] += error / P[N_CTRL]
+            reward[i, 0] += power / p.n_ctrl
+            reward[i, 1] += error / p.n_ctrl
         xs, fs = (x0, x1), (f0, f1)
         zf = filters[i]
         for a in range(2):
@@ -788,13 +686,12 @@ def sense(P, L, svf, sensordata, noise, j, plan, probe, step, filters, highpass,
                     zf[flt, a, 1] = zf[flt, a, 2] = 0.0
                 theta[i, a, :] = 0.0
                 for r in range(n):
-                    theta[i, a, r] = P[THETA0_0 + r]  # the prior's mean (0 unless the preset says)
+                    theta[i, a, r] = vectors[Vec.THETA0, r]  # the prior's mean (0 unless the preset says)
                 rhs[i, a, :] = 0.0
                 cov[i, a, :, :] = 0.0
                 if kind != EST_LS:
-                    cov[i, a, 0, 0] = P[P0]  # P(0) = diag(p0, p0_1, ...), p0 I for a scalar p0
-                    for r in range(1, n):
-                        cov[i, a, r, r] = P[P0_1 + r - 1]
+                    for r in range(n):
+                        cov[i, a, r, r] = vectors[Vec.P0, r]  # P(0) = diag(p0), p0 I for a scalar p0
                 velocity[i, a] = 0.0
                 if hp:  # at rest on [F, e, -0(, -0)(, 1), -p, -0(, -0)]
                     rest = work[i, a, WORK_PHI]
@@ -802,10 +699,10 @@ def sense(P, L, svf, sensordata, noise, j, plan, probe, step, filters, highpass,
                     rest[0] = inputs[0]
                     if offset:
                         rest[n - 1] = 1.0
-                    highpass_rest(P, highpass[i, a, 0], inputs[2])
+                    highpass_rest(p, highpass[i, a, 0], inputs[2])
                     for c in range(n):
-                        highpass_rest(P, highpass[i, a, 1 + c], rest[c])
-                        highpass_rest(P, highpass[i, a, 1 + n + c], -inputs[3] if c == 0 else 0.0)
+                        highpass_rest(p, highpass[i, a, 1 + c], rest[c])
+                        highpass_rest(p, highpass[i, a, 1 + n + c], -inputs[3] if c == 0 else 0.0)
             for flt in range(4):
                 svf_update(svf, zf[flt, a], inputs[flt], dt)
             velocity[i, a] = zf[FILTER_REF, a, 1] - zf[FILTER_ERROR, a, 1]  # x'_f = x_ref'_f - e'_f
@@ -823,15 +720,15 @@ def sense(P, L, svf, sensordata, noise, j, plan, probe, step, filters, highpass,
                 z[c] = 1.0
             y = zf[FILTER_FORCE, a, 0]
             if hp:  # the same high-pass on every signal of the regression
-                y = highpass_update(P, highpass[i, a, 0], y)
+                y = highpass_update(p, highpass[i, a, 0], y)
                 for c in range(n):
-                    phi[c] = highpass_update(P, highpass[i, a, 1 + c], phi[c])
-                    z[c] = highpass_update(P, highpass[i, a, 1 + n + c], z[c])
+                    phi[c] = highpass_update(p, highpass[i, a, 1 + c], phi[c])
+                    z[c] = highpass_update(p, highpass[i, a, 1 + n + c], z[c])
             inst = z if instrumental else phi
             if kind == EST_LS:
                 ls_update(theta[i, a], cov[i, a], rhs[i, a], phi[0], phi[1], y)
             elif kind == EST_RLS:
-                iv_update(theta[i, a], cov[i, a], phi, inst, n, y, P[LAM], work[i, a])
+                iv_update(theta[i, a], cov[i, a], phi, inst, n, y, p.lam, work[i, a])
             else:
-                robust_update(theta[i, a], cov[i, a], phi, inst, n, y, P[LAM], P[EXCITATION], P[TRACE_MAX],
+                robust_update(theta[i, a], cov[i, a], phi, inst, n, y, p.lam, p.excitation, p.trace_max,
                               lower, upper, not instrumental, work[i, a])  # fmt: skip

@@ -20,14 +20,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from controllers.admittance import AdmittanceFilter
 from controllers.identification import HandImpedanceIdentifier
-from controllers.joint_control import DeflectionCompensator
-from controllers.kinematics import clamp_to_annulus, forward_kinematics, inverse_kinematics, reachable_annulus
+from controllers.kinematics import forward_kinematics
 from controllers.observation import build_observation
 from controllers.passivity import StiffnessRateLimiter
+from controllers.probe import probe_phases, probe_signal
 from controllers.stiffness import action_to_stiffness
-from rehab_env.chain import WORKSPACE_MARGIN
+from rehab_env.chain import ControlChain
 from rehab_env.env import RehabArmEnv
 from rehab_env.human import Human, HumanProfile
 from rehab_env.plant import RehabPlant
@@ -46,26 +45,27 @@ class ReferenceEpisode:
         self.env, self.rng = env, np.random.default_rng(seed)
         self.plant, self.task, dt = RehabPlant(timestep=env.plant.timestep), env.task, env.control_dt
         self.human = Human(profile, self.task, self.rng)
-        self.probe = env.probe_table(self.rng, env.n_steps * env.n_ctrl + 2)
-        self.plant.reset(self.task.start)
+        cfg = env.probe_config  # the probe's phases from a child of the seed, as the env draws them
+        self.probe_phases = probe_phases(cfg, self.rng.spawn(1)[0]) if cfg.enabled else None
+        config = env.chain_config
+        self.plant.reset(self.task.start, elbow=config.elbow)
         self.plant.set_hand_mass(profile.mass)
-        mass = env.admittance.mass
-        self.admittance = AdmittanceFilter(mass, env.admittance_damping, dt)
-        self.compensator = DeflectionCompensator(
-            self.plant.spring_stiffness, dt, env.compensation_time_constant
-        )
-        self.limiter = StiffnessRateLimiter(float(mass[0]), env.admittance_damping, dt)
-        self.identifier = HandImpedanceIdentifier(env.estimator_name, dt, env.filter_cutoff)
+        self.chain = ControlChain.from_config(self.plant, self.task, config)  # the one numpy step
+        self.limiter = StiffnessRateLimiter(config.admittance_mass, config.admittance_damping, dt)
+        self.identifier = HandImpedanceIdentifier(config.estimator, dt, config.filter_cutoff)
         self.limiter.reset(np.full(2, env.k_max))
-        r_in, r_out = reachable_annulus(*self.plant.link_lengths)
-        self.r_min, self.r_max = r_in + WORKSPACE_MARGIN, r_out - WORKSPACE_MARGIN
         self.m, self.dt = 0, dt
-        self.clamped = 0  # control steps whose reference X_r the workspace clamp moved
         self.stiffness = np.full(2, env.k_max)
         self.position, self.force, self.torque = self.measure()
         x_d = self.task.evaluate(0.0)[0]
-        self.identifier.reset(x_d, self.position, self.force, self.probe[0])
-        self.estimate = self.identifier.update(x_d, self.position, self.force, self.probe[0])
+        self.identifier.reset(x_d, self.position, self.force, self.probe(0))
+        self.estimate = self.identifier.update(x_d, self.position, self.force, self.probe(0))
+
+    def probe(self, m: int) -> Array:
+        """The probe p (m) added to the reference at control step m (zeros without one)."""
+        if self.probe_phases is None:
+            return np.zeros(2)
+        return probe_signal(self.env.probe_config, self.probe_phases, np.array([m * self.dt]))[0]
 
     def measure(self) -> tuple[Array, Array, Array]:
         """Noisy handle position (m), interaction force (N) and joint torque (N m)."""
@@ -78,24 +78,19 @@ class ReferenceEpisode:
     def control_step(self, requested: Array) -> tuple[float, float]:
         """One control period under the requested K_r (N/m); returns eq. 8's (power, error)."""
         env, plant, task, dt = self.env, self.plant, self.task, self.dt
-        k = self.limiter(requested, self.admittance.dx, self.admittance.dv, env.passivity_filter)
+        chain = self.chain
+        k = self.limiter(requested, chain.admittance.dx, chain.admittance.dv, env.passivity_filter)
         self.stiffness = k
-        target = (
-            task.evaluate((self.m + 1) * dt)[0] + self.admittance.step(self.force, k) + self.probe[self.m + 1]
-        )
-        x_r = clamp_to_annulus(target, self.r_min, self.r_max)
-        self.clamped += int(not np.array_equal(x_r, target))
-        q_r = inverse_kinematics(x_r, *plant.link_lengths)
-        plant.command_motors(self.compensator(q_r, self.torque), dt)
+        chain.step(self.m * dt, self.force, self.torque, k, self.probe(self.m + 1))
         hs = self.human.state(self.m * dt)
         plant.set_human(hs.stiffness, hs.damping, hs.intent, hs.effort)
         plant.step(env.n_sub)
         self.m += 1
         self.position, self.force, self.torque = self.measure()
         x_d = task.evaluate(self.m * dt)[0]
-        power = env.a1 * float(plant.interaction_force() @ plant.handle_velocity())
-        error = -float(np.sum((env.a2 * (x_d - plant.handle_position())) ** 2))
-        self.estimate = self.identifier.update(x_d, self.position, self.force, self.probe[self.m])
+        power = env.power_reward_weight * float(plant.interaction_force() @ plant.handle_velocity())
+        error = -float(np.sum((env.error_cost_weight * (x_d - plant.handle_position())) ** 2))
+        self.estimate = self.identifier.update(x_d, self.position, self.force, self.probe(self.m))
         return power, error
 
     def step(self, action: Array) -> tuple[NDArray[np.float32], float]:

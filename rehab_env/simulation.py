@@ -70,7 +70,7 @@ def run_episode(
         k_r = None if stiffness is None else stiffness(t, meas)
         for observe in observers:
             row.update(observe(t, meas, state))
-        chain.step(t, meas, k_r)
+        chain.step(t, meas.interaction_force, meas.joint_torque, k_r)
         if k_r is not None:
             row["robot_stiffness_x"], row["robot_stiffness_y"] = np.broadcast_to(k_r, (2,))
         rows.append(row)

@@ -51,7 +51,7 @@ STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
 #: so a core that a shared machine slows for a while does less of the work.
 GROUPS_PER_THREAD = 1
 #: Settings every arm of a batch shares (the kernels run on ``envs[0]``'s parameters).
-SHARED_SETTINGS = ("a1", "a2", "passivity_filter", "noise", "k_min", "k_max")
+SHARED_SETTINGS = ("power_reward_weight", "error_cost_weight", "passivity_filter", "noise", "k_min", "k_max")
 
 
 @dataclass
@@ -108,7 +108,7 @@ class BatchedRehabArm(VecEnv):
         model = e.plant.model
         rows = self.n_steps * self.n_ctrl + 2  # the tables' length, as the single env's reset makes them
         self.state = ChainState.zeros(n_envs)
-        self.k = np.zeros(n_envs, dtype=int)
+        self.elapsed_steps = np.zeros(n_envs, dtype=int)
         self.ctrl = np.zeros((n_envs, model.nu))
         self._plan = np.zeros((rows, 4))
         self._person = np.zeros((n_envs, rows, 6))
@@ -191,14 +191,14 @@ class BatchedRehabArm(VecEnv):
             parts = [self._run_group(g) for g in self._groups]
         else:  # the threads take groups as they come free: a slow core gets fewer
             parts = list(self._pool.map(self._run_group, self._groups))
-        self.k += 1
+        self.elapsed_steps += 1
         self._plants_synced = False
         obs = np.concatenate([p[0] for p in parts])
         infos = [info for p in parts for info in p[1]]
         power, error = st.reward[:, 0].copy(), st.reward[:, 1].copy()
         rewards = (power + error).astype(np.float32)
         terminated = (st.bad != 0) | ~np.all(np.isfinite(obs), axis=1) | ~np.isfinite(power + error)
-        truncated = self.k >= self.n_steps
+        truncated = self.elapsed_steps >= self.n_steps
         dones = terminated | truncated
         self.last_terminated, self.last_truncated, self.last_rewards = terminated, truncated, power + error
         if np.any(dones):
@@ -262,7 +262,7 @@ class BatchedRehabArm(VecEnv):
             return
         for i, e in enumerate(self.envs):
             e.chain_state.copy_row(0, self.state, i)
-            e.k = int(self.k[i])
+            e.elapsed_steps = int(self.elapsed_steps[i])
             if self.physics == "rollout":
                 m, d = e.plant.model, e.plant.data
                 mujoco.mj_setState(m, d, self._phys[i], STATE)
@@ -332,7 +332,7 @@ class BatchedRehabArm(VecEnv):
             self._sens[i] = e.plant.data.sensordata
             self._act[i] = e.plant.data.act
             self.ctrl[i] = e.plant.data.ctrl
-            self.k[i] = 0
+            self.elapsed_steps[i] = 0
         if len(rows) == self.num_envs:
             self._plants_synced = True  # every plant was just reset; a partial reset leaves the others
 

@@ -115,8 +115,10 @@ def test_highpass_removes_dc_passes_the_band_and_equals_the_compiled_one():
     at_cutoff.reset(0.0)
     tone = np.array([at_cutoff.update(v) for v in np.sin(2 * np.pi * fc * t)])
     assert np.std(tone[tail]) * np.sqrt(2) == pytest.approx(1 / np.sqrt(2), rel=0.01)  # -3 dB at fc
-    params = np.zeros(len(hotpath.PARAMS))
-    params[[hotpath.HP_B0, hotpath.HP_B1, hotpath.HP_B2, hotpath.HP_A1, hotpath.HP_A2]] = hp.coefficients
+    record = np.zeros(1, hotpath.PARAM_DTYPE)
+    for name, value in zip(("hp_b0", "hp_b1", "hp_b2", "hp_a1", "hp_a2"), hp.coefficients, strict=True):
+        record[0][name] = value
+    params = record[0]
     s = np.zeros(2)
     hotpath.highpass_rest(params, s, 3.0)
     compiled = np.array([hotpath.highpass_update(params, s, v) for v in u])

@@ -12,7 +12,6 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import rehab_env
 from controllers.observation import OBS_FIELDS, OBS_SIZE
-from rehab_env import hotpath
 from rehab_env.env import RehabArmEnv
 from rehab_env.human import profile_from_participation
 
@@ -125,9 +124,10 @@ def test_documented_defaults_equal_the_signature():
 @pytest.mark.parametrize(
     "kwargs, match",
     [
-        ({"k_min": -5.0}, "k_min must be >= 0"),
+        ({"k_min": -5.0}, r"k_min \(N/m\) must be >= 0"),
         ({"k_min": 300.0, "k_max": 200.0}, "k_max"),
-        ({"power_reward_weight": float("nan")}, "power_reward_weight must be a finite"),
+        ({"power_reward_weight": float("nan")}, r"power_reward_weight \(1/W\) must be a finite"),
+        ({"admittance_mass": 0.0}, r"admittance_mass \(kg\) must be >= 1e-06"),
         ({"estimator": "kalman"}, "estimator 'kalman' is unknown"),
         ({"control_rate": 300.0}, "must divide"),
         ({"action_rate": 30.0}, "must divide"),
@@ -209,7 +209,7 @@ def test_reward_weights_and_filter_set_after_construction_take_effect():
     env = RehabArmEnv()
     env.reset(seed=1)
     _, _, _, _, before = env.step(np.zeros(2, np.float32))
-    env.a1, env.a2 = 0.0, 0.0
+    env.power_reward_weight, env.error_cost_weight = 0.0, 0.0
     _, r, _, _, after = env.step(np.zeros(2, np.float32))
     assert before["reward_power"] != 0.0 and (r, after["reward_power"], after["reward_error"]) == (
         0.0,
@@ -217,9 +217,9 @@ def test_reward_weights_and_filter_set_after_construction_take_effect():
         -0.0,
     )
     with pytest.raises(ValueError, match="error_cost_weight"):
-        env.a2 = -1.0
+        env.error_cost_weight = -1.0
     env.passivity_filter = True
-    assert env.compiled.params[list(hotpath.PARAMS).index("enforce")] == 1.0
+    assert env.compiled.params[0]["passivity_filter"] == 1.0
 
 
 @pytest.mark.parametrize("physics", [None, "rollout"])
@@ -242,5 +242,5 @@ def test_a_diverging_simulation_terminates_the_episode(physics):
     venv._phys[1, 1 + 6] = np.nan  # arm 1's first qvel in its saved state
     obs, _, dones, infos = venv.step(np.zeros((2, 2), np.float32))
     assert dones.tolist() == [False, True] and "terminal_observation" in infos[1]
-    assert np.all(np.isfinite(obs)) and venv.k.tolist() == [2, 0]  # arm 1 was reset, arm 0 goes on
+    assert np.all(np.isfinite(obs)) and venv.elapsed_steps.tolist() == [2, 0]  # arm 1 reset, arm 0 goes on
     venv.close()

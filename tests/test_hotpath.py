@@ -20,16 +20,19 @@ def rng(k: int = 0) -> np.random.Generator:
 
 
 def params(**values):
-    p = np.zeros(len(hotpath.PARAMS))
+    """A parameter record (the kernels' ``p``) with ``values`` set by name."""
+    p = np.zeros(1, hotpath.PARAM_DTYPE)
     for name, v in values.items():
-        p[hotpath.PARAMS.index(name)] = v
-    return p
+        p[0][name] = v
+    return p[0]
 
 
 @pytest.mark.parametrize("enforce", [False, True])
 def test_stiffness_limiter_equals_the_reference(enforce):
     ref = StiffnessRateLimiter(5.0, 50.0, 0.01)
-    p = params(dt=0.01, tank_damping=ref.damping, growth=ref.growth, tank_max=ref.tank_max, enforce=enforce)
+    p = params(
+        dt=0.01, tank_damping=ref.damping, growth=ref.growth, tank_max=ref.tank_max, passivity_filter=enforce
+    )
     k, tank = np.array([100.0, 30.0]), ref.tank_initial
     ref.reset(k)
     RNG = rng(1)
@@ -216,7 +219,7 @@ def test_episode_with_the_workspace_clamp_active_equals_the_reference():
         obs, r, *_ = env.step(a)
         np.testing.assert_allclose(obs, obs_ref, rtol=3e-7, atol=1e-9, err_msg=f"step {k}")
         assert r == pytest.approx(r_ref, rel=1e-8, abs=1e-12), k
-        clamped += reference.clamped
+        clamped += reference.chain.clamped
     assert clamped > 100  # control steps whose reference was pulled back into the annulus
 
 
@@ -227,7 +230,7 @@ def test_a_broken_sensor_sample_changes_nothing_and_flags_the_arm():
     st = env.chain_state
     before = {f: getattr(st, f).copy() for f in ("measured", "filters", "theta", "cov", "velocity", "reward")}
     sens = env._sensordata.copy()
-    sens[0, env.compiled.layout[hotpath.S_FT]] = np.nan
+    sens[0, env.compiled.layout[0]["s_ft"]] = np.nan
     env._bound.sense(sens, np.zeros((1, 1, 6)), 0, env._plan, env._probe)
     assert st.bad[0] == 1
     for name, value in before.items():

@@ -67,7 +67,7 @@ def test_run_ids_are_stable_hashes_of_the_full_config(tmp_path):
     runs = spec.runs()
     assert len(runs) == 4 and len({r["run_id"] for r in runs}) == 4
     assert [r["run_id"] for r in runs] == [r["run_id"] for r in spec.runs()]
-    changed = dict(runs[0], a1=11.0)
+    changed = dict(runs[0], power_reward_weight=11.0)
     changed.pop("run_id")
     assert sweep.run_id(changed) != runs[0]["run_id"]
 

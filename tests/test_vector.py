@@ -117,7 +117,7 @@ def test_one_arm_resets_alone_and_the_others_go_on():
     obs0, _ = fresh.reset(seed=11)
     np.testing.assert_array_equal(after[1], obs0)  # the reset arm starts like a fresh env
     np.testing.assert_array_equal(after[[0, 2]], before[[0, 2]])  # the others are untouched
-    assert venv.k.tolist() == [5, 0, 5]
+    assert venv.elapsed_steps.tolist() == [5, 0, 5]
     # and the reset arm then runs exactly like a fresh single env
     for _ in range(3):
         obs, *_ = venv.step(a)
@@ -196,19 +196,19 @@ def test_shared_settings_are_set_for_the_whole_batch_or_refused():
 
     venv = BatchedRehabArm(2, physics="loop")
     with pytest.raises(ValueError, match="shared by every arm"):
-        venv.set_attr("a1", 0.0, indices=[1])
-    venv.set_attr("a1", 0.0)
-    venv.set_attr("a2", 0.0)
+        venv.set_attr("power_reward_weight", 0.0, indices=[1])
+    venv.set_attr("power_reward_weight", 0.0)
+    venv.set_attr("error_cost_weight", 0.0)
     venv.seed(0)
     venv.reset()
     _, rewards, _, _ = venv.step(np.zeros((2, 2), np.float32))
-    assert rewards.tolist() == [0.0, 0.0] and venv.get_attr("a1") == [0.0, 0.0]
+    assert rewards.tolist() == [0.0, 0.0] and venv.get_attr("power_reward_weight") == [0.0, 0.0]
     venv.close()
     vec = RehabArmVectorEnv(2, physics="loop")
     vec.set_attr("passivity_filter", [True, True])
     assert vec.get_attr("passivity_filter") == (True, True)
     with pytest.raises(ValueError, match="one value"):
-        vec.set_attr("a1", [1.0, 2.0])
+        vec.set_attr("power_reward_weight", [1.0, 2.0])
     vec.reset(seed=3)
     assert vec.call("true_impedance")[1][0].shape == (2,)
     vec.close()

@@ -1,6 +1,6 @@
 """Training budget benchmark: wall time of a training run and whether it beats the paper.
 
-    python -m agents.benchmark --algo sac [--timesteps N] [--people 30]
+    python -m experiments.train_benchmark --algo sac [--timesteps N] [--people 30]
 
 Trains from the YAML (as `rehab train`) into a temporary directory, timing it, then
 evaluates the final model and the paper's adaptive law on the in-distribution held-out
@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.config import config_from_hyperparams
+from agents.config import ALGOS, config_from_hyperparams
 from agents.policy import SB3Policy
 from agents.train import train
 from controllers.policies import PaperAdaptive
@@ -38,7 +38,7 @@ def evaluate(policy_factory, people: list[dict]) -> tuple[float, float, float]:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--algo", choices=("sac", "ppo"), default="sac")
+    parser.add_argument("--algo", choices=ALGOS, default="sac", help="the algorithm to train")
     parser.add_argument("--timesteps", type=int, default=None)
     parser.add_argument("--people", type=int, default=30)
     args = parser.parse_args(argv)

@@ -1,0 +1,115 @@
+"""One registry of stiffness policies and one parser for their names.
+
+Every experiment, the sweep and ``rehab evaluate`` name a policy the same way:
+
+| name | policy |
+|---|---|
+| ``constant:K`` | :class:`~controllers.policies.ConstantStiffness` at K (N/m) |
+| ``adaptive`` | :class:`~controllers.policies.PaperAdaptive`, eq. 15-16 from the env's online estimates |
+| ``adaptive:ESTIMATOR`` | the same on an env with that estimator (e.g. ``adaptive:closed_loop``) |
+| ``adaptive_kmax[:ESTIMATOR]`` | the same with K_hat <= 0 read as minimal participation (K_max) |
+| ``oracle`` | :class:`~controllers.policies.Oracle`, eq. 15-16 from the true impedance (privileged) |
+| ``model:PATH`` | :class:`~agents.policy.SB3Policy` of a run directory written by ``rehab train`` |
+
+:func:`parse_policy` validates a name (a clear ``ValueError`` naming the allowed forms) into a
+:class:`PolicySpec`; ``spec.env_kwargs`` is what the policy needs from the environment (an
+estimator) and ``spec.build(env)`` builds it for that environment. SB3 is imported only for
+``model:`` policies.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+KINDS = ("constant", "adaptive", "adaptive_kmax", "oracle", "model")
+FORMS = "constant:K, adaptive[:ESTIMATOR], adaptive_kmax[:ESTIMATOR], oracle, model:PATH"
+
+
+@dataclass(frozen=True)
+class PolicySpec:
+    """A parsed policy name.
+
+    Attributes:
+        text: the name as given.
+        kind: one of :data:`KINDS`.
+        stiffness: K (N/m) of ``constant:K``.
+        estimator: the estimator preset an ``adaptive`` policy asks the environment for.
+        path: the run directory of ``model:PATH``.
+    """
+
+    text: str
+    kind: str
+    stiffness: float | None = None
+    estimator: str | None = None
+    path: Path | None = None
+
+    @property
+    def env_kwargs(self) -> dict[str, Any]:
+        """Environment arguments the policy needs (merged over the caller's)."""
+        return {"estimator": self.estimator} if self.estimator else {}
+
+    def build(self, env: Any, model_file: str = "model.zip") -> Any:
+        """The policy for ``env`` (a RehabArmEnv, a wrapper of one, or an SB3 VecEnv for the oracle)."""
+        from controllers.policies import ConstantStiffness, Oracle, PaperAdaptive
+
+        if self.kind == "constant":
+            e = getattr(env, "unwrapped", env)
+            assert self.stiffness is not None
+            return ConstantStiffness(self.stiffness, e.k_min, e.k_max)
+        if self.kind in ("adaptive", "adaptive_kmax"):
+            nonpositive = "k_max" if self.kind == "adaptive_kmax" else "literal"
+            return PaperAdaptive.from_env(env, nonpositive=nonpositive)
+        if self.kind == "oracle":
+            return Oracle(env)
+        from agents.policy import SB3Policy
+
+        assert self.path is not None
+        return SB3Policy(self.path, model_file)
+
+
+def parse_policy(text: str, check_files: bool = True) -> PolicySpec:
+    """Parse and validate a policy name (see the module docstring); ``ValueError`` otherwise.
+
+    ``model:PATH`` resolves a relative PATH against the repository root; with
+    ``check_files`` its ``model.zip`` must exist.
+    """
+    if not isinstance(text, str):
+        raise ValueError(f"a policy name is a string ({FORMS}), got {text!r}")
+    kind, _, arg = text.partition(":")
+    if kind not in KINDS:
+        raise ValueError(f"policy {text!r} is unknown: use one of {FORMS}")
+    if kind == "constant":
+        try:
+            k = float(arg)
+        except ValueError:
+            raise ValueError(
+                f"policy {text!r}: constant:K needs a number K (N/m), e.g. constant:100"
+            ) from None
+        return PolicySpec(text, kind, stiffness=k)
+    if kind in ("adaptive", "adaptive_kmax"):
+        if arg:
+            from controllers.identification import ESTIMATORS
+
+            if arg not in ESTIMATORS:
+                raise ValueError(
+                    f"policy {text!r}: estimator {arg!r} is unknown; presets are {sorted(ESTIMATORS)}"
+                )
+        return PolicySpec(text, kind, estimator=arg or None)
+    if kind == "oracle":
+        if arg:
+            raise ValueError(f"policy {text!r}: oracle takes no argument")
+        return PolicySpec(text, kind)
+    if not arg:
+        raise ValueError(f"policy {text!r}: model:PATH needs the run directory, e.g. model:agents/models/sac")
+    path = Path(arg) if Path(arg).is_absolute() else ROOT / arg
+    if check_files and not (path / "model.zip").exists():
+        raise ValueError(f"policy {text!r}: no model.zip in {path}; train one with `rehab train`")
+    return PolicySpec(text, kind, path=path)
+
+
+def make_policy(text: str, env: Any) -> Any:
+    """``parse_policy(text).build(env)``."""
+    return parse_policy(text).build(env)
