@@ -1,1 +1,22 @@
-"""Experiments that reproduce the paper's tables and figures; the ``rehab`` CLI."""
+"""Experiments that reproduce the paper's tables and figures; the ``rehab`` CLI.
+
+Modules:
+    cli               the ``rehab`` command line (``python -m experiments``)
+    demo              a short simulated movement under position control
+    table2            band stiffness identification (Table 2) and its scenarios
+    identification    closed-loop identification of every estimator
+    stability         the admittance (M_r, B_r) stability check
+    table3            constant against adaptive stiffness (Table 3, Fig. 13)
+    paper_figures     Fig. 12 (participation) and Figs. 8-10 (variable impedance)
+    sensitivity       where the adaptive law beats constant stiffness, over the person
+    compare           learned against analytic policies on the held-out people
+    heldout           the held-out people (experiments/data/heldout_humans.json)
+    sweep             batch sweeps on a local pool or Ray; sweep_bench: their efficiency
+    bench             speed against raw MuJoCo and Reacher-v5
+    train_benchmark   wall time of a training run and whether it beats the paper's law
+    report            results/REPORT.md and README's generated tables
+    episodes          one policy episode as a tidy table, and its metrics
+    io                tables with metadata, figures
+    parallel          seeded jobs on all cores
+    stats             confidence intervals
+"""

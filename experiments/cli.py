@@ -9,8 +9,13 @@ Subcommands:
     participation       Fig. 12 -> results/participation*
     variable_impedance  Figs. 8-10 -> results/variable_impedance*
     sensitivity         adaptive vs constant over the person -> results/sensitivity*
-    report              results/REPORT.md
-    reproduce   every experiment of the paper reproduction -> results/
+    train               train a SAC or PPO stiffness policy -> runs/<algo>_seed<seed>/
+    evaluate            a trained run on the held-out people (printed)
+    compare             learned against analytic policies -> results/compare*
+    sweep               a sweep spec on a local pool or Ray -> results/sweeps/<name>/
+    bench               speed against raw MuJoCo and Reacher-v5 -> results/bench*
+    report              results/REPORT.md and README's generated tables
+    reproduce           every experiment of the paper reproduction -> results/
 """
 
 from __future__ import annotations

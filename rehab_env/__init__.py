@@ -4,6 +4,16 @@
 arm, ``gymnasium.make_vec(ENV_ID, num_envs=N)`` the native batch
 (:class:`rehab_env.vector.RehabArmVectorEnv`, compiled chain and batched physics; needs the
 ``rl`` extra), ``vectorization_mode="sync"`` N single environments.
+
+Modules:
+    plant       the MuJoCo plant (rehab_arm.xml): named measurements, the person as controls
+    human       the simulated person: impedance, intent, effort, schedules, distributions
+    chain       ChainConfig (the chain's settings) and ControlChain (the chain in numpy)
+    hotpath     the chain compiled with numba for N arms (the environment's inner loop)
+    reference   the environment's episode in numpy, the reference of the compiled chain
+    env         RehabArmEnv (Gymnasium) and its registered entry point
+    vector      N arms: BatchedRehabArm (SB3 VecEnv) and RehabArmVectorEnv (Gymnasium)
+    simulation  plain simulations under position control (demo, Table 2)
 """
 
 import gymnasium

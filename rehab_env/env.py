@@ -375,27 +375,10 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         return chain_observation(self.chain_state, self._plan, self.control_dt, self.task.total_time)[0]
 
     def _info(self, power: float, error: float) -> dict[str, Any]:
-        """:func:`chain_infos` for this one arm, without the batch machinery (same keys and
-        numbers: the batched env's test compares them)."""
-        st, m = self.chain_state, int(self.chain_state.step[0])
-        person = self._person[0, m]
+        """:func:`chain_infos` of this one arm (the batched env builds its infos the same way)."""
         sig = true_signals(self._sensordata, self.compiled.signal_columns, self.plant.spring_stiffness)
-        return {
-            "time": float(m) * self.control_dt,
-            "reward_power": power,
-            "reward_error": error,
-            "human_stiffness": person[0:2].copy(),
-            "human_damping": person[2:4].copy(),
-            "estimated_stiffness": st.theta[0, :, 0].copy(),
-            "estimated_damping": st.theta[0, :, 1].copy(),
-            "robot_stiffness": st.stiffness[0].copy(),
-            "requested_stiffness": st.requested[0].copy(),
-            "tracking_error": self._plan[m, 0:2] - sig.position[0],
-            "interaction_force": sig.force[0],
-            "handle_velocity": sig.velocity[0],
-            "joint_torque": sig.joint_torque[0],
-            "energy_margin": float(st.tank[0]),
-        }
+        terms = np.array([power]), np.array([error])
+        return chain_infos(self.chain_state, self._plan, self._person, sig, self.control_dt, *terms)[0]
 
 
 def chain_observation(st: ChainState, plan: Array, dt: float, total_time: float) -> NDArray[np.float32]:

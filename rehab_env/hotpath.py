@@ -553,8 +553,9 @@ def highpass_rest(p, s, u):
 
 @jit
 def pinv_solve_sym2(a, b, c, r0, r1):
-    """pinv([[a, b], [b, c]]) @ (r0, r1) for a symmetric 2x2 matrix, with numpy.linalg.pinv's
-    cut-off (eigenvalues below 1e-15 times the largest are dropped)."""
+    """numpy.linalg.pinv([[a, b], [b, c]], hermitian=True) @ (r0, r1) for a symmetric 2x2
+    matrix, with numpy.linalg.pinv's cut-off (eigenvalues below 1e-15 times the largest are
+    dropped)."""
     half, mean = 0.5 * (a - c), 0.5 * (a + c)
     rad = math.hypot(half, b)
     w1 = mean + rad if mean >= 0.0 else mean - rad  # eigenvalue of largest magnitude
@@ -598,7 +599,8 @@ def ls_update(theta, cov, rhs, phi0, phi1, y):
 @jit
 def command(params, layout, dx, dv, torque, stiffness, requested, tank, measured, step, plan, person, probe,
             act, ctrl):  # fmt: skip
-    """The chain of Fig. 3 for every arm; writes ctrl (N, nu). See module docstring."""
+    """rehab_env.reference.ReferenceEpisode.control_step up to the physics (the chain of Fig. 3)
+    for every arm; writes ctrl (N, nu). See module docstring."""
     p, lay = params[0], layout[0]
     dt = p.dt
     for i in range(dx.shape[0]):
@@ -635,7 +637,8 @@ def command(params, layout, dx, dv, torque, stiffness, requested, tank, measured
 @jit
 def sense(params, vectors, layout, svf, sensordata, noise, j, plan, probe, step, filters, highpass, velocity,
           theta, cov, rhs, work, measured, reward, bad, advance, reset):  # fmt: skip
-    """Sensors, identification and reward for every arm after the physics. See module docstring."""
+    """rehab_env.reference.ReferenceEpisode.control_step after the physics: sensors,
+    identification and reward for every arm. See module docstring."""
     p, lay = params[0], layout[0]
     dt = p.dt
     lower, upper = vectors[Vec.LOWER], vectors[Vec.UPPER]

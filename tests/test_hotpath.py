@@ -235,3 +235,34 @@ def test_a_broken_sensor_sample_changes_nothing_and_flags_the_arm():
     assert st.bad[0] == 1
     for name, value in before.items():
         np.testing.assert_array_equal(getattr(st, name), value, err_msg=name)
+
+
+def test_every_kernel_names_its_numpy_twin_and_is_tested_against_it():
+    """Each numba kernel's docstring opens with the dotted name of its numpy twin (which must
+    exist), and the tests call the kernel (the two chain kernels through whole episodes)."""
+    import importlib
+    import inspect
+    from pathlib import Path
+
+    from numba.core.registry import CPUDispatcher
+
+    tests = "".join(p.read_text() for p in Path(__file__).parent.glob("test_*.py"))
+    kernels = {n: f for n, f in vars(hotpath).items() if isinstance(f, CPUDispatcher)}
+    assert len(kernels) >= 14
+    for name, kernel in kernels.items():
+        twin = inspect.getdoc(kernel.py_func).split()[0].split("(")[0].rstrip(":,")
+        module, _, attr = twin.rpartition(".")
+        target = None
+        while module and target is None:  # the longest importable prefix, then attributes
+            try:
+                target = importlib.import_module(module)
+            except ImportError:
+                module, _, rest = module.rpartition(".")
+                attr = f"{rest}.{attr}"
+        assert target is not None, f"{name}: no numpy twin named in its docstring ({twin!r})"
+        for part in attr.split("."):
+            target = getattr(target, part)  # raises if the named twin does not exist
+        if name in ("command", "sense"):  # called through BoundChain in the episode tests
+            assert "ReferenceEpisode(" in tests, name
+        else:
+            assert f"hotpath.{name}(" in tests, f"{name} is not tested against {twin}"

@@ -23,3 +23,23 @@ def test_readme_tables_are_the_committed_results():
     readme = (RESULTS.parent / "README.md").read_text()
     for name, table in readme_blocks(RESULTS).items():
         assert f"<!-- {name} -->\n{table}\n<!-- /{name} -->" in readme, name
+
+
+def test_package_docstrings_list_every_module_and_command():
+    """A newcomer's map: each package's docstring names all its modules; the CLI's names all
+    its subcommands."""
+    import importlib
+
+    from experiments.cli import build_parser
+
+    root = RESULTS.parent
+    for package in ("controllers", "rehab_env", "agents", "experiments"):
+        doc = importlib.import_module(package).__doc__
+        for module in sorted((root / package).glob("*.py")):
+            if not module.name.startswith("__"):
+                assert f" {module.stem} " in doc or f" {module.stem}:" in doc, f"{package}.{module.stem}"
+    import experiments.cli as cli
+
+    commands = build_parser()._subparsers._group_actions[0].choices  # type: ignore[union-attr]
+    for name in commands:
+        assert f"    {name} " in cli.__doc__, name
