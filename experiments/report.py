@@ -106,6 +106,7 @@ def table3_markdown(summary: pd.DataFrame) -> str:
 
 def _sentence_table3(summary: pd.DataFrame) -> str:
     sim = summary[summary.source == "simulation"].set_index("policy")
+    paper = summary[summary.source != "simulation"].set_index("policy")  # the paper's rows
     c, a = sim.loc["constant K=100"], sim.loc["adaptive"]
     overlap = not (
         a.mean_reward_ci_low > c.mean_reward_ci_high or c.mean_reward_ci_low > a.mean_reward_ci_high
@@ -122,7 +123,8 @@ def _sentence_table3(summary: pd.DataFrame) -> str:
     o = sim.loc["oracle (privileged)"]
     return (
         f"In simulation the adaptive law's mean reward is {a.mean_reward:.4f} against "
-        f"{c.mean_reward:.4f} for constant K = 100 N/m (paper: 0.8514 against 0.0152); {verdict}. "
+        f"{c.mean_reward:.4f} for constant K = 100 N/m (paper: {paper.loc['adaptive', 'mean_reward']:.4f} "
+        f"against {paper.loc['constant K=100', 'mean_reward']:.4f}); {verdict}. "
         f"The oracle, eq. 15 from the true impedance, sits at K_min {o.at_k_min:.0%} of the time "
         f"and scores {o.mean_reward:.4f}: with a realistic arm the formula itself asks for the "
         f"softest robot (DESIGN.md section 2). The adaptive law reaches other stiffnesses only "
@@ -210,7 +212,7 @@ def write_report(results: Path) -> Path:
         "",
         "![Figs. 8-10](variable_impedance_fig8_10.png)",
         "",
-        _sentence_variable(vi.steady_state_max_abs_error_rad.max()),
+        _sentence_variable(vi.steady_state_max_abs_error_rad.max(), float(vi.paper_error_bound.iloc[0])),
         "",
         "## Sensitivity: where the adaptive law beats constant K = 100",
         "",
@@ -267,6 +269,8 @@ def _sentence_table2(t2: pd.DataFrame) -> str:
         else f"The paper's ranking is not reproduced for a constant stiffness: {order.index[0]} is best, "
         "as expected when the parameter does not change."
     )
+    paper_rows = t2[(t2.scenario == "paper") & (t2.source != "simulation")].set_index("estimator")
+    paper_rms = paper_rows.rms_error.loc[["FFRLS", "RLS", "LS"]]
     changing = []
     for scen in ("step", "ramp"):
         g = t2[(t2.scenario == scen) & (t2.source == "simulation")].set_index("estimator").tracking_rms
@@ -278,7 +282,7 @@ def _sentence_table2(t2: pd.DataFrame) -> str:
         )
     return (
         f"Simulated RMS errors over t >= 3 s: {', '.join(f'{k} {v:.3f}' for k, v in order.items())} "
-        "N/m (paper: FFRLS 1.5900, RLS 1.6075, LS 2.0703). "
+        f"N/m (paper: {', '.join(f'{k} {v:.4f}' for k, v in paper_rms.items())}). "
         + ranking
         + " When the stiffness changes: "
         + "; ".join(changing)
@@ -339,13 +343,13 @@ def _sentence_sensitivity(sens: pd.DataFrame, threshold: float) -> str:
     )
 
 
-def _sentence_variable(worst: float) -> str:
-    if worst <= 0.06:
+def _sentence_variable(worst: float, bound: float) -> str:
+    if worst <= bound:
         return (
-            f"The steady-state joint tracking error stays below {worst:.4f} rad (paper: 0.06), so the "
-            "simulation agrees with the paper's bound."
+            f"The steady-state joint tracking error stays below {worst:.4f} rad (paper: {bound:g}), so "
+            "the simulation agrees with the paper's bound."
         )
-    return f"The steady-state joint error reaches {worst:.4f} rad, above the paper's 0.06."
+    return f"The steady-state joint error reaches {worst:.4f} rad, above the paper's {bound:g}."
 
 
 def identification_markdown(summary: pd.DataFrame) -> str:
