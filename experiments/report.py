@@ -531,6 +531,14 @@ def readme_blocks(results: Path) -> dict[str, str]:
         bench = pd.read_csv(results / "bench.csv")
         extra["bench"] = bench_markdown(bench)
         extra["bench_batched"] = bench_batched_markdown(bench)
+        extra["bench_reading"] = bench_sentence(bench)
+        b = bench.iloc[0]
+        ratio = b.batched64_rollout_over_raw
+        extra["bench_batched_reading"] = (
+            f"the committed run gives {ratio:.2f} (median of paired repeats, which ranged "
+            f"{b.batched64_rollout_over_raw_min:.2f}-{b.batched64_rollout_over_raw_max:.2f}): the goal is "
+            + ("met in this run." if ratio >= 0.8 else "not met in this run.")
+        )
         r = bench.iloc[0]
         sac, ppo = r.sac_train_steps_per_s_single_env, r.ppo_train_steps_per_s_single_env
         extra["bench_e2e"] = (
@@ -603,6 +611,15 @@ def compare_markdown(summary: pd.DataFrame) -> str:
         row["min energy margin (J)"] = f"{d.min_energy_margin:.3f}"
         rows.append(row)
     return markdown_table(pd.DataFrame(rows))
+
+
+def bench_sentence(bench: pd.DataFrame) -> str:
+    """The single-environment goal (>= 0.6 of raw physics), read from bench.csv."""
+    ratio = bench.set_index("environment").env_over_raw
+    parts = [f"{name} keeps {value:.2f} of raw physics" for name, value in ratio.items()]
+    ours = [v for k, v in ratio.items() if k.startswith("RehabArm-v0")]
+    verdict = "met" if min(ours) >= 0.6 else "not met"
+    return "In the committed run " + "; ".join(parts) + f": the goal is {verdict} for every RehabArm-v0 row."
 
 
 def bench_markdown(bench: pd.DataFrame) -> str:

@@ -645,6 +645,7 @@ def sense(params, vectors, layout, svf, sensordata, noise, j, plan, probe, step,
     n = int(p.n_theta)
     kind, instrumental, with_mass = p.estimator, p.instrumental != 0.0, p.with_mass != 0.0
     offset, hp = p.offset != 0.0, p.highpass != 0.0
+    n_filters = 4 if instrumental else 3
     for i in range(sensordata.shape[0]):
         if advance:
             step[i] += 1
@@ -706,7 +707,7 @@ def sense(params, vectors, layout, svf, sensordata, noise, j, plan, probe, step,
                     for c in range(n):
                         highpass_rest(p, highpass[i, a, 1 + c], rest[c])
                         highpass_rest(p, highpass[i, a, 1 + n + c], -inputs[3] if c == 0 else 0.0)
-            for flt in range(4):
+            for flt in range(n_filters):  # the probe's filter only where it is the instrument
                 svf_update(svf, zf[flt, a], inputs[flt], dt)
             velocity[i, a] = zf[FILTER_REF, a, 1] - zf[FILTER_ERROR, a, 1]  # x'_f = x_ref'_f - e'_f
             # regressor [e_f, -x'_f(, -x''_f)(, 1)] and instrument [-p_f, -p'_f(, -p''_f)]
