@@ -15,8 +15,11 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from agents.config import ALGOS
 from controllers.observation import OBS_SIZE
 
-#: The one algorithm table (training and loading), keyed by ``agents.config.ALGOS``.
-ALGORITHMS: dict[str, type[BaseAlgorithm]] = dict(zip(ALGOS, (SAC, PPO), strict=True))
+#: The one algorithm table (training and loading); its keys are ``agents.config.ALGOS``
+#: (which the CLI reads without importing stable-baselines3).
+ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"sac": SAC, "ppo": PPO}
+if tuple(ALGORITHMS) != ALGOS:
+    raise RuntimeError(f"agents.config.ALGOS {ALGOS} must list ALGORITHMS' keys {tuple(ALGORITHMS)}")
 
 
 class SB3Policy:

@@ -60,6 +60,7 @@ class PolicySpec:
             assert self.stiffness is not None
             return ConstantStiffness(self.stiffness, e.k_min, e.k_max)
         if self.kind in ("adaptive", "adaptive_kmax"):
+            self._check_estimator(env)
             nonpositive = "k_max" if self.kind == "adaptive_kmax" else "literal"
             return PaperAdaptive.from_env(env, nonpositive=nonpositive)
         if self.kind == "oracle":
@@ -68,6 +69,17 @@ class PolicySpec:
 
         assert self.path is not None
         return SB3Policy(self.path, model_file)
+
+
+    def _check_estimator(self, env: Any) -> None:
+        """An ``adaptive:ESTIMATOR`` policy refuses an environment with another estimator."""
+        e = getattr(env, "unwrapped", env)
+        config = getattr(e, "chain_config", None)
+        if self.estimator and config is not None and config.estimator != self.estimator:
+            raise ValueError(
+                f"policy {self.text!r} needs an environment with estimator={self.estimator!r}, got "
+                f"{config.estimator!r}; build it with RehabArmEnv(**spec.env_kwargs)"
+            )
 
 
 def parse_policy(text: str, check_files: bool = True) -> PolicySpec:
@@ -111,5 +123,5 @@ def parse_policy(text: str, check_files: bool = True) -> PolicySpec:
 
 
 def make_policy(text: str, env: Any) -> Any:
-    """``parse_policy(text).build(env)``."""
+    """``parse_policy(text).build(env)`` (``env`` must satisfy the spec's ``env_kwargs``)."""
     return parse_policy(text).build(env)

@@ -61,11 +61,13 @@ class StiffnessRateLimiter:
         self.stiffness = np.array(stiffness, dtype=float)
         self.tank = np.full(self.stiffness.shape[:-1], self.tank_initial)
 
-    def __call__(self, requested: ArrayLike, dx: ArrayLike, dv: ArrayLike, enforce: bool = True) -> Array:
+    def __call__(
+        self, requested: ArrayLike, dx: ArrayLike, dv: ArrayLike, passivity_filter: bool = True
+    ) -> Array:
         """The stiffness (N/m) to apply this control step, given the request and the
         admittance state dx (m), dv (m/s) before the step; all of shape (..., 2) for a batch.
 
-        With ``enforce=False`` the request passes unchanged and the tank only keeps
+        With ``passivity_filter=False`` the request passes unchanged and the tank only keeps
         account: it goes negative when the stiffness changes inject more energy than the
         damping has dissipated (the margin a policy without the filter used up).
         """
@@ -76,11 +78,12 @@ class StiffnessRateLimiter:
         self.tank = np.minimum(
             self.tank + self.damping * (dv2[..., 0] + dv2[..., 1]) * self.dt, self.tank_max
         )
-        k = np.minimum(req, self.stiffness * self.growth) if enforce else req  # rate bound; decreases pass
+        # rate bound; decreases pass
+        k = np.minimum(req, self.stiffness * self.growth) if passivity_filter else req
         rise = np.maximum(k - self.stiffness, 0.0)
         cost = 0.5 * rise * dx2  # drain: 1/2 dK dx^2 injected by each rise
         total = cost[..., 0] + cost[..., 1]
-        if enforce:  # pay what the tank can, scaling the rises
+        if passivity_filter:  # pay what the tank can, scaling the rises
             budget = np.maximum(self.tank, 0.0)
             short = total > budget
             if np.any(short):

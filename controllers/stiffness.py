@@ -33,11 +33,12 @@ def optimal_stiffness(
     human_stiffness: ArrayLike,
     human_damping: ArrayLike,
     robot_damping: ArrayLike,
-    a1: float,
-    a2: float,
+    power_reward_weight: float,
+    error_cost_weight: float,
     nonpositive: str = "literal",
 ) -> Array:
-    """Unclamped optimal robot stiffness K_r* of eq. 15 (N/m), per axis, broadcasting.
+    """Unclamped optimal robot stiffness K_r* of eq. 15 (N/m), per axis, broadcasting;
+    ``power_reward_weight`` is a1 (1/W) and ``error_cost_weight`` a2 (1/m) of eq. 8.
 
     ``nonpositive`` says what K_h <= 0 gives: ``"literal"`` (eq. 15 as written, +inf at 0)
     or ``"k_max"`` (+inf, hence K_max after the clamp).
@@ -47,6 +48,7 @@ def optimal_stiffness(
     k_h = np.asarray(human_stiffness, dtype=float)
     b = np.asarray(human_damping, dtype=float) + np.asarray(robot_damping, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
+        a1, a2 = power_reward_weight, error_cost_weight
         k_r = 2.0 * a2**2 * b / (a1 * k_h) - k_h  # eq. 15
     limit = (k_h == 0) if nonpositive == "literal" else (k_h <= 0)
     return np.where(limit | np.isnan(k_r), np.inf, k_r)
@@ -61,14 +63,16 @@ def paper_stiffness(
     human_stiffness: ArrayLike,
     human_damping: ArrayLike,
     robot_damping: ArrayLike,
-    a1: float,
-    a2: float,
+    power_reward_weight: float,
+    error_cost_weight: float,
     k_min: float,
     k_max: float,
     nonpositive: str = "literal",
 ) -> Array:
     """The paper's adaptive law: eq. 15 then eq. 16 (N/m)."""
-    k_r = optimal_stiffness(human_stiffness, human_damping, robot_damping, a1, a2, nonpositive)
+    k_r = optimal_stiffness(
+        human_stiffness, human_damping, robot_damping, power_reward_weight, error_cost_weight, nonpositive
+    )
     return clamp_stiffness(k_r, k_min, k_max)
 
 

@@ -11,7 +11,8 @@ Modules:
     sensitivity       where the adaptive law beats constant stiffness, over the person
     compare           learned against analytic policies on the held-out people
     heldout           the held-out people (experiments/data/heldout_humans.json)
-    sweep             batch sweeps on a local pool or Ray; sweep_bench: their efficiency
+    sweep             batch sweeps on a local pool or Ray
+    sweep_bench       the sweeps' parallel efficiency
     bench             speed against raw MuJoCo and Reacher-v5
     train_benchmark   wall time of a training run and whether it beats the paper's law
     report            results/REPORT.md and README's generated tables

@@ -222,7 +222,7 @@ def end_to_end(repeats: int) -> dict[str, float]:
     import torch
 
     from agents.config import config_from_hyperparams
-    from controllers.policies import ConstantStiffness, PaperAdaptive
+    from agents.registry import make_policy
     from experiments.episodes import run_policy_episode
     from experiments.table3 import ENV_KWARGS, person
 
@@ -231,8 +231,8 @@ def end_to_end(repeats: int) -> dict[str, float]:
 
     def table3() -> float:
         start = time.perf_counter()
-        for pol in (ConstantStiffness(100.0), PaperAdaptive.from_env(env)):
-            run_policy_episode(env, pol, 0, {"human": person(0)})
+        for name in ("constant:100", "adaptive"):
+            run_policy_episode(env, make_policy(name, env), 0, {"human": person(0)})
         return time.perf_counter() - start
 
     out = {"table3_two_policies_one_seed_s": statistics.median(table3() for _ in range(repeats))}

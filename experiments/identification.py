@@ -32,9 +32,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from agents.registry import make_policy  # noqa: E402
 from controllers.identification import ESTIMATORS  # noqa: E402
-from controllers.policies import PaperAdaptive  # noqa: E402
-from controllers.stiffness import stiffness_to_action  # noqa: E402
 from experiments.io import save_figure, write_table  # noqa: E402
 from experiments.parallel import run_jobs  # noqa: E402
 from rehab_env.env import RehabArmEnv  # noqa: E402
@@ -82,12 +81,10 @@ def episode(
     """One 10 s episode; errors of K_hat and B_hat relative to the person's K_h(t), B_h(t)."""
     env = RehabArmEnv(estimator=estimator, **(env_kwargs or {}))
     obs, info = env.reset(seed=seed, options={"human": person(behaviour, k_h)})
-    policy = PaperAdaptive.from_env(env) if robot == "adaptive" else None
-    k_r = env.k_min if policy else float(robot)  # a constant K_r (unused under the law)
-    constant = stiffness_to_action(np.full(2, k_r), env.k_min, env.k_max).astype(np.float32)
+    policy = make_policy("adaptive" if robot == "adaptive" else f"constant:{robot}", env)
     rows = []
     for _ in range(env.n_steps):
-        action = policy.act(obs) if policy else constant
+        action = policy.act(obs)
         obs, reward, terminated, _, info = env.step(action)
         theta = env.theta
         rows.append(

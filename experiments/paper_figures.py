@@ -12,8 +12,8 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
+from agents.registry import make_policy  # noqa: E402
 from controllers.kinematics import inverse_kinematics  # noqa: E402
-from controllers.policies import PaperAdaptive  # noqa: E402
 from controllers.trajectory import TASKS  # noqa: E402
 from experiments.episodes import run_policy_episode  # noqa: E402
 from experiments.io import label_time_axes, save_figure, write_table  # noqa: E402
@@ -122,7 +122,7 @@ def participation(out: Path, seed: int = 0) -> pd.DataFrame:
     for estimator, name, p in tqdm(cases, desc="participation", unit="person"):
         env = RehabArmEnv(action_rate=100.0, estimator=estimator)
         df = run_policy_episode(
-            env, PaperAdaptive.from_env(env), seed, {"human": profile_from_participation(p).to_dict()}
+            env, make_policy("adaptive", env), seed, {"human": profile_from_participation(p).to_dict()}
         )
         frames.append(df.assign(participation=name, estimator=estimator))
     table = pd.concat(frames, ignore_index=True)

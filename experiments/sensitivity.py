@@ -47,13 +47,18 @@ DAMPING_RATIO = 0.05  # B_h = 0.05 K_h
 
 
 def k_min_threshold(
-    a1: float, a2: float, robot_damping: float, k_min: float, damping_ratio: float = DAMPING_RATIO
+    power_reward_weight: float,
+    error_cost_weight: float,
+    robot_damping: float,
+    k_min: float,
+    damping_ratio: float = DAMPING_RATIO,
 ) -> float:
     """K_h (N/m) above which eq. 15 gives K_r* <= k_min, for B_h = damping_ratio * K_h.
 
     Solves 2 a2^2 (B_r + c K) / (a1 K) - K = k_min, i.e.
     K^2 + (k_min - 2 a2^2 c / a1) K - 2 a2^2 B_r / a1 = 0, for its positive root.
     """
+    a1, a2 = power_reward_weight, error_cost_weight  # eq. 8's symbols
     g = 2 * a2**2 / a1
     b = k_min - g * damping_ratio
     return (-b + math.sqrt(b * b + 4 * g * robot_damping)) / 2

@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from controllers.policies import ConstantStiffness
+from agents.registry import make_policy
 from experiments.episodes import run_policy_episode
 from experiments.io import write_table
 from rehab_env.env import RehabArmEnv
@@ -38,7 +38,7 @@ def run(out: Path, seed: int = 0) -> pd.DataFrame:
     for (m_r, b_r), k_h, k_r in tqdm(jobs, desc="stability", unit="episode"):
         env = RehabArmEnv(action_rate=100.0, admittance_mass=m_r, admittance_damping=b_r)
         person = HumanProfile(stiffness=k_h, damping=0.05 * k_h, effort=2.0).to_dict()
-        df = run_policy_episode(env, ConstantStiffness(k_r), seed, {"human": person})
+        df = run_policy_episode(env, make_policy(f"constant:{k_r:g}", env), seed, {"human": person})
         rows.append(
             {
                 "admittance_mass": m_r,

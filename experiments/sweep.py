@@ -16,12 +16,14 @@ Spec::
       participation: [0.0, 0.5, 1.0]
       seed: [0, 1, 2]
     fixed:                      # single values for every run (optional)
-      a1: 10.0
+      power_reward_weight: 10.0
 
-Keys (grid or fixed): policy (``constant:K``, ``adaptive``, ``adaptive_kmax``, ``oracle``,
-``model:PATH``), participation (0-1) or human (a profile dict), a1, a2, k_min, k_max,
-estimator (a preset name) or lam (FFRLS forgetting factor at the control rate), task,
-action_rate, passivity_filter, seed.
+Keys (grid or fixed): policy (a name of :mod:`agents.registry`: ``constant:K``,
+``adaptive[:ESTIMATOR]``, ``adaptive_kmax[:ESTIMATOR]``, ``oracle``, ``model:PATH``),
+participation (0-1) or human (a profile dict), power_reward_weight, error_cost_weight,
+k_min, k_max, estimator (a preset name) or lam (FFRLS forgetting factor at the control
+rate), task, action_rate, passivity_filter, seed. The env's arguments default to the env's
+own defaults; ``adaptive:ESTIMATOR`` sets the run's estimator.
 """
 
 from __future__ import annotations
@@ -101,8 +103,25 @@ class Spec:
         out = []
         for values in itertools.product(*(self.grid[k] for k in keys)):
             cfg = {**DEFAULTS, **self.fixed, **dict(zip(keys, values, strict=True))}
+            cfg = _with_policy_estimator(cfg)
             out.append({"run_id": run_id(cfg), **cfg})
         return out
+
+
+def _with_policy_estimator(cfg: dict[str, Any]) -> dict[str, Any]:
+    """A policy ``adaptive:ESTIMATOR`` sets the run's estimator (recorded as run); an
+    explicit other ``estimator`` or a ``lam`` in the same run is a conflict."""
+    from agents.registry import parse_policy
+
+    wanted = parse_policy(cfg["policy"], check_files=False).estimator
+    if wanted is None:
+        return cfg
+    if cfg["lam"] is not None or cfg["estimator"] not in (DEFAULTS["estimator"], wanted):
+        raise SpecError(
+            f"policy {cfg['policy']!r} fixes the estimator to {wanted!r}; drop estimator = "
+            f"{cfg['estimator']!r} / lam = {cfg['lam']!r} from the runs with this policy"
+        )
+    return {**cfg, "estimator": wanted}
 
 
 def run_id(config: dict[str, Any]) -> str:
@@ -200,8 +219,7 @@ def execute(config: dict[str, Any]) -> pd.DataFrame:
 
         lam = config["lam"]
         estimator = config["estimator"] if lam is None else {"kind": "ffrls", "lam": float(lam)}
-        policy = parse_policy(config["policy"])
-        estimator = policy.env_kwargs.get("estimator", estimator)  # adaptive:ESTIMATOR wins
+        policy = parse_policy(config["policy"])  # adaptive:ESTIMATOR already set config["estimator"]
         env = RehabArmEnv(**{**{key: config[key] for key in ENV_KEYS}, "estimator": estimator})
         person = config["human"] or profile_from_participation(config["participation"]).to_dict()
         df = run_policy_episode(env, policy.build(env), config["seed"], {"human": person})

@@ -18,18 +18,18 @@ from pathlib import Path
 import numpy as np
 
 from agents.config import ALGOS, config_from_hyperparams
-from agents.policy import SB3Policy
+from agents.registry import make_policy
 from agents.train import train
-from controllers.policies import PaperAdaptive
 from experiments import heldout
 from experiments.episodes import run_policy_episode
 from experiments.stats import mean_ci
 from rehab_env.env import RehabArmEnv
 
 
-def evaluate(policy_factory, people: list[dict]) -> tuple[float, float, float]:
+def evaluate(policy: str, people: list[dict]) -> tuple[float, float, float]:
+    """Mean reward and 95 % CI of the registry's ``policy`` over ``people``."""
     env = RehabArmEnv()
-    pol = policy_factory(env)
+    pol = make_policy(policy, env)
     rewards = [
         run_policy_episode(env, pol, i, {"human": p["profile"]}).reward.mean() for i, p in enumerate(people)
     ]
@@ -48,8 +48,8 @@ def main(argv: list[str] | None = None) -> None:
         train(config, Path(tmp), progress_bar=False)
         wall = time.perf_counter() - start
         people = [p for p in heldout.load() if p["group"] == "in_distribution"][: args.people]
-        learned = evaluate(lambda env: SB3Policy(tmp), people)
-    paper = evaluate(PaperAdaptive.from_env, people)
+        learned = evaluate(f"model:{tmp}", people)
+    paper = evaluate("adaptive", people)
     rate = config.n_timesteps / wall
     print(f"{args.algo}: {config.n_timesteps} steps in {wall:.0f} s wall ({rate:.0f} steps/s)")
     print(

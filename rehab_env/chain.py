@@ -34,9 +34,13 @@ WORKSPACE_MARGIN = 0.02
 @dataclass(frozen=True)
 class ChainConfig:
     """The control chain's settings, validated (SI units). :class:`~rehab_env.env.RehabArmEnv`
-    builds one from its arguments; :meth:`rehab_env.hotpath.CompiledChain.from_config`
-    compiles it and :class:`ControlChain` runs it in numpy. Field names are those of the
-    env's arguments and of :meth:`~rehab_env.hotpath.CompiledChain.set`.
+    builds one from its arguments (whose defaults are the only defaults: every field here is
+    required); :meth:`rehab_env.hotpath.CompiledChain.from_config` compiles it and
+    :class:`ControlChain` runs it in numpy. The env's arguments of the same name set
+    ``admittance_*``, ``compensation_time_constant``, ``estimator``, ``filter_cutoff``,
+    ``passivity_filter`` and the two reward weights; ``control_dt`` and ``n_ctrl`` follow from
+    its rates, ``encoder_std`` and ``force_std`` from its ``sensor_noise``. The fields in
+    :data:`rehab_env.hotpath.SETTABLE` can change after construction (``CompiledChain.set``).
 
     Attributes:
         control_dt: control period of the chain and the estimator (s).
@@ -53,17 +57,17 @@ class ChainConfig:
     """
 
     control_dt: float
-    n_ctrl: int = 1
-    admittance_mass: float = 5.0
-    admittance_damping: float = 50.0
-    compensation_time_constant: float = 1.0
-    estimator: str | dict[str, Any] = "FFRLS"
-    filter_cutoff: float = 5.0
-    passivity_filter: bool = False
-    power_reward_weight: float = 10.0
-    error_cost_weight: float = 2.0
-    encoder_std: float = 2e-5
-    force_std: float = 0.1
+    n_ctrl: int
+    admittance_mass: float
+    admittance_damping: float
+    compensation_time_constant: float
+    estimator: str | dict[str, Any]
+    filter_cutoff: float
+    passivity_filter: bool
+    power_reward_weight: float
+    error_cost_weight: float
+    encoder_std: float
+    force_std: float
     elbow: int = 1
     workspace_margin: float = WORKSPACE_MARGIN
 

@@ -275,9 +275,11 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     # Settings the compiled chain reads from its parameter record: assigning them after
     # construction (or through SB3's ``set_attr``) takes effect at the next step.
     def _configure(self, **changes: Any) -> None:
-        """Replace fields of ``chain_config`` (validated) and push them to the compiled chain."""
-        self.chain_config = replace(self.chain_config, **changes)
+        """Replace fields of ``chain_config`` (validated) and push them to the compiled chain;
+        only :data:`~rehab_env.hotpath.SETTABLE` fields (checked before anything changes)."""
+        config = replace(self.chain_config, **changes)
         self.compiled.set(**{name: float(value) for name, value in changes.items()})
+        self.chain_config = config
 
     @property
     def power_reward_weight(self) -> float:

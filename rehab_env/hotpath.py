@@ -13,7 +13,8 @@ Each control step of :class:`~rehab_env.env.RehabArmEnv` (and of
 The equations are those of ``controllers/`` (plain numpy), which stays the reference:
 each function here is tested against its numpy counterpart and a whole episode against
 the numpy chain (``tests/test_hotpath.py``). Parameters are read from the reference
-objects (:meth:`CompiledChain.__init__`), so they are defined once.
+objects built in :meth:`CompiledChain.from_config` from a
+:class:`~rehab_env.chain.ChainConfig`; each parameter is declared once in :data:`PARAMS`.
 
 All state has a leading arm axis (:class:`ChainState`): one arm and a batch run the same
 compiled code, the single environment being a batch of one. The plan and the person are
@@ -24,9 +25,10 @@ control step only indexes them. Units SI throughout.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, fields
 from enum import IntEnum
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numba
 import numpy as np
@@ -49,49 +51,76 @@ jit = numba.njit(cache=True, nogil=True)
 #: kernels read them by name from a record of :data:`PARAM_DTYPE` (``p.dt``);
 #: :meth:`CompiledChain.from_config` fills the record by name. Names of the settings a user
 #: changes are those of :class:`~rehab_env.chain.ChainConfig`.
-PARAMS: tuple[tuple[str, str], ...] = (
-    ("dt", "control period (s)"),
-    ("n_ctrl", "control steps per action (reward average)"),
-    ("mass_x", "admittance M_r along x (kg)"),
-    ("mass_y", "admittance M_r along y (kg)"),
-    ("damping_x", "admittance B_r along x (N s/m)"),
-    ("damping_y", "admittance B_r along y (N s/m)"),
-    ("r_min", "workspace clamp, inner radius (m)"),
-    ("r_max", "workspace clamp, outer radius (m)"),
-    ("l1", "link 1 length (m)"),
-    ("l2", "link 2 length (m)"),
-    ("elbow", "IK branch, +1 or -1"),
-    ("ks_1", "joint 1 spring stiffness K_s (N m/rad)"),
-    ("ks_2", "joint 2 spring stiffness K_s (N m/rad)"),
-    ("comp_alpha", "deflection-compensation low-pass gain per step"),
-    ("speed_1", "motor 1 set-point speed limit (rad/s)"),
-    ("speed_2", "motor 2 set-point speed limit (rad/s)"),
-    ("passivity_filter", "1: the passivity filter acts on K_r; 0: it only keeps the account"),
-    ("tank_damping", "B_r that fills the energy tank (N s/m)"),
-    ("growth", "stiffness rate bound exp(2 alpha dt) per step"),
-    ("tank_max", "tank capacity (J)"),
-    ("power_reward_weight", "a1 of eq. 8 (1/W)"),
-    ("error_cost_weight", "a2 of eq. 8 (1/m)"),
-    ("encoder_std", "encoder noise (rad)"),
-    ("force_std", "force sensor noise (N)"),
-    ("estimator", "0 LS, 1 RLS / FFRLS / IV (eq. 7), 2 robust"),
-    ("lam", "forgetting factor"),
-    ("excitation", "robust: gate on |phi|^2 (|z|^2 for IV)"),
-    ("trace_max", "robust: bound on trace(P)"),
-    ("n_theta", "parameters per axis: [K, B(, M)(, F0)]"),
-    ("with_mass", "1: the regressor has the -x'' column"),
-    ("offset", "1: the regressor has the constant column"),
-    ("instrumental", "1: recursive IV with the probe's regressor as instrument"),
-    ("highpass", "1: every regression signal high-passed"),
-    ("hp_b0", "high-pass numerator (controllers.estimation.highpass_coefficients)"),
-    ("hp_b1", "high-pass numerator"),
-    ("hp_b2", "high-pass numerator"),
-    ("hp_a1", "high-pass denominator"),
-    ("hp_a2", "high-pass denominator"),
-)
-PARAM_DTYPE = np.dtype([(name, np.float64) for name, _ in PARAMS])
-PARAM_NAMES = tuple(name for name, _ in PARAMS)
-EST_LS, EST_RLS, EST_ROBUST = 0, 1, 2
+EST_LS, EST_RLS, EST_ROBUST = 0, 1, 2  # the estimator kinds of the kernel
+
+
+class ParamSources(NamedTuple):
+    """What a parameter's value is read from: the config, the plant and the ``controllers/``
+    objects built from them (their formulas give the derived values)."""
+
+    config: ChainConfig
+    plant: Any
+    admittance: AdmittanceFilter
+    compensator: DeflectionCompensator
+    limiter: StiffnessRateLimiter
+    identifier: HandImpedanceIdentifier
+    estimator: dict[str, Any]  # HandImpedanceIdentifier.estimator_settings()
+    annulus: tuple[float, float]  # reachable radii (m)
+    highpass: tuple[float, float, float, float, float]  # (b0, b1, b2, a1, a2), zeros without
+
+
+#: The compiled chain's scalar parameters, each declared once: (name, meaning and unit, its
+#: value from :class:`ParamSources`). The kernels read them by name from a record of
+#: :data:`PARAM_DTYPE` (``p.dt``); :meth:`CompiledChain.from_config` evaluates the sources.
+#: The names a user sets after construction (:data:`SETTABLE`) are fields of
+#: :class:`~rehab_env.chain.ChainConfig` of the same name.
+PARAMS: tuple[tuple[str, str, Callable[[ParamSources], float]], ...] = (
+    ("dt", "control period (s)", lambda s: s.config.control_dt),
+    ("n_ctrl", "control steps per action (reward average)", lambda s: s.config.n_ctrl),
+    ("mass_x", "admittance M_r along x (kg)", lambda s: s.admittance.mass[0]),
+    ("mass_y", "admittance M_r along y (kg)", lambda s: s.admittance.mass[1]),
+    ("damping_x", "admittance B_r along x (N s/m)", lambda s: s.admittance.damping[0]),
+    ("damping_y", "admittance B_r along y (N s/m)", lambda s: s.admittance.damping[1]),
+    ("r_min", "workspace clamp, inner radius (m)", lambda s: s.annulus[0] + s.config.workspace_margin),
+    ("r_max", "workspace clamp, outer radius (m)", lambda s: s.annulus[1] - s.config.workspace_margin),
+    ("l1", "link 1 length (m)", lambda s: s.plant.link_lengths[0]),
+    ("l2", "link 2 length (m)", lambda s: s.plant.link_lengths[1]),
+    ("elbow", "IK branch, +1 or -1", lambda s: s.config.elbow),
+    ("ks_1", "joint 1 spring stiffness K_s (N m/rad)", lambda s: s.compensator.spring_stiffness[0]),
+    ("ks_2", "joint 2 spring stiffness K_s (N m/rad)", lambda s: s.compensator.spring_stiffness[1]),
+    ("comp_alpha", "deflection-compensation low-pass gain per step", lambda s: s.compensator.alpha),
+    ("speed_1", "motor 1 set-point speed limit (rad/s)", lambda s: s.plant.speed_limit[0]),
+    ("speed_2", "motor 2 set-point speed limit (rad/s)", lambda s: s.plant.speed_limit[1]),
+    ("passivity_filter", "1: the passivity filter acts on K_r; 0: it keeps the account only",
+     lambda s: s.config.passivity_filter),
+    ("tank_damping", "B_r that fills the energy tank (N s/m)", lambda s: s.limiter.damping),
+    ("growth", "stiffness rate bound exp(2 alpha dt) per step", lambda s: s.limiter.growth),
+    ("tank_max", "tank capacity (J)", lambda s: s.limiter.tank_max),
+    ("power_reward_weight", "a1 of eq. 8 (1/W)", lambda s: s.config.power_reward_weight),
+    ("error_cost_weight", "a2 of eq. 8 (1/m)", lambda s: s.config.error_cost_weight),
+    ("encoder_std", "encoder noise (rad)", lambda s: s.config.encoder_std),
+    ("force_std", "force sensor noise (N)", lambda s: s.config.force_std),
+    ("estimator", "0 LS, 1 RLS / FFRLS / IV (eq. 7), 2 robust",
+     lambda s: {"ls": EST_LS, "rls": EST_RLS, "robust": EST_ROBUST}[s.estimator["kind"]]),
+    ("lam", "forgetting factor", lambda s: s.estimator["lam"]),
+    ("excitation", "robust: gate on |phi|^2 (|z|^2 for IV)", lambda s: s.estimator["excitation_threshold"]),
+    ("trace_max", "robust: bound on trace(P)", lambda s: s.estimator["trace_max"]),
+    ("n_theta", "parameters per axis: [K, B(, M)(, F0)]", lambda s: s.identifier.n_params),
+    ("with_mass", "1: the regressor has the -x'' column", lambda s: s.identifier.with_mass),
+    ("offset", "1: the regressor has the constant column", lambda s: s.identifier.offset),
+    ("instrumental", "1: recursive IV with the probe's regressor as instrument",
+     lambda s: s.identifier.instrumental),
+    ("highpass", "1: every regression signal high-passed", lambda s: s.identifier.highpass is not None),
+    ("hp_b0", "high-pass numerator (controllers.estimation.highpass_coefficients)", lambda s: s.highpass[0]),
+    ("hp_b1", "high-pass numerator", lambda s: s.highpass[1]),
+    ("hp_b2", "high-pass numerator", lambda s: s.highpass[2]),
+    ("hp_a1", "high-pass denominator", lambda s: s.highpass[3]),
+    ("hp_a2", "high-pass denominator", lambda s: s.highpass[4]),
+)  # fmt: skip
+PARAM_DTYPE = np.dtype([(name, np.float64) for name, _, _ in PARAMS])
+PARAM_NAMES = tuple(name for name, _, _ in PARAMS)
+#: Parameters a user may change after construction (CompiledChain.set), ChainConfig's names.
+SETTABLE = ("passivity_filter", "power_reward_weight", "error_cost_weight", "encoder_std", "force_std")
 #: Most parameters per axis the compiled estimators hold: [K, B, M, F0].
 N_THETA_MAX = 4
 
@@ -260,51 +289,20 @@ class CompiledChain:
                 "offset columns"
             )
         hp = identifier.highpass
-        b0, b1, b2, ha1, ha2 = (0.0,) * 5 if hp is None else hp.coefficients
-        r_in, r_out = reachable_annulus(*plant.link_lengths)
-        values = {
-            "dt": dt,
-            "n_ctrl": config.n_ctrl,
-            "mass_x": admittance.mass[0],
-            "mass_y": admittance.mass[1],
-            "damping_x": admittance.damping[0],
-            "damping_y": admittance.damping[1],
-            "r_min": r_in + config.workspace_margin,
-            "r_max": r_out - config.workspace_margin,
-            "l1": plant.link_lengths[0],
-            "l2": plant.link_lengths[1],
-            "elbow": config.elbow,
-            "ks_1": compensator.spring_stiffness[0],
-            "ks_2": compensator.spring_stiffness[1],
-            "comp_alpha": compensator.alpha,
-            "speed_1": plant.speed_limit[0],
-            "speed_2": plant.speed_limit[1],
-            "passivity_filter": float(config.passivity_filter),
-            "tank_damping": limiter.damping,
-            "growth": limiter.growth,
-            "tank_max": limiter.tank_max,
-            "power_reward_weight": config.power_reward_weight,
-            "error_cost_weight": config.error_cost_weight,
-            "encoder_std": config.encoder_std,
-            "force_std": config.force_std,
-            "estimator": {"ls": EST_LS, "rls": EST_RLS, "robust": EST_ROBUST}[est["kind"]],
-            "lam": est["lam"],
-            "excitation": est["excitation_threshold"],
-            "trace_max": est["trace_max"],
-            "n_theta": n,
-            "with_mass": float(identifier.with_mass),
-            "offset": float(identifier.offset),
-            "instrumental": float(identifier.instrumental),
-            "highpass": float(hp is not None),
-            "hp_b0": b0,
-            "hp_b1": b1,
-            "hp_b2": b2,
-            "hp_a1": ha1,
-            "hp_a2": ha2,
-        }
+        sources = ParamSources(
+            config,
+            plant,
+            admittance,
+            compensator,
+            limiter,
+            identifier,
+            est,
+            reachable_annulus(*plant.link_lengths),
+            (0.0,) * 5 if hp is None else hp.coefficients,
+        )
         params = np.zeros(1, PARAM_DTYPE)
-        for name in PARAM_NAMES:
-            params[0][name] = float(values[name])
+        for name, _, source in PARAMS:
+            params[0][name] = float(source(sources))
         vectors = np.zeros((len(Vec), N_THETA_MAX))
         vectors[Vec.P0] = 1.0
         vectors[Vec.LOWER], vectors[Vec.UPPER] = -np.inf, np.inf
@@ -316,10 +314,13 @@ class CompiledChain:
         return cls(params, vectors, plant_layout(plant), svf, limiter.tank_initial, n)
 
     def set(self, **values: float) -> None:
-        """Change parameters by name (:data:`PARAMS`); they take effect at the next call."""
+        """Change the :data:`SETTABLE` parameters by name; they take effect at the next call."""
+        for name in values:
+            if name not in SETTABLE:
+                raise ValueError(
+                    f"chain parameter {name!r} cannot be set after construction; settable: {SETTABLE}"
+                )
         for name, value in values.items():
-            if name not in PARAM_NAMES:
-                raise ValueError(f"unknown chain parameter {name!r}; names are {PARAM_NAMES}")
             self.params[0][name] = float(value)
 
     def reset_rows(self, state: ChainState, rows: NDArray[np.int64], stiffness: float) -> None:
@@ -419,12 +420,12 @@ def plant_layout(plant: Any) -> NDArray[Any]:
 def limit_stiffness(p, k_req, k_cur, dx, dv, tank):
     """controllers.passivity.StiffnessRateLimiter.__call__ for one arm: (k_x, k_y, tank)."""
     tank = min(tank + p.tank_damping * (dv[0] ** 2 + dv[1] ** 2) * p.dt, p.tank_max)
-    enforce = p.passivity_filter != 0.0
-    k0 = min(k_req[0], k_cur[0] * p.growth) if enforce else k_req[0]
-    k1 = min(k_req[1], k_cur[1] * p.growth) if enforce else k_req[1]
+    on = p.passivity_filter != 0.0
+    k0 = min(k_req[0], k_cur[0] * p.growth) if on else k_req[0]
+    k1 = min(k_req[1], k_cur[1] * p.growth) if on else k_req[1]
     rise0, rise1 = max(k0 - k_cur[0], 0.0), max(k1 - k_cur[1], 0.0)
     total = 0.5 * rise0 * dx[0] ** 2 + 0.5 * rise1 * dx[1] ** 2
-    if enforce:
+    if on:
         budget = max(tank, 0.0)
         if total > budget:  # pay what the tank can: cut the rises, keep any decrease
             scale = budget / total
@@ -436,7 +437,8 @@ def limit_stiffness(p, k_req, k_cur, dx, dv, tank):
 
 @jit
 def admittance_step(m, b, k, dt, dx, dv, f):
-    """controllers.admittance.admittance_step on one axis (implicit Euler): (dx, dv)."""
+    """controllers.admittance.AdmittanceFilter.step on one axis (admittance_step, implicit
+    Euler): (dx, dv)."""
     dv_new = (m * dv + dt * (f - k * dx)) / (m + b * dt + k * dt * dt)
     return dx + dt * dv_new, dv_new
 

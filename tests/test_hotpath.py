@@ -4,8 +4,13 @@ import numpy as np
 import pytest
 
 from controllers.admittance import AdmittanceFilter
-from controllers.estimation import GrowingLeastSquares, RecursiveLeastSquares, RLSConfig, robust_rls_update
-from controllers.identification import HandImpedanceIdentifier
+from controllers.estimation import (
+    GrowingLeastSquares,
+    RecursiveLeastSquares,
+    RLSConfig,
+    StateVariableFilter,
+    robust_rls_update,
+)
 from controllers.kinematics import clamp_to_annulus, forward_kinematics, inverse_kinematics
 from controllers.passivity import StiffnessRateLimiter
 from rehab_env import hotpath
@@ -27,11 +32,15 @@ def params(**values):
     return p[0]
 
 
-@pytest.mark.parametrize("enforce", [False, True])
-def test_stiffness_limiter_equals_the_reference(enforce):
+@pytest.mark.parametrize("passivity_filter", [False, True])
+def test_stiffness_limiter_equals_the_reference(passivity_filter):
     ref = StiffnessRateLimiter(5.0, 50.0, 0.01)
     p = params(
-        dt=0.01, tank_damping=ref.damping, growth=ref.growth, tank_max=ref.tank_max, passivity_filter=enforce
+        dt=0.01,
+        tank_damping=ref.damping,
+        growth=ref.growth,
+        tank_max=ref.tank_max,
+        passivity_filter=passivity_filter,
     )
     k, tank = np.array([100.0, 30.0]), ref.tank_initial
     ref.reset(k)
@@ -39,7 +48,7 @@ def test_stiffness_limiter_equals_the_reference(enforce):
     for _ in range(300):  # jumps both ways, large displacements: the tank runs dry at times
         req = RNG.choice([10.0, 400.0], 2)
         dx, dv = RNG.normal(0, 0.05, 2), RNG.normal(0, 0.1, 2)
-        expected = ref(req, dx, dv, enforce)
+        expected = ref(req, dx, dv, passivity_filter)
         k0, k1, tank = hotpath.limit_stiffness(p, req, k, dx, dv, tank)
         k = np.array([k0, k1])
         np.testing.assert_allclose(k, expected, rtol=1e-13, atol=1e-12)
@@ -71,8 +80,7 @@ def test_admittance_clamp_and_kinematics_equal_the_reference():
 
 
 def test_state_variable_filter_equals_the_reference():
-    ident = HandImpedanceIdentifier("FFRLS", 0.01, 5.0)
-    flt = ident.error_filter
+    flt = StateVariableFilter(5.0, 0.01)  # the identifier's filter (cut-off 5 Hz at 100 Hz)
     svf = np.column_stack([flt.Ad, flt.G0, flt.G1])
     u = np.cumsum(rng(3).normal(0, 0.01, 500))
     flt.batch_shape = ()
@@ -237,16 +245,41 @@ def test_a_broken_sensor_sample_changes_nothing_and_flags_the_arm():
         np.testing.assert_array_equal(getattr(st, name), value, err_msg=name)
 
 
+def _test_functions() -> list[tuple[set[str], set[str]]]:
+    """Per test function of tests/: (kernels it calls as ``hotpath.X(...)``, every name in it)."""
+    import ast
+    from pathlib import Path
+
+    out = []
+    for path in Path(__file__).parent.glob("test_*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.FunctionDef) and node.name.startswith("test_"):
+                calls, names = set(), set()
+                for sub in ast.walk(node):
+                    if isinstance(sub, ast.Name):
+                        names.add(sub.id)
+                    elif isinstance(sub, ast.Attribute) and not (
+                        isinstance(sub.value, ast.Name) and sub.value.id == "hotpath"
+                    ):  # the kernel's own name does not count as its twin
+                        names.add(sub.attr)
+                    if isinstance(sub, ast.Call) and isinstance(sub.func, ast.Attribute):
+                        f = sub.func
+                        if isinstance(f.value, ast.Name) and f.value.id == "hotpath":
+                            calls.add(f.attr)
+                out.append((calls, names))
+    return out
+
+
 def test_every_kernel_names_its_numpy_twin_and_is_tested_against_it():
-    """Each numba kernel's docstring opens with the dotted name of its numpy twin (which must
-    exist), and the tests call the kernel (the two chain kernels through whole episodes)."""
+    """Each numba kernel's docstring opens with the dotted name of its numpy twin, which must
+    exist, and some test function calls the kernel and uses its twin (the two chain kernels:
+    a test that steps the numpy ReferenceEpisode beside the environment)."""
     import importlib
     import inspect
-    from pathlib import Path
 
     from numba.core.registry import CPUDispatcher
 
-    tests = "".join(p.read_text() for p in Path(__file__).parent.glob("test_*.py"))
+    functions = _test_functions()
     kernels = {n: f for n, f in vars(hotpath).items() if isinstance(f, CPUDispatcher)}
     assert len(kernels) >= 14
     for name, kernel in kernels.items():
@@ -260,9 +293,13 @@ def test_every_kernel_names_its_numpy_twin_and_is_tested_against_it():
                 module, _, rest = module.rpartition(".")
                 attr = f"{rest}.{attr}"
         assert target is not None, f"{name}: no numpy twin named in its docstring ({twin!r})"
+        owner = target
         for part in attr.split("."):
-            target = getattr(target, part)  # raises if the named twin does not exist
+            owner, target = target, getattr(target, part)  # raises if the named twin does not exist
+        token = owner.__name__ if inspect.isclass(owner) else attr.split(".")[-1]  # class or function
         if name in ("command", "sense"):  # called through BoundChain in the episode tests
-            assert "ReferenceEpisode(" in tests, name
+            assert any({"ReferenceEpisode", "step"} <= names for _, names in functions), name
         else:
-            assert f"hotpath.{name}(" in tests, f"{name} is not tested against {twin}"
+            assert any(name in calls and token in names for calls, names in functions), (
+                f"no test calls hotpath.{name} beside its twin {twin}"
+            )

@@ -35,11 +35,14 @@ def test_package_docstrings_list_every_module_and_command():
     root = RESULTS.parent
     for package in ("controllers", "rehab_env", "agents", "experiments"):
         doc = importlib.import_module(package).__doc__
-        for module in sorted((root / package).glob("*.py")):
-            if not module.name.startswith("__"):
-                assert f" {module.stem} " in doc or f" {module.stem}:" in doc, f"{package}.{module.stem}"
+        block = doc.split("Modules:", 1)[1].splitlines()
+        listed = {
+            line.split()[0] for line in block if line.startswith("    ") and not line.startswith("     ")
+        }
+        modules = {m.stem for m in (root / package).glob("*.py") if not m.name.startswith("__")}
+        assert listed == modules, package  # each module on a line of its own, and no stale one
     import experiments.cli as cli
 
     commands = build_parser()._subparsers._group_actions[0].choices  # type: ignore[union-attr]
-    for name in commands:
-        assert f"    {name} " in cli.__doc__, name
+    block = cli.__doc__.split("Subcommands:", 1)[1].splitlines()
+    assert {line.split()[0] for line in block if line.startswith("    ")} == set(commands)
