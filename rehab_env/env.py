@@ -379,8 +379,7 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def _info(self, power: float, error: float) -> dict[str, Any]:
         """:func:`chain_infos` of this one arm (the batched env builds its infos the same way)."""
         sig = true_signals(self._sensordata, self.compiled.signal_columns, self.plant.spring_stiffness)
-        terms = np.array([power]), np.array([error])
-        return chain_infos(self.chain_state, self._plan, self._person, sig, self.control_dt, *terms)[0]
+        return arm_info(self.chain_state, 0, self._plan, self._person, sig, self.control_dt, power, error)
 
 
 def chain_observation(st: ChainState, plan: Array, dt: float, total_time: float) -> NDArray[np.float32]:
@@ -398,6 +397,38 @@ def chain_observation(st: ChainState, plan: Array, dt: float, total_time: float)
     )
 
 
+def arm_info(
+    st: ChainState,
+    i: int,
+    plan: Array,
+    person: Array,
+    signals: TrueSignals,
+    dt: float,
+    power: float,
+    error: float,
+) -> dict[str, Any]:
+    """The ``info`` dict of arm ``i`` (person tables ``person``, (N, M, 6)); every array is
+    fresh or a view of a per-call array (``signals``)."""
+    m = int(st.step[i])
+    here = person[i, m]
+    return {
+        "time": m * dt,
+        "reward_power": power,
+        "reward_error": error,
+        "human_stiffness": here[0:2].copy(),
+        "human_damping": here[2:4].copy(),
+        "estimated_stiffness": st.theta[i, :, 0].copy(),
+        "estimated_damping": st.theta[i, :, 1].copy(),
+        "robot_stiffness": st.stiffness[i].copy(),
+        "requested_stiffness": st.requested[i].copy(),
+        "tracking_error": plan[m, 0:2] - signals.position[i],
+        "interaction_force": signals.force[i],
+        "handle_velocity": signals.velocity[i],
+        "joint_torque": signals.joint_torque[i],
+        "energy_margin": float(st.tank[i]),
+    }
+
+
 def chain_infos(
     st: ChainState,
     plan: Array,
@@ -407,34 +438,9 @@ def chain_infos(
     power: Array,
     error: Array,
 ) -> list[dict[str, Any]]:
-    """The ``info`` dicts of N arms (person tables ``person``, (N, M, 6); ``power`` and
-    ``error`` (N,)). Every array is fresh: rows are views of per-call copies."""
-    m, rows = st.step, np.arange(len(st.step))
-    here = person[rows, m]  # (N, 6)
-    fields_ = {
-        "human_stiffness": here[:, 0:2],
-        "human_damping": here[:, 2:4],
-        "estimated_stiffness": st.theta[:, :, 0].copy(),
-        "estimated_damping": st.theta[:, :, 1].copy(),
-        "robot_stiffness": st.stiffness.copy(),
-        "requested_stiffness": st.requested.copy(),
-        "tracking_error": plan[m, 0:2] - signals.position,
-        "interaction_force": signals.force,
-        "handle_velocity": signals.velocity,
-        "joint_torque": signals.joint_torque,
-    }
-    times, tank = (m * dt).tolist(), st.tank.tolist()
+    """The ``info`` dicts of N arms: :func:`arm_info` of each (``power`` and ``error`` (N,))."""
     power_, error_ = np.asarray(power, dtype=float).tolist(), np.asarray(error, dtype=float).tolist()
-    return [
-        {
-            "time": times[i],
-            "reward_power": power_[i],
-            "reward_error": error_[i],
-            **{key: value[i] for key, value in fields_.items()},
-            "energy_margin": tank[i],
-        }
-        for i in rows
-    ]
+    return [arm_info(st, i, plan, person, signals, dt, power_[i], error_[i]) for i in range(len(st.step))]
 
 
 def episode_tables(task: Task, human: Human, rows: int, dt: float) -> tuple[Array, Array]:

@@ -161,6 +161,11 @@ LAYOUT: tuple[tuple[str, tuple[str, str]], ...] = (
     ("a_servo_2", ("act", "servo_2")),
 )
 LAYOUT_DTYPE = np.dtype([(name, np.int64) for name, _ in LAYOUT])
+#: Indices of the parameter and layout records in the flat views the kernels take (``P`` is
+#: ``params.view(np.float64)``, ``L`` is ``layout.view(np.int64)``): ``P[Param.dt]``. Generated
+#: from the declarations above; a flat array costs numba less per call than a record.
+Param = IntEnum("Param", [(name, i) for i, name in enumerate(PARAM_NAMES)])  # type: ignore[misc]
+Lay = IntEnum("Lay", [(name, i) for i, (name, _) in enumerate(LAYOUT)])  # type: ignore[misc]
 
 #: Columns of the plan table (M, 4) and of the person table (N, M, 6).
 PLAN_COLUMNS = ("x_d", "y_d", "vx_d", "vy_d")
@@ -340,19 +345,35 @@ class CompiledChain:
 
 class BoundChain:
     """:class:`CompiledChain` bound to one :class:`ChainState` (whose arrays are updated in
-    place, never rebound; the parameter record too)."""
+    place, never rebound; the parameter record too).
+
+    After its first call each kernel is called through numba's compiled entry point for the
+    argument types of that call, which skips the dispatcher's type resolution (about 1 us of
+    a 2-3 us call). The arrays a caller passes must keep the types (dtype, dimensions,
+    layout) of the first call; a :class:`BoundChain` serves one caller (the single env, or
+    one group of the batched env), whose arrays keep them.
+    """
 
     def __init__(self, chain: CompiledChain, st: ChainState) -> None:
-        self._command = (chain.params, chain.layout, st.dx, st.dv, st.torque, st.stiffness,
-                         st.requested, st.tank, st.measured, st.step)  # fmt: skip
-        self._sense = (chain.params, chain.vectors, chain.layout, chain.svf)
+        flat, lay = chain.params.view(np.float64), chain.layout.view(np.int64)  # views: set() shows
+        self._command = (flat, lay, st.dx, st.dv, st.torque, st.stiffness, st.requested, st.tank,
+                         st.measured, st.step)  # fmt: skip
+        self._sense = (flat, chain.vectors, lay, chain.svf)
         self._state = (st.step, st.filters, st.highpass, st.velocity, st.theta, st.cov, st.rhs,
                        st.work, st.measured, st.reward, st.bad)  # fmt: skip
+
+    _command_fn: Any = None
+    _sense_fn: Any = None
 
     def command(self, plan: Array, person: Array, probe: Array, act: Array, ctrl: Array) -> None:
         """Write the controls for the coming control period into ``ctrl`` (N, nu); ``probe``
         (N, M, 2) is the excitation added to the reference (m)."""
-        command(*self._command, plan, person, probe, act, ctrl)
+        args = (*self._command, plan, person, probe, act, ctrl)
+        if self._command_fn is None:  # the first call goes through the dispatcher
+            command(*args)
+            self._command_fn = _entry_point(command, args)
+        else:
+            self._command_fn(*args)
 
     def sense(
         self,
@@ -366,7 +387,21 @@ class BoundChain:
     ) -> None:
         """Read the sensors after the physics (noise row ``j`` of ``noise`` (N, n, 6)),
         update the identification and, when ``advance``, the reward terms."""
-        sense(*self._sense, sensordata, noise, j, plan, probe, *self._state, advance, reset)
+        args = (*self._sense, sensordata, noise, j, plan, probe, *self._state, advance, reset)
+        if self._sense_fn is None:  # the first call goes through the dispatcher
+            sense(*args)
+            self._sense_fn = _entry_point(sense, args)
+        else:
+            self._sense_fn(*args)
+
+
+def _entry_point(kernel: Any, args: tuple[Any, ...]) -> Any:
+    """The entry point of ``kernel`` compiled for the types of ``args`` (after a dispatcher
+    call with them): a call then skips the dispatcher's type resolution. The dispatcher
+    itself where no exact overload is found."""
+    signature = tuple(numba.typeof(a) for a in args)
+    overload = kernel.overloads.get(signature)
+    return kernel if overload is None else overload.entry_point
 
 
 @dataclass(frozen=True)
@@ -417,12 +452,12 @@ def plant_layout(plant: Any) -> NDArray[Any]:
 
 
 @jit
-def limit_stiffness(p, k_req, k_cur, dx, dv, tank):
+def limit_stiffness(P, k_req, k_cur, dx, dv, tank):
     """controllers.passivity.StiffnessRateLimiter.__call__ for one arm: (k_x, k_y, tank)."""
-    tank = min(tank + p.tank_damping * (dv[0] ** 2 + dv[1] ** 2) * p.dt, p.tank_max)
-    on = p.passivity_filter != 0.0
-    k0 = min(k_req[0], k_cur[0] * p.growth) if on else k_req[0]
-    k1 = min(k_req[1], k_cur[1] * p.growth) if on else k_req[1]
+    tank = min(tank + P[Param.tank_damping] * (dv[0] ** 2 + dv[1] ** 2) * P[Param.dt], P[Param.tank_max])
+    on = P[Param.passivity_filter] != 0.0
+    k0 = min(k_req[0], k_cur[0] * P[Param.growth]) if on else k_req[0]
+    k1 = min(k_req[1], k_cur[1] * P[Param.growth]) if on else k_req[1]
     rise0, rise1 = max(k0 - k_cur[0], 0.0), max(k1 - k_cur[1], 0.0)
     total = 0.5 * rise0 * dx[0] ** 2 + 0.5 * rise1 * dx[1] ** 2
     if on:
@@ -538,19 +573,19 @@ def robust_update(theta, cov, phi, z, n, y, lam, excitation, trace_max, lower, u
 
 
 @jit
-def highpass_update(p, s, u):
+def highpass_update(P, s, u):
     """controllers.estimation.HighPassFilter.update in place on the states s = [s1, s2]."""
-    y = p.hp_b0 * u + s[0]
-    s[0] = p.hp_b1 * u - p.hp_a1 * y + s[1]
-    s[1] = p.hp_b2 * u - p.hp_a2 * y
+    y = P[Param.hp_b0] * u + s[0]
+    s[0] = P[Param.hp_b1] * u - P[Param.hp_a1] * y + s[1]
+    s[1] = P[Param.hp_b2] * u - P[Param.hp_a2] * y
     return y
 
 
 @jit
-def highpass_rest(p, s, u):
+def highpass_rest(P, s, u):
     """controllers.estimation.HighPassFilter.reset: at rest on a constant input u."""
-    s[0] = (p.hp_b1 + p.hp_b2) * u
-    s[1] = p.hp_b2 * u
+    s[0] = (P[Param.hp_b1] + P[Param.hp_b2]) * u
+    s[1] = P[Param.hp_b2] * u
 
 
 @jit
@@ -599,54 +634,54 @@ def ls_update(theta, cov, rhs, phi0, phi1, y):
 
 
 @jit
-def command(params, layout, dx, dv, torque, stiffness, requested, tank, measured, step, plan, person, probe,
+def command(P, L, dx, dv, torque, stiffness, requested, tank, measured, step, plan, person, probe,
             act, ctrl):  # fmt: skip
     """rehab_env.reference.ReferenceEpisode.control_step up to the physics (the chain of Fig. 3)
     for every arm; writes ctrl (N, nu). See module docstring."""
-    p, lay = params[0], layout[0]
-    dt = p.dt
+    dt = P[Param.dt]
     for i in range(dx.shape[0]):
         m = step[i]
-        k0, k1, tank[i] = limit_stiffness(p, requested[i], stiffness[i], dx[i], dv[i], tank[i])
+        k0, k1, tank[i] = limit_stiffness(P, requested[i], stiffness[i], dx[i], dv[i], tank[i])
         stiffness[i, 0], stiffness[i, 1] = k0, k1
         f0, f1 = measured[i, MEAS_FORCE, 0], measured[i, MEAS_FORCE, 1]
-        dx[i, 0], dv[i, 0] = admittance_step(p.mass_x, p.damping_x, k0, dt, dx[i, 0], dv[i, 0], f0)
-        dx[i, 1], dv[i, 1] = admittance_step(p.mass_y, p.damping_y, k1, dt, dx[i, 1], dv[i, 1], f1)
+        mx, my, bx, by = P[Param.mass_x], P[Param.mass_y], P[Param.damping_x], P[Param.damping_y]
+        dx[i, 0], dv[i, 0] = admittance_step(mx, bx, k0, dt, dx[i, 0], dv[i, 0], f0)
+        dx[i, 1], dv[i, 1] = admittance_step(my, by, k1, dt, dx[i, 1], dv[i, 1], f1)
         # X_r = X_d(t + dt) + dx + probe(t + dt), kept inside the workspace, then IK
         x, y = clamp_to_annulus(
             plan[m + 1, 0] + dx[i, 0] + probe[i, m + 1, 0],
             plan[m + 1, 1] + dx[i, 1] + probe[i, m + 1, 1],
-            p.r_min,
-            p.r_max,
+            P[Param.r_min],
+            P[Param.r_max],
         )
-        q1, q2 = inverse_kinematics(x, y, p.l1, p.l2, p.elbow)
+        q1, q2 = inverse_kinematics(x, y, P[Param.l1], P[Param.l2], P[Param.elbow])
         # theta = q_r + tau_f / K_s, tau_f low-passed; set-point rate toward it, speed-limited
-        q, ks, speed = (q1, q2), (p.ks_1, p.ks_2), (p.speed_1, p.speed_2)
-        servo, setpoint = (lay.c_servo_1, lay.c_servo_2), (lay.a_servo_1, lay.a_servo_2)
+        q, ks, speed = (q1, q2), (P[Param.ks_1], P[Param.ks_2]), (P[Param.speed_1], P[Param.speed_2])
+        servo, setpoint = (L[Lay.c_servo_1], L[Lay.c_servo_2]), (L[Lay.a_servo_1], L[Lay.a_servo_2])
         for a in range(2):
-            torque[i, a] = torque[i, a] + p.comp_alpha * (measured[i, MEAS_TORQUE, a] - torque[i, a])
+            torque[i, a] = torque[i, a] + P[Param.comp_alpha] * (measured[i, MEAS_TORQUE, a] - torque[i, a])
             target = q[a] + torque[i, a] / ks[a]
             ctrl[i, servo[a]] = min(max((target - act[i, setpoint[a]]) / dt, -speed[a]), speed[a])
         # the person during [t_m, t_m+1]: K_h, B_h and K_h x_h + f_effort
-        ctrl[i, lay.c_hand_k_x] = person[i, m, 0]
-        ctrl[i, lay.c_hand_k_y] = person[i, m, 1]
-        ctrl[i, lay.c_hand_b_x] = person[i, m, 2]
-        ctrl[i, lay.c_hand_b_y] = person[i, m, 3]
-        ctrl[i, lay.c_hand_f_x] = person[i, m, 4]
-        ctrl[i, lay.c_hand_f_y] = person[i, m, 5]
+        ctrl[i, L[Lay.c_hand_k_x]] = person[i, m, 0]
+        ctrl[i, L[Lay.c_hand_k_y]] = person[i, m, 1]
+        ctrl[i, L[Lay.c_hand_b_x]] = person[i, m, 2]
+        ctrl[i, L[Lay.c_hand_b_y]] = person[i, m, 3]
+        ctrl[i, L[Lay.c_hand_f_x]] = person[i, m, 4]
+        ctrl[i, L[Lay.c_hand_f_y]] = person[i, m, 5]
 
 
 @jit
-def sense(params, vectors, layout, svf, sensordata, noise, j, plan, probe, step, filters, highpass, velocity,
+def sense(P, vectors, L, svf, sensordata, noise, j, plan, probe, step, filters, highpass, velocity,
           theta, cov, rhs, work, measured, reward, bad, advance, reset):  # fmt: skip
     """rehab_env.reference.ReferenceEpisode.control_step after the physics: sensors,
     identification and reward for every arm. See module docstring."""
-    p, lay = params[0], layout[0]
-    dt = p.dt
+    dt = P[Param.dt]
     lower, upper = vectors[Vec.LOWER], vectors[Vec.UPPER]
-    n = int(p.n_theta)
-    kind, instrumental, with_mass = p.estimator, p.instrumental != 0.0, p.with_mass != 0.0
-    offset, hp = p.offset != 0.0, p.highpass != 0.0
+    n = int(P[Param.n_theta])
+    kind, instrumental = P[Param.estimator], P[Param.instrumental] != 0.0
+    with_mass = P[Param.with_mass] != 0.0
+    offset, hp = P[Param.offset] != 0.0, P[Param.highpass] != 0.0
     n_filters = 4 if instrumental else 3
     for i in range(sensordata.shape[0]):
         if advance:
@@ -654,20 +689,20 @@ def sense(params, vectors, layout, svf, sensordata, noise, j, plan, probe, step,
         m = step[i]
         s, nz = sensordata[i], noise[i, j]
         # true interaction force: minus the F/T reading rotated into the world frame
-        fs0, fs1, fs2 = s[lay.s_ft], s[lay.s_ft + 1], s[lay.s_ft + 2]
-        fx = -(s[lay.s_xaxis] * fs0 + s[lay.s_yaxis] * fs1 + s[lay.s_zaxis] * fs2)
-        fy = -(s[lay.s_xaxis + 1] * fs0 + s[lay.s_yaxis + 1] * fs1 + s[lay.s_zaxis + 1] * fs2)
-        motor0, motor1 = s[lay.s_motor_1], s[lay.s_motor_2]
-        th0 = motor0 + p.encoder_std * nz[0]
-        th1 = motor1 + p.encoder_std * nz[1]
-        q0 = (motor0 + s[lay.s_defl_1]) + p.encoder_std * nz[2]
-        q1 = (motor1 + s[lay.s_defl_2]) + p.encoder_std * nz[3]
-        f0 = fx + p.force_std * nz[4]
-        f1 = fy + p.force_std * nz[5]
-        x0, x1 = forward_kinematics(q0, q1, p.l1, p.l2)
-        e0, e1 = plan[m, 0] - s[lay.s_pos], plan[m, 1] - s[lay.s_pos + 1]
-        power = p.power_reward_weight * (fx * s[lay.s_vel] + fy * s[lay.s_vel + 1])
-        error = -((p.error_cost_weight * e0) ** 2 + (p.error_cost_weight * e1) ** 2)
+        fs0, fs1, fs2 = s[L[Lay.s_ft]], s[L[Lay.s_ft] + 1], s[L[Lay.s_ft] + 2]
+        fx = -(s[L[Lay.s_xaxis]] * fs0 + s[L[Lay.s_yaxis]] * fs1 + s[L[Lay.s_zaxis]] * fs2)
+        fy = -(s[L[Lay.s_xaxis] + 1] * fs0 + s[L[Lay.s_yaxis] + 1] * fs1 + s[L[Lay.s_zaxis] + 1] * fs2)
+        motor0, motor1 = s[L[Lay.s_motor_1]], s[L[Lay.s_motor_2]]
+        th0 = motor0 + P[Param.encoder_std] * nz[0]
+        th1 = motor1 + P[Param.encoder_std] * nz[1]
+        q0 = (motor0 + s[L[Lay.s_defl_1]]) + P[Param.encoder_std] * nz[2]
+        q1 = (motor1 + s[L[Lay.s_defl_2]]) + P[Param.encoder_std] * nz[3]
+        f0 = fx + P[Param.force_std] * nz[4]
+        f1 = fy + P[Param.force_std] * nz[5]
+        x0, x1 = forward_kinematics(q0, q1, P[Param.l1], P[Param.l2])
+        e0, e1 = plan[m, 0] - s[L[Lay.s_pos]], plan[m, 1] - s[L[Lay.s_pos] + 1]
+        power = P[Param.power_reward_weight] * (fx * s[L[Lay.s_vel]] + fy * s[L[Lay.s_vel] + 1])
+        error = -((P[Param.error_cost_weight] * e0) ** 2 + (P[Param.error_cost_weight] * e1) ** 2)
         if not (
             math.isfinite(x0 + x1 + f0 + f1 + th0 + th1 + q0 + q1) and math.isfinite(power + error)
         ):  # a broken sample (the physics diverged): keep every state as it was, flag the arm
@@ -676,11 +711,11 @@ def sense(params, vectors, layout, svf, sensordata, noise, j, plan, probe, step,
         meas = measured[i]
         meas[MEAS_POSITION, 0], meas[MEAS_POSITION, 1] = x0, x1
         meas[MEAS_FORCE, 0], meas[MEAS_FORCE, 1] = f0, f1
-        meas[MEAS_TORQUE, 0] = p.ks_1 * (th0 - q0)
-        meas[MEAS_TORQUE, 1] = p.ks_2 * (th1 - q1)
+        meas[MEAS_TORQUE, 0] = P[Param.ks_1] * (th0 - q0)
+        meas[MEAS_TORQUE, 1] = P[Param.ks_2] * (th1 - q1)
         if advance:  # eq. 8 from the true signals, averaged over the action period
-            reward[i, 0] += power / p.n_ctrl
-            reward[i, 1] += error / p.n_ctrl
+            reward[i, 0] += power / P[Param.n_ctrl]
+            reward[i, 1] += error / P[Param.n_ctrl]
         xs, fs = (x0, x1), (f0, f1)
         zf = filters[i]
         for a in range(2):
@@ -705,10 +740,10 @@ def sense(params, vectors, layout, svf, sensordata, noise, j, plan, probe, step,
                     rest[0] = inputs[0]
                     if offset:
                         rest[n - 1] = 1.0
-                    highpass_rest(p, highpass[i, a, 0], inputs[2])
+                    highpass_rest(P, highpass[i, a, 0], inputs[2])
                     for c in range(n):
-                        highpass_rest(p, highpass[i, a, 1 + c], rest[c])
-                        highpass_rest(p, highpass[i, a, 1 + n + c], -inputs[3] if c == 0 else 0.0)
+                        highpass_rest(P, highpass[i, a, 1 + c], rest[c])
+                        highpass_rest(P, highpass[i, a, 1 + n + c], -inputs[3] if c == 0 else 0.0)
             for flt in range(n_filters):  # the probe's filter only where it is the instrument
                 svf_update(svf, zf[flt, a], inputs[flt], dt)
             velocity[i, a] = zf[FILTER_REF, a, 1] - zf[FILTER_ERROR, a, 1]  # x'_f = x_ref'_f - e'_f
@@ -726,15 +761,15 @@ def sense(params, vectors, layout, svf, sensordata, noise, j, plan, probe, step,
                 z[c] = 1.0
             y = zf[FILTER_FORCE, a, 0]
             if hp:  # the same high-pass on every signal of the regression
-                y = highpass_update(p, highpass[i, a, 0], y)
+                y = highpass_update(P, highpass[i, a, 0], y)
                 for c in range(n):
-                    phi[c] = highpass_update(p, highpass[i, a, 1 + c], phi[c])
-                    z[c] = highpass_update(p, highpass[i, a, 1 + n + c], z[c])
+                    phi[c] = highpass_update(P, highpass[i, a, 1 + c], phi[c])
+                    z[c] = highpass_update(P, highpass[i, a, 1 + n + c], z[c])
             inst = z if instrumental else phi
             if kind == EST_LS:
                 ls_update(theta[i, a], cov[i, a], rhs[i, a], phi[0], phi[1], y)
             elif kind == EST_RLS:
-                iv_update(theta[i, a], cov[i, a], phi, inst, n, y, p.lam, work[i, a])
+                iv_update(theta[i, a], cov[i, a], phi, inst, n, y, P[Param.lam], work[i, a])
             else:
-                robust_update(theta[i, a], cov[i, a], phi, inst, n, y, p.lam, p.excitation, p.trace_max,
-                              lower, upper, not instrumental, work[i, a])  # fmt: skip
+                robust_update(theta[i, a], cov[i, a], phi, inst, n, y, P[Param.lam], P[Param.excitation],
+                              P[Param.trace_max], lower, upper, not instrumental, work[i, a])  # fmt: skip

@@ -118,7 +118,7 @@ def test_highpass_removes_dc_passes_the_band_and_equals_the_compiled_one():
     record = np.zeros(1, hotpath.PARAM_DTYPE)
     for name, value in zip(("hp_b0", "hp_b1", "hp_b2", "hp_a1", "hp_a2"), hp.coefficients, strict=True):
         record[0][name] = value
-    params = record[0]
+    params = record.view(np.float64)
     s = np.zeros(2)
     hotpath.highpass_rest(params, s, 3.0)
     compiled = np.array([hotpath.highpass_update(params, s, v) for v in u])

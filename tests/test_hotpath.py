@@ -25,11 +25,11 @@ def rng(k: int = 0) -> np.random.Generator:
 
 
 def params(**values):
-    """A parameter record (the kernels' ``p``) with ``values`` set by name."""
+    """The kernels' flat parameter array with ``values`` set by name."""
     p = np.zeros(1, hotpath.PARAM_DTYPE)
     for name, v in values.items():
         p[0][name] = v
-    return p[0]
+    return p.view(np.float64)
 
 
 @pytest.mark.parametrize("passivity_filter", [False, True])
