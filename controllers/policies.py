@@ -132,8 +132,8 @@ class PaperAdaptive(StiffnessPolicy):
             e.power_reward_weight, e.error_cost_weight, e.admittance_damping, e.k_min, e.k_max, **kwargs
         )
 
-    def stiffness(self, obs: NDArray[np.float64]) -> NDArray[np.float64]:
-        k_h, b_h = obs[..., OBS_FIELDS["estimated_stiffness"]], obs[..., OBS_FIELDS["estimated_damping"]]
+    def law(self, k_h: NDArray[np.float64], b_h: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Eq. 15-16 for human stiffness ``k_h`` (N/m) and damping ``b_h`` (N s/m)."""
         return paper_stiffness(
             k_h,
             b_h,
@@ -143,6 +143,11 @@ class PaperAdaptive(StiffnessPolicy):
             self.k_min,
             self.k_max,
             self.nonpositive,
+        )
+
+    def stiffness(self, obs: NDArray[np.float64]) -> NDArray[np.float64]:
+        return self.law(
+            obs[..., OBS_FIELDS["estimated_stiffness"]], obs[..., OBS_FIELDS["estimated_damping"]]
         )
 
 
@@ -176,14 +181,5 @@ class Oracle(PaperAdaptive):
         return self.env.unwrapped.true_impedance()
 
     def stiffness(self, obs: NDArray[np.float64]) -> NDArray[np.float64]:
-        k_h, b_h = self._truth()
-        k = paper_stiffness(
-            k_h,
-            b_h,
-            self.robot_damping,
-            self.power_reward_weight,
-            self.error_cost_weight,
-            self.k_min,
-            self.k_max,
-        )
+        k = self.law(*self._truth())  # the true K_h > 0: the nonpositive rule never applies
         return np.broadcast_to(k, obs.shape[:-1] + (2,)).copy()
