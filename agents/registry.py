@@ -56,9 +56,8 @@ class PolicySpec:
         from controllers.policies import ConstantStiffness, Oracle, PaperAdaptive
 
         if self.kind == "constant":
-            e = getattr(env, "unwrapped", env)
             assert self.stiffness is not None
-            return ConstantStiffness(self.stiffness, e.k_min, e.k_max)
+            return ConstantStiffness.from_env(env, self.stiffness)
         if self.kind in ("adaptive", "adaptive_kmax"):
             self._check_estimator(env)
             nonpositive = "k_max" if self.kind == "adaptive_kmax" else "literal"
@@ -70,12 +69,12 @@ class PolicySpec:
         assert self.path is not None
         return SB3Policy(self.path, model_file)
 
-
     def _check_estimator(self, env: Any) -> None:
         """An ``adaptive:ESTIMATOR`` policy refuses an environment with another estimator."""
-        e = getattr(env, "unwrapped", env)
-        config = getattr(e, "chain_config", None)
-        if self.estimator and config is not None and config.estimator != self.estimator:
+        from controllers.policies import env_attr
+
+        config = env_attr(env, "chain_config")
+        if self.estimator and config.estimator != self.estimator:
             raise ValueError(
                 f"policy {self.text!r} needs an environment with estimator={self.estimator!r}, got "
                 f"{config.estimator!r}; build it with RehabArmEnv(**spec.env_kwargs)"

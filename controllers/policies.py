@@ -37,6 +37,15 @@ class Policy(Protocol):
     ) -> tuple[Action, Any]: ...
 
 
+def env_attr(env: Any, name: str) -> Any:
+    """Attribute ``name`` of the stiffness environment behind ``env``: a
+    :class:`rehab_env.env.RehabArmEnv`, a Gymnasium wrapper of one, a Gymnasium ``VectorEnv``
+    or a stable-baselines3 ``VecEnv`` (its first arm; the arms share these settings)."""
+    if hasattr(env, "get_attr"):  # SB3 VecEnv (list) and Gymnasium VectorEnv (tuple)
+        return env.get_attr(name)[0]
+    return getattr(getattr(env, "unwrapped", env), name)
+
+
 class StiffnessPolicy:
     """Base class: stiffness in N/m -> action, batched ``predict``.
 
@@ -90,6 +99,11 @@ class ConstantStiffness(StiffnessPolicy):
                 f"constant stiffness {self.k} N/m must lie in [k_min, k_max] = [{self.k_min}, {self.k_max}]"
             )
 
+    @classmethod
+    def from_env(cls, env: Any, k: ArrayLike = 100.0) -> ConstantStiffness:
+        """K_r = ``k`` (N/m) within the range of ``env`` (any form :func:`env_attr` reads)."""
+        return cls(k, env_attr(env, "k_min"), env_attr(env, "k_max"))
+
     def stiffness(self, obs: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.broadcast_to(self.k, obs.shape[:-1] + (2,)).copy()
 
@@ -126,11 +140,10 @@ class PaperAdaptive(StiffnessPolicy):
 
     @classmethod
     def from_env(cls, env: Any, **kwargs: Any) -> PaperAdaptive:
-        """Read eq. 8's weights, B_r, k_min, k_max from a :class:`rehab_env.env.RehabArmEnv`."""
-        e = getattr(env, "unwrapped", env)
-        return cls(
-            e.power_reward_weight, e.error_cost_weight, e.admittance_damping, e.k_min, e.k_max, **kwargs
-        )
+        """Read eq. 8's weights, B_r, k_min, k_max from the environment (a RehabArmEnv, a
+        wrapper of one, a Gymnasium VectorEnv or an SB3 VecEnv: :func:`env_attr`)."""
+        names = ("power_reward_weight", "error_cost_weight", "admittance_damping", "k_min", "k_max")
+        return cls(*(env_attr(env, name) for name in names), **kwargs)
 
     def law(self, k_h: NDArray[np.float64], b_h: NDArray[np.float64]) -> NDArray[np.float64]:
         """Eq. 15-16 for human stiffness ``k_h`` (N/m) and damping ``b_h`` (N s/m)."""
@@ -156,14 +169,15 @@ class Oracle(PaperAdaptive):
     reference for the paper's law, not a controller a robot could run.
 
     Args:
-        env: the environment (single, reading ``env.unwrapped.true_impedance()``) or a
-            stable-baselines3 ``VecEnv`` (reading ``env_method("true_impedance")``).
+        env: the environment, read each step: a single env or a wrapper of one
+            (``env.unwrapped.true_impedance()``), a stable-baselines3 ``VecEnv``
+            (``env_method``) or a Gymnasium ``VectorEnv`` (``call``), one row per arm.
     """
 
     privileged = True
 
     def __init__(self, env: Any, **kwargs: Any) -> None:
-        base = PaperAdaptive.from_env(env.envs[0] if hasattr(env, "envs") else env)
+        base = PaperAdaptive.from_env(env)
         super().__init__(
             base.power_reward_weight,
             base.error_cost_weight,
@@ -175,8 +189,12 @@ class Oracle(PaperAdaptive):
         self.env = env
 
     def _truth(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        if hasattr(self.env, "env_method"):
-            pairs = self.env.env_method("true_impedance")
+        if hasattr(self.env, "env_method") or hasattr(self.env, "call"):  # SB3 VecEnv, Gymnasium VectorEnv
+            pairs = (
+                self.env.env_method("true_impedance")
+                if hasattr(self.env, "env_method")
+                else self.env.call("true_impedance")
+            )
             return np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs])
         return self.env.unwrapped.true_impedance()
 

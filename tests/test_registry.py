@@ -49,3 +49,43 @@ def test_the_algorithm_table_is_the_one_the_cli_offers():
     from agents.policy import ALGORITHMS
 
     assert tuple(ALGORITHMS) == ALGOS
+
+
+def _env_forms():
+    import gymnasium as gym
+    from stable_baselines3.common.env_util import make_vec_env
+
+    import rehab_env
+    from rehab_env.vector import BatchedRehabArm, RehabArmVectorEnv
+
+    kwargs = {"k_min": 20.0, "k_max": 300.0, "error_cost_weight": 3.0}
+    return {
+        "env": RehabArmEnv(**kwargs),
+        "gymnasium.make (wrapped)": gym.make(rehab_env.ENV_ID, **kwargs),
+        "SyncVectorEnv": gym.make_vec(rehab_env.ENV_ID, num_envs=2, vectorization_mode="sync", **kwargs),
+        "RehabArmVectorEnv": RehabArmVectorEnv(2, physics="loop", **kwargs),
+        "DummyVecEnv": make_vec_env(RehabArmEnv, n_envs=2, env_kwargs=kwargs),
+        "BatchedRehabArm": BatchedRehabArm(2, physics="loop", **kwargs),
+    }
+
+
+def test_every_analytic_policy_reads_every_form_of_the_environment():
+    """from_env (and the oracle) take a Gymnasium env, a wrapped one, a Gymnasium VectorEnv and
+    an SB3 VecEnv, and read the environment's own settings."""
+    import numpy as np
+
+    for form, env in _env_forms().items():
+        law = PaperAdaptive.from_env(env)
+        assert (law.k_min, law.k_max, law.error_cost_weight) == (20.0, 300.0, 3.0), form
+        assert ConstantStiffness.from_env(env, 100.0).k_max == 300.0, form
+        vector = hasattr(env, "num_envs")
+        if hasattr(env, "single_observation_space"):  # Gymnasium VectorEnv
+            obs, _ = env.reset(seed=0)
+        elif vector:  # SB3 VecEnv
+            obs = env.reset()
+        else:
+            obs, _ = env.reset(seed=0)
+        oracle = Oracle(env)
+        actions, _ = oracle.predict(obs)
+        assert actions.shape == ((2, 2) if vector else (2,)) and np.all(np.isfinite(actions)), form
+        env.close()
