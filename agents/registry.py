@@ -73,8 +73,10 @@ class PolicySpec:
         """An ``adaptive:ESTIMATOR`` policy refuses an environment with another estimator."""
         from controllers.policies import env_attr
 
+        if self.estimator is None:
+            return
         config = env_attr(env, "chain_config")
-        if self.estimator and config.estimator != self.estimator:
+        if config.estimator != self.estimator:
             raise ValueError(
                 f"policy {self.text!r} needs an environment with estimator={self.estimator!r}, got "
                 f"{config.estimator!r}; build it with RehabArmEnv(**spec.env_kwargs)"

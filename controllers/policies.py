@@ -41,9 +41,10 @@ def env_attr(env: Any, name: str) -> Any:
     """Attribute ``name`` of the stiffness environment behind ``env``: a
     :class:`rehab_env.env.RehabArmEnv`, a Gymnasium wrapper of one, a Gymnasium ``VectorEnv``
     or a stable-baselines3 ``VecEnv`` (its first arm; the arms share these settings)."""
-    if hasattr(env, "get_attr"):  # SB3 VecEnv (list) and Gymnasium VectorEnv (tuple)
-        return env.get_attr(name)[0]
-    return getattr(getattr(env, "unwrapped", env), name)
+    base = getattr(env, "unwrapped", env)  # through Gymnasium's (vector) wrappers and VecNormalize
+    if hasattr(base, "get_attr"):  # SB3 VecEnv (list) and Gymnasium VectorEnv (tuple)
+        return base.get_attr(name)[0]
+    return getattr(base, name)
 
 
 class StiffnessPolicy:
@@ -189,14 +190,14 @@ class Oracle(PaperAdaptive):
         self.env = env
 
     def _truth(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        if hasattr(self.env, "env_method") or hasattr(self.env, "call"):  # SB3 VecEnv, Gymnasium VectorEnv
-            pairs = (
-                self.env.env_method("true_impedance")
-                if hasattr(self.env, "env_method")
-                else self.env.call("true_impedance")
-            )
-            return np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs])
-        return self.env.unwrapped.true_impedance()
+        base = getattr(self.env, "unwrapped", self.env)
+        if hasattr(base, "env_method"):  # SB3 VecEnv: one row per arm
+            pairs = base.env_method("true_impedance")
+        elif hasattr(base, "call"):  # Gymnasium VectorEnv
+            pairs = base.call("true_impedance")
+        else:
+            return base.true_impedance()
+        return np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs])
 
     def stiffness(self, obs: NDArray[np.float64]) -> NDArray[np.float64]:
         k = self.law(*self._truth())  # the true K_h > 0: the nonpositive rule never applies

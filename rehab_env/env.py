@@ -176,6 +176,7 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._person = np.zeros((1, 0, 6))
         self._probe = np.zeros((1, 0, 2))
         self._probe_phases: tuple[Array, Array] | None = None
+        self._noise_buffer = np.empty((1, self.n_ctrl, NOISE_PER_STEP))
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32)
         self._renderer: mujoco.Renderer | None = None
@@ -223,7 +224,8 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         st.requested[0] = action_to_stiffness(action, self.k_min, self.k_max)
         st.reward[0] = 0.0
         self._ensure_tables(int(st.step[0]) + self.n_ctrl + 2)
-        noise = self.np_random.standard_normal((1, self.n_ctrl, NOISE_PER_STEP))
+        noise = self._noise_buffer  # the same buffer every step (the compiled chain's fast call)
+        self.np_random.standard_normal(out=noise)  # the same stream as standard_normal((1, n, 6))
         model, data, n_sub = self.plant.model, self.plant.data, self.n_sub
         plan, person, probe = self._plan, self._person, self._probe
         for j in range(self.n_ctrl):

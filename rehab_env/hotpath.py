@@ -347,14 +347,16 @@ class BoundChain:
     """:class:`CompiledChain` bound to one :class:`ChainState` (whose arrays are updated in
     place, never rebound; the parameter record too).
 
-    After its first call each kernel is called through numba's compiled entry point for the
-    argument types of that call, which skips the dispatcher's type resolution (about 1 us of
-    a 2-3 us call). The arrays a caller passes must keep the types (dtype, dimensions,
-    layout) of the first call; a :class:`BoundChain` serves one caller (the single env, or
-    one group of the batched env), whose arrays keep them.
+    A call whose arrays are the very objects of the previous call goes through numba's
+    compiled entry point for their types, which skips the dispatcher's type resolution (about
+    1 us of a 2-3 us call); any other call goes through the dispatcher, which resolves (and
+    checks) the types again. The single env and each group of the batched env pass the same
+    buffers every control step. Pickling and deep copies rebuild the binding (the flat views
+    must alias the copy's own parameter record).
     """
 
     def __init__(self, chain: CompiledChain, st: ChainState) -> None:
+        self._chain, self._st = chain, st
         flat, lay = chain.params.view(np.float64), chain.layout.view(np.int64)  # views: set() shows
         self._command = (flat, lay, st.dx, st.dv, st.torque, st.stiffness, st.requested, st.tank,
                          st.measured, st.step)  # fmt: skip
@@ -363,17 +365,23 @@ class BoundChain:
                        st.work, st.measured, st.reward, st.bad)  # fmt: skip
 
     _command_fn: Any = None
+    _command_key: tuple[Any, ...] = (None,) * 5
     _sense_fn: Any = None
+    _sense_key: tuple[Any, ...] = (None,) * 4
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return BoundChain, (self._chain, self._st)
 
     def command(self, plan: Array, person: Array, probe: Array, act: Array, ctrl: Array) -> None:
         """Write the controls for the coming control period into ``ctrl`` (N, nu); ``probe``
         (N, M, 2) is the excitation added to the reference (m)."""
-        args = (*self._command, plan, person, probe, act, ctrl)
-        if self._command_fn is None:  # the first call goes through the dispatcher
-            command(*args)
-            self._command_fn = _entry_point(command, args)
-        else:
-            self._command_fn(*args)
+        k = self._command_key
+        if plan is k[0] and person is k[1] and probe is k[2] and act is k[3] and ctrl is k[4]:
+            self._command_fn(*self._command, plan, person, probe, act, ctrl)
+            return
+        args = (*self._command, plan, person, probe, act, ctrl)  # new buffers: the dispatcher,
+        command(*args)  # then its entry point for them
+        self._command_fn, self._command_key = _entry_point(command, args), (plan, person, probe, act, ctrl)
 
     def sense(
         self,
@@ -387,12 +395,13 @@ class BoundChain:
     ) -> None:
         """Read the sensors after the physics (noise row ``j`` of ``noise`` (N, n, 6)),
         update the identification and, when ``advance``, the reward terms."""
-        args = (*self._sense, sensordata, noise, j, plan, probe, *self._state, advance, reset)
-        if self._sense_fn is None:  # the first call goes through the dispatcher
-            sense(*args)
-            self._sense_fn = _entry_point(sense, args)
-        else:
-            self._sense_fn(*args)
+        k = self._sense_key
+        if sensordata is k[0] and noise is k[1] and plan is k[2] and probe is k[3] and type(j) is int:
+            self._sense_fn(*self._sense, sensordata, noise, j, plan, probe, *self._state, advance, reset)
+            return
+        args = (*self._sense, sensordata, noise, j, plan, probe, *self._state, bool(advance), bool(reset))
+        sense(*args)  # new buffers: the dispatcher, then its entry point for them
+        self._sense_fn, self._sense_key = _entry_point(sense, args), (sensordata, noise, plan, probe)
 
 
 def _entry_point(kernel: Any, args: tuple[Any, ...]) -> Any:

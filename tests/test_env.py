@@ -244,3 +244,20 @@ def test_a_diverging_simulation_terminates_the_episode(physics):
     assert dones.tolist() == [False, True] and "terminal_observation" in infos[1]
     assert np.all(np.isfinite(obs)) and venv.elapsed_steps.tolist() == [2, 0]  # arm 1 reset, arm 0 goes on
     venv.close()
+
+
+def test_a_copied_or_pickled_env_keeps_its_own_chain_settings():
+    """The compiled chain reads flat views of the parameter record: a deep copy or a pickle
+    must rebind them to the copy's own record (so setting a weight there takes effect)."""
+    import copy
+    import pickle
+
+    env = RehabArmEnv()
+    env.reset(seed=0)
+    env.step(np.zeros(2, np.float32))
+    for twin in (copy.deepcopy(env), pickle.loads(pickle.dumps(env))):
+        twin.power_reward_weight, twin.error_cost_weight = 0.0, 0.0
+        _, reward, *_ = twin.step(np.zeros(2, np.float32))
+        assert reward == 0.0
+    _, reward, *_ = env.step(np.zeros(2, np.float32))
+    assert reward != 0.0  # the original keeps its own weights

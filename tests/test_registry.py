@@ -89,3 +89,25 @@ def test_every_analytic_policy_reads_every_form_of_the_environment():
         actions, _ = oracle.predict(obs)
         assert actions.shape == ((2, 2) if vector else (2,)) and np.all(np.isfinite(actions)), form
         env.close()
+
+
+def test_wrapped_vector_envs_are_read_through_their_wrappers():
+    import gymnasium as gym
+    import numpy as np
+    from gymnasium.wrappers.vector import RecordEpisodeStatistics
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    import rehab_env
+
+    for env in (
+        RecordEpisodeStatistics(
+            gym.make_vec(rehab_env.ENV_ID, num_envs=2, vectorization_mode="sync", k_max=300.0)
+        ),
+        VecNormalize(make_vec_env(RehabArmEnv, n_envs=2, env_kwargs={"k_max": 300.0})),
+    ):
+        assert PaperAdaptive.from_env(env).k_max == 300.0
+        obs = env.reset(seed=0)[0] if hasattr(env, "single_observation_space") else env.reset()
+        actions, _ = Oracle(env).predict(obs)
+        assert actions.shape == (2, 2) and np.all(np.isfinite(actions))
+        env.close()
