@@ -52,7 +52,7 @@ class PolicySpec:
         return {"estimator": self.estimator} if self.estimator else {}
 
     def build(self, env: Any, model_file: str = "model.zip") -> Any:
-        """The policy for ``env`` (a RehabArmEnv, a wrapper of one, or an SB3 VecEnv for the oracle)."""
+        """The policy for ``env``: a RehabArmEnv, a wrapper of one, a Gymnasium VectorEnv or an SB3 VecEnv."""
         from controllers.policies import ConstantStiffness, Oracle, PaperAdaptive
 
         if self.kind == "constant":

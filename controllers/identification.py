@@ -192,7 +192,7 @@ class HandImpedanceIdentifier:
             raise ValueError(
                 "the probe instrument needs kind 'rls', 'ffrls' or 'robust' and no offset column"
             )
-        self.probe = ProbeConfig.from_dict(ident["probe"]) if "probe" in ident else ProbeConfig(amplitude=0.0)
+        # ident["probe"] configures the environment's probe (estimator_probe), not the identifier
         self.shape = tuple(batch_shape) + (2,)  # (..., axis)
         n = 2 + self.with_mass + self.offset
         self.n_params = n

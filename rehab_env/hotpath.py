@@ -47,10 +47,6 @@ Array = NDArray[np.float64]
 jit = numba.njit(cache=True, nogil=True)
 
 # ---------------------------------------------------------------- parameters
-#: The compiled chain's scalar parameters, each declared once: (name, meaning and unit). The
-#: kernels read them by name from a record of :data:`PARAM_DTYPE` (``p.dt``);
-#: :meth:`CompiledChain.from_config` fills the record by name. Names of the settings a user
-#: changes are those of :class:`~rehab_env.chain.ChainConfig`.
 EST_LS, EST_RLS, EST_ROBUST = 0, 1, 2  # the estimator kinds of the kernel
 
 
@@ -70,8 +66,8 @@ class ParamSources(NamedTuple):
 
 
 #: The compiled chain's scalar parameters, each declared once: (name, meaning and unit, its
-#: value from :class:`ParamSources`). The kernels read them by name from a record of
-#: :data:`PARAM_DTYPE` (``p.dt``); :meth:`CompiledChain.from_config` evaluates the sources.
+#: value from :class:`ParamSources`). :meth:`CompiledChain.from_config` evaluates the sources
+#: into a record of :data:`PARAM_DTYPE`; the kernels read its flat view by name (``P[Param.dt]``).
 #: The names a user sets after construction (:data:`SETTABLE`) are fields of
 #: :class:`~rehab_env.chain.ChainConfig` of the same name.
 PARAMS: tuple[tuple[str, str, Callable[[ParamSources], float]], ...] = (
