@@ -13,7 +13,11 @@ from rehab_env import ENV_ID
 ALGOS = ("sac", "ppo")
 HYPERPARAMS_DIR = Path(__file__).resolve().parents[1] / "hyperparams"
 #: keys of the YAML that configure the run rather than the algorithm
-RUN_KEYS = ("n_timesteps", "policy", "normalize", "env_kwargs", "n_envs")
+RUN_KEYS = ("n_timesteps", "policy", "normalize", "env_kwargs", "n_envs", "vec_env")
+#: How the training environments are stepped: ``batched`` is
+#: :class:`rehab_env.vector.BatchedRehabArm` (compiled chain, batched physics; the same
+#: numbers as ``dummy``, N single environments in SB3's ``DummyVecEnv``, a test).
+VEC_ENVS = ("batched", "dummy")
 
 
 @dataclass(frozen=True)
@@ -24,23 +28,39 @@ class TrainConfig:
         algo: ``sac`` or ``ppo``.
         seed: the run's seed (training people are drawn from it).
         n_timesteps: environment steps.
-        n_envs: parallel environments (``DummyVecEnv``).
+        n_envs: parallel environments (arms of the batch).
+        vec_env: ``batched`` (:class:`rehab_env.vector.BatchedRehabArm`, default) or
+            ``dummy`` (SB3's ``DummyVecEnv`` of single environments); see ``VEC_ENVS``.
         normalize: VecNormalize keyword arguments, or None for none.
         env_kwargs: keyword arguments of :class:`rehab_env.env.RehabArmEnv`.
         algo_kwargs: keyword arguments of the stable-baselines3 algorithm.
-        eval_freq: evaluate every this many steps (per env); eval_episodes: on that many people.
+        eval_freq: evaluate every this many environment steps (all arms together; 0: never).
+        eval_episodes: evaluate on that many people (episodes), stepped as one batch.
     """
 
     algo: str
     seed: int = 0
     n_timesteps: int = 30000
     n_envs: int = 1
+    vec_env: str = "batched"
     policy: str = "MlpPolicy"
     normalize: dict[str, Any] | None = None
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     algo_kwargs: dict[str, Any] = field(default_factory=dict)
     eval_freq: int = 5000
     eval_episodes: int = 10
+
+    def __post_init__(self) -> None:
+        if self.algo not in ALGOS:
+            raise ValueError(f"algo {self.algo!r} is not supported; choose one of {ALGOS}")
+        if self.vec_env not in VEC_ENVS:
+            raise ValueError(f"vec_env {self.vec_env!r} is not one of {VEC_ENVS}")
+        for name in ("n_timesteps", "n_envs", "eval_episodes"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        if isinstance(self.eval_freq, bool) or not isinstance(self.eval_freq, int) or self.eval_freq < 0:
+            raise ValueError(f"eval_freq must be a non-negative integer (0: never), got {self.eval_freq!r}")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -63,6 +83,7 @@ def config_from_hyperparams(
     algo: str,
     seed: int = 0,
     n_timesteps: int | None = None,
+    n_envs: int | None = None,
     overrides: dict[str, Any] | None = None,
     path: Path | None = None,
 ) -> TrainConfig:
@@ -82,7 +103,7 @@ def config_from_hyperparams(
         algo=algo,
         seed=seed,
         n_timesteps=int(n_timesteps or hp.get("n_timesteps", 30000)),
-        n_envs=int(hp.get("n_envs", 1)),
+        n_envs=int(n_envs or hp.get("n_envs", 1)),
         policy=hp.get("policy", "MlpPolicy"),
         normalize=normalize or None,
         env_kwargs=env_kwargs,

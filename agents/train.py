@@ -1,9 +1,16 @@
 """Train a stiffness policy with stable-baselines3 (SAC or PPO) on ``rehab_env/RehabArm-v0``.
 
 A run directory holds ``model.zip``, ``config.json``, ``vecnormalize.pkl`` (if used),
-``monitor*.csv`` (Monitor), ``evaluations.npz`` and ``best_model.zip`` (EvalCallback) and
-TensorBoard logs (``tb/``). People are drawn from the environment's ``human_distribution``
-(default ``train``) at every reset, from the run's seed.
+``train.monitor.csv`` (VecMonitor: one row per finished training episode),
+``evaluations.npz`` and ``best_model.zip`` (EvalCallback) and TensorBoard logs (``tb/``).
+People are drawn from the environment's ``human_distribution`` (default ``train``) at every
+reset, from the run's seed: arm ``i`` of ``n_envs`` starts from seed ``seed + i``.
+
+The training arms are one :class:`rehab_env.vector.BatchedRehabArm` (``vec_env="batched"``,
+the default) or SB3's ``DummyVecEnv`` of single environments (``vec_env="dummy"``); both give
+the same observations, rewards and so the same trained model (a test). The evaluation
+people (``eval_episodes`` of them, from seed ``seed + EVAL_SEED_OFFSET``) are stepped as one
+batch of that many arms.
 """
 
 from __future__ import annotations
@@ -15,8 +22,7 @@ from typing import Any
 
 import torch
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
-from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor, VecNormalize
 
 from agents.config import TrainConfig
 from agents.policy import ALGORITHMS
@@ -26,14 +32,19 @@ EVAL_SEED_OFFSET = 10_000  # evaluation people come from a different stream than
 
 
 def make_env(config: TrainConfig, seed: int, n_envs: int, log_dir: Path | None) -> VecEnv:
-    """Monitor-wrapped vector env, VecNormalize'd as the config says."""
-    venv = make_vec_env(
-        RehabArmEnv,
-        n_envs=n_envs,
-        seed=seed,
-        env_kwargs=config.env_kwargs,
-        monitor_dir=str(log_dir) if log_dir else None,
-    )
+    """``n_envs`` arms (``config.vec_env``), seeded ``seed + i``, episode statistics
+    recorded (VecMonitor; to ``log_dir/train.monitor.csv`` when given), VecNormalize'd as
+    the config says."""
+    venv: VecEnv
+    if config.vec_env == "batched":
+        from rehab_env.vector import BatchedRehabArm
+
+        venv = BatchedRehabArm(n_envs, **config.env_kwargs)
+    else:
+        kwargs = config.env_kwargs
+        venv = DummyVecEnv([lambda: RehabArmEnv(**kwargs)] * n_envs)
+    venv.seed(seed)
+    venv = VecMonitor(venv, filename=str(log_dir / "train") if log_dir else None)
     if config.normalize is not None:
         venv = VecNormalize(venv, **config.normalize)
     return venv
@@ -59,24 +70,26 @@ def train(config: TrainConfig, out: Path, progress_bar: bool = True, verbose: in
     torch.set_num_threads(1)
     out.mkdir(parents=True, exist_ok=True)
     venv = make_env(config, config.seed, config.n_envs, out)
-    eval_env = make_env(config, config.seed + EVAL_SEED_OFFSET, 1, None)
-    if isinstance(venv, VecNormalize):
-        assert isinstance(eval_env, VecNormalize)  # same config.normalize as venv
-        eval_env.training, eval_env.norm_reward = False, False
-        eval_env.obs_rms = venv.obs_rms  # share the statistics
-    on_best = (
-        SaveVecNormalizeOnBest(out / "best_vecnormalize.pkl") if isinstance(venv, VecNormalize) else None
-    )
-    callback = EvalCallback(
-        eval_env,
-        n_eval_episodes=config.eval_episodes,
-        eval_freq=max(config.eval_freq // config.n_envs, 1),
-        best_model_save_path=str(out),
-        log_path=str(out),
-        deterministic=True,
-        verbose=verbose,
-        callback_on_new_best=on_best,
-    )
+    callback, eval_env = None, None
+    if config.eval_freq:
+        eval_env = make_env(config, config.seed + EVAL_SEED_OFFSET, config.eval_episodes, None)
+        if isinstance(venv, VecNormalize):
+            assert isinstance(eval_env, VecNormalize)  # same config.normalize as venv
+            eval_env.training, eval_env.norm_reward = False, False
+            eval_env.obs_rms = venv.obs_rms  # share the statistics
+        on_best = (
+            SaveVecNormalizeOnBest(out / "best_vecnormalize.pkl") if isinstance(venv, VecNormalize) else None
+        )
+        callback = EvalCallback(
+            eval_env,
+            n_eval_episodes=config.eval_episodes,
+            eval_freq=max(config.eval_freq // config.n_envs, 1),
+            best_model_save_path=str(out),
+            log_path=str(out),
+            deterministic=True,
+            verbose=verbose,
+            callback_on_new_best=on_best,
+        )
     model = ALGORITHMS[config.algo](
         config.policy,
         venv,
@@ -98,4 +111,7 @@ def train(config: TrainConfig, out: Path, progress_bar: bool = True, verbose: in
         "steps_per_second": config.n_timesteps / wall,
     }
     (out / "config.json").write_text(json.dumps(meta, indent=2, default=str) + "\n")
+    venv.close()
+    if eval_env is not None:
+        eval_env.close()
     return out / "model.zip"

@@ -92,3 +92,65 @@ def label_time_axes(fig: Any, axes: Any, labels: list[str], title: str, legend_s
     axes[-1].set_xlabel("time (s)")
     fig.suptitle(title)
     return fig
+
+
+#: Printed units of the metric columns the experiments write: name -> (unit, factor from
+#: the column's SI value). Lengths print in mm; eq. 8's reward is per agent step.
+UNITS: dict[str, tuple[str, float]] = {
+    "mean_reward": ("eq. 8 per step", 1.0),
+    "max_reward": ("eq. 8 per step", 1.0),
+    "mean_reward_power": ("eq. 8 power term", 1.0),
+    "mean_reward_error": ("eq. 8 error term", 1.0),
+    "tracking_rms": ("mm", 1e3),
+    "tracking_rms_mm": ("mm", 1.0),
+    "human_power": ("W", 1.0),
+    "peak_force": ("N", 1.0),
+    "switching_rate": ("1/s", 1.0),
+    "min_energy_margin": ("J", 1.0),
+    "at_k_min": ("fraction of time", 1.0),
+    "at_k_max": ("fraction of time", 1.0),
+    "mean_robot_stiffness": ("N/m", 1.0),
+    "rms_error": ("N/m", 1.0),
+    "max_error": ("N/m", 1.0),
+    "bias": ("N/m", 1.0),
+    "convergence_time": ("s", 1.0),
+    "k_err_median": ("% of K_h", 100.0),
+    "b_err_median": ("% of B_h", 100.0),
+    "force_oscillation": ("N", 1.0),
+    "steady_state_max_abs_error_rad": ("rad", 1.0),
+    "paper_error_bound": ("rad", 1.0),
+    "max_abs_torque_nm": ("N m", 1.0),
+}
+
+
+def console_table(df: pd.DataFrame, keys: list[str], metrics: list[str]) -> str:
+    """``df``'s ``keys`` columns and ``metrics`` as text for the terminal: each metric
+    headed with its unit (``UNITS``) and shown as ``mean [ci_low, ci_high]`` where the
+    table has ``<metric>_ci_low``/``_ci_high`` columns."""
+    view = df[keys].copy()
+    for m in metrics:
+        unit, factor = UNITS.get(m, ("", 1.0))
+        head = f"{m} ({unit})" if unit else m
+        value = df[m].astype(float) * factor
+        if f"{m}_ci_low" in df and f"{m}_ci_high" in df:
+            lo, hi = df[f"{m}_ci_low"].astype(float) * factor, df[f"{m}_ci_high"].astype(float) * factor
+            view[head] = [
+                f"{v:.4g}" if pd.isna(a) else f"{v:.4g} [{a:.4g}, {b:.4g}]"
+                for v, a, b in zip(value, lo, hi, strict=True)
+            ]
+        else:
+            view[head] = [f"{v:.4g}" for v in value]
+    return view.to_string(index=False)
+
+
+def written_since(out: Path, before: dict[Path, int]) -> list[Path]:
+    """Files under ``out`` created or rewritten since ``before`` (from :func:`snapshot`)."""
+    now = snapshot(out)
+    return sorted(p for p, t in now.items() if before.get(p) != t)
+
+
+def snapshot(out: Path) -> dict[Path, int]:
+    """Every file under ``out`` (recursively) with its modification time (ns)."""
+    if not out.exists():
+        return {}
+    return {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()}

@@ -57,3 +57,30 @@ def mean_ci(x: ArrayLike) -> tuple[float, float, float]:
         return m, math.nan, math.nan
     half = t_quantile_975(x.size - 1) * float(x.std(ddof=1)) / math.sqrt(x.size)
     return m, m - half, m + half
+
+
+def bootstrap_ci(x: ArrayLike, seed: int = 0, resamples: int = 9999) -> tuple[float, float, float]:
+    """Mean and the 95 % bootstrap (BCa, scipy) interval of the mean, seeded.
+
+    A bootstrap interval of a mean lies within the sample's range, so the interval of a
+    quantity that cannot be negative (a tracking error, a peak force) stays non-negative,
+    unlike a Student-t interval of a few people. NaN bounds with fewer than two values or
+    when every value is equal (the interval is then the value itself)."""
+    from scipy import stats
+
+    x = np.asarray(x, dtype=float)
+    if x.size == 0:
+        return math.nan, math.nan, math.nan
+    m = float(x.mean())
+    if x.size < 2 or np.all(x == x[0]):
+        return m, math.nan, math.nan
+    res = stats.bootstrap(
+        (x,), np.mean, confidence_level=0.95, n_resamples=resamples, method="BCa", random_state=seed
+    )
+    low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
+    if not (math.isfinite(low) and math.isfinite(high)):  # BCa degenerate: percentile instead
+        res = stats.bootstrap(
+            (x,), np.mean, n_resamples=resamples, method="percentile", random_state=seed
+        )
+        low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
+    return m, low, high

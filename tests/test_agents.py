@@ -87,6 +87,38 @@ def test_missing_model_is_a_clear_error(tmp_path):
         SB3Policy(tmp_path)
 
 
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_training_on_the_batched_arms_gives_the_model_of_single_envs(algo, tmp_path):
+    """vec_env="batched" (BatchedRehabArm) and "dummy" (DummyVecEnv of RehabArmEnv) feed the
+    algorithm the same numbers, so the trained weights are equal bit for bit."""
+    import torch
+
+    from agents.policy import ALGORITHMS
+
+    small = {"n_steps": 64, "batch_size": 64} if algo == "ppo" else {"learning_starts": 100}
+    weights = {}
+    for vec_env in ("dummy", "batched"):
+        cfg = config_from_hyperparams(algo, seed=0, n_timesteps=300, n_envs=2)
+        cfg = dataclasses.replace(
+            cfg, vec_env=vec_env, eval_freq=150, eval_episodes=2, algo_kwargs={**cfg.algo_kwargs, **small}
+        )
+        train(cfg, tmp_path / vec_env, progress_bar=False)
+        model = ALGORITHMS[algo].load(tmp_path / vec_env / "model.zip", device="cpu")
+        weights[vec_env] = model.policy.state_dict()
+    assert weights["dummy"].keys() == weights["batched"].keys()
+    for key, value in weights["dummy"].items():
+        assert torch.equal(value, weights["batched"][key]), key
+    evaluations = [np.load(tmp_path / v / "evaluations.npz")["results"] for v in ("dummy", "batched")]
+    np.testing.assert_array_equal(*evaluations)
+
+
+def test_train_config_rejects_bad_values():
+    cfg = config_from_hyperparams("ppo")
+    for field, value in [("vec_env", "subproc"), ("n_envs", 0), ("n_timesteps", -5), ("eval_freq", -1)]:
+        with pytest.raises(ValueError, match=field):
+            dataclasses.replace(cfg, **{field: value})
+
+
 def test_hyperparameters_are_in_the_rl_zoo3_layout():
     for algo in ("sac", "ppo"):
         hp = load_hyperparams(algo)
