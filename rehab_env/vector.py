@@ -23,8 +23,23 @@ arm draws its sensor noise from its own generator in the single env's order. The
 :class:`RehabArmEnv` objects in ``envs`` serve resets, random streams and rendering; with
 rollout physics their plants are brought up to date by :meth:`BatchedRehabArm.sync_plants`.
 
-Episodes are all the same length, so arms finish together; an arm that ends early is
-reset on its own (SB3's auto-reset, ``terminal_observation`` in its info).
+Autoreset. Episodes are all the same length, so arms usually finish together; an arm can
+end alone after a reset of its own (or a diverged simulation, ``terminated``).
+
+    BatchedRehabArm     SB3's convention: an arm whose episode ends is reset in the same
+                        ``step`` (its last observation is ``terminal_observation`` in its
+                        info, ``TimeLimit.truncated`` whether the time ran out).
+    RehabArmVectorEnv   Gymnasium's ``autoreset_mode``, as ``SyncVectorEnv`` runs it:
+                        ``NEXT_STEP`` (the default, Gymnasium's: the step after an arm's
+                        end resets it and ignores its action), ``SAME_STEP`` (reset in the
+                        same step, ``final_obs`` / ``final_info`` in the infos; the batch's
+                        SB3 step underneath) or ``DISABLED`` (the caller resets the arms with
+                        ``reset(options={"reset_mask": mask})``).
+
+A ``NEXT_STEP`` step in which some arms reset steps only the others (each group's
+remaining arms in copies of their rows, :meth:`BatchedRehabArm._subgroup`), so the
+resetting arms' physics and random streams stay those of their single envs; when every
+arm resets, nothing is stepped. A step of every arm runs the groups in place, as before.
 """
 
 from __future__ import annotations
@@ -56,7 +71,10 @@ SHARED_SETTINGS = ("power_reward_weight", "error_cost_weight", "passivity_filter
 
 @dataclass
 class _Group:
-    """Arms ``lo:hi`` and the views of the batch's arrays they own (for one thread)."""
+    """Arms ``lo:hi`` and the views of the batch's arrays they own (for one thread).
+
+    A subgroup (:meth:`BatchedRehabArm._subgroup`, a step of some arms only) holds the arms
+    ``arms`` of a group in copies of the batch's rows, written back after the step."""
 
     lo: int
     hi: int
@@ -69,6 +87,7 @@ class _Group:
     sens: np.ndarray
     phys: np.ndarray
     models: list
+    arms: list[int]  # the arms, in order (all of lo:hi for a group)
     chain: Any = None
     rollout: Any = None
     data: list | None = None
@@ -119,9 +138,10 @@ class BatchedRehabArm(VecEnv):
             model, mujoco.mjtState.mjSTATE_TIME | mujoco.mjtState.mjSTATE_QPOS | mujoco.mjtState.mjSTATE_QVEL
         )
         self._phys = np.zeros((n_envs, nstate))  # physics state of every arm
+        self._act_columns = slice(act0, act0 + model.na)  # the actuators' states in a physics state
         if physics == "rollout":
             self._sens_out = np.zeros((n_envs, self.n_sub, model.nsensordata))
-            self._act = self._phys[:, act0 : act0 + model.na]  # views: what the chain reads
+            self._act = self._phys[:, self._act_columns]  # views: what the chain reads
             self._sens = self._sens_out[:, -1]
         else:
             self._act = np.zeros((n_envs, model.na))
@@ -153,6 +173,7 @@ class BatchedRehabArm(VecEnv):
             self._sens[lo:hi],
             self._phys[lo:hi],
             [e.plant.model for e in self.envs[lo:hi]],
+            list(range(lo, hi)),
         )
         g.chain = self.chain.bind(view)
         if self.physics == "rollout":
@@ -184,23 +205,9 @@ class BatchedRehabArm(VecEnv):
         self._actions = actions
 
     def step_wait(self):
-        st, e0 = self.state, self.envs[0]
-        st.requested[:] = action_to_stiffness(self._actions, e0.k_min, e0.k_max)
-        st.reward[:] = 0.0
-        if self._pool is None:
-            parts = [self._run_group(g) for g in self._groups]
-        else:  # the threads take groups as they come free: a slow core gets fewer
-            parts = list(self._pool.map(self._run_group, self._groups))
-        self.elapsed_steps += 1
-        self._plants_synced = False
-        obs = np.concatenate([p[0] for p in parts])
-        infos = [info for p in parts for info in p[1]]
-        power, error = st.reward[:, 0].copy(), st.reward[:, 1].copy()
-        rewards = (power + error).astype(np.float32)
-        terminated = (st.bad != 0) | ~np.all(np.isfinite(obs), axis=1) | ~np.isfinite(power + error)
-        truncated = self.elapsed_steps >= self.n_steps
+        obs, reward, terminated, truncated, infos = self._advance(self._actions)
         dones = terminated | truncated
-        self.last_terminated, self.last_truncated, self.last_rewards = terminated, truncated, power + error
+        self.last_terminated, self.last_truncated, self.last_rewards = terminated, truncated, reward
         if np.any(dones):
             done = np.flatnonzero(dones)
             for i in done:
@@ -208,7 +215,7 @@ class BatchedRehabArm(VecEnv):
                 infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
             self._reset_rows(done)
             obs[done] = self._observation()[done]
-        return obs, rewards, dones, infos
+        return obs, reward.astype(np.float32), dones, infos
 
     def close(self) -> None:
         self.sync_plants()
@@ -272,18 +279,103 @@ class BatchedRehabArm(VecEnv):
         self._plants_synced = True
 
     # ------------------------------------------------------------------ internals
+    def _advance(self, actions: np.ndarray, rows: np.ndarray | None = None):
+        """One action period of the arms ``rows`` (sorted indices; every arm when None),
+        without resetting any: their observations, rewards (float64), terminated, truncated
+        (arrays over ``rows``) and infos. Arms outside ``rows`` are not touched: their chain
+        state, physics, step count and random stream stay as they were, so each arm's
+        numbers are those of its single env whichever arms step with it."""
+        st, e0 = self.state, self.envs[0]
+        if rows is None:  # the common path: every group, in place
+            st.requested[:] = action_to_stiffness(actions, e0.k_min, e0.k_max)
+            st.reward[:] = 0.0
+            groups = self._groups
+        else:
+            st.requested[rows] = action_to_stiffness(actions[rows], e0.k_min, e0.k_max)
+            st.reward[rows] = 0.0
+            groups = [self._subgroup(g, rows[(rows >= g.lo) & (rows < g.hi)]) for g in self._groups]
+            groups = [g for g in groups if g.arms]
+        if self._pool is None or len(groups) == 1:
+            parts = [self._run_group(g) for g in groups]
+        else:  # the threads take groups as they come free: a slow core gets fewer
+            parts = list(self._pool.map(self._run_group, groups))
+        if rows is None:
+            self.elapsed_steps += 1
+            reward, bad, elapsed = st.reward, st.bad, self.elapsed_steps
+        else:
+            for g in groups:
+                self._scatter(g)
+            self.elapsed_steps[rows] += 1
+            reward, bad, elapsed = st.reward[rows], st.bad[rows], self.elapsed_steps[rows]
+        self._plants_synced = False
+        obs = np.concatenate([p[0] for p in parts])
+        infos = [info for p in parts for info in p[1]]
+        power, error = reward[:, 0].copy(), reward[:, 1].copy()
+        terminated = (bad != 0) | ~np.all(np.isfinite(obs), axis=1) | ~np.isfinite(power + error)
+        truncated = elapsed >= self.n_steps
+        return obs, power + error, terminated, truncated, infos
+
+    def _subgroup(self, g: _Group, rows: np.ndarray) -> _Group:
+        """The arms ``rows`` of group ``g`` in copies of their rows of the batch's arrays (the
+        chain bound to the copy of their state); :meth:`_scatter` writes them back. With
+        rollout physics it shares ``g``'s rollout, MjData and buffers (one subgroup per group)."""
+        rows = np.asarray(rows, dtype=np.intp)
+        state = ChainState(**{f.name: getattr(self.state, f.name)[rows] for f in fields(ChainState)})
+        phys = self._phys[rows]
+        if self.physics == "rollout":
+            sens_out = self._sens_out[rows]
+            act = phys[:, self._act_columns]  # a view, as the group's: what the chain reads
+            sens = sens_out[:, -1]
+        else:
+            sens_out, act, sens = None, self._act[rows], self._sens[rows]
+        sub = _Group(
+            g.lo,
+            g.hi,
+            state,
+            self._person[rows],
+            self._probe[rows],
+            np.zeros((len(rows), self.n_ctrl, NOISE_PER_STEP)),
+            self.ctrl[rows],
+            act,
+            sens,
+            phys,
+            [g.models[i - g.lo] for i in rows],
+            rows.tolist(),
+        )
+        sub.chain = self.chain.bind(state)
+        if self.physics == "rollout":
+            assert g.control is not None and g.state_out is not None
+            sub.rollout, sub.data = g.rollout, g.data
+            sub.control, sub.state_out = g.control[: len(rows)], g.state_out[: len(rows)]
+            sub.sens_out = sens_out
+        return sub
+
+    def _scatter(self, sub: _Group) -> None:
+        """Write a subgroup's rows back into the batch's arrays."""
+        rows = np.asarray(sub.arms, dtype=np.intp)
+        for f in fields(ChainState):
+            getattr(self.state, f.name)[rows] = getattr(sub.state, f.name)
+        self.ctrl[rows] = sub.ctrl
+        self._phys[rows] = sub.phys
+        if self.physics == "rollout":
+            self._sens_out[rows] = sub.sens_out
+        else:
+            self._act[rows] = sub.act
+            self._sens[rows] = sub.sens
+
     def _run_group(self, g: _Group) -> tuple[np.ndarray, list[dict[str, Any]]]:
         """One action period of the arms of ``g`` on the calling thread: their sensor noise
         (each arm's own stream, in the single env's order), every control step's compiled
         chain and ``n_sub`` physics steps, then their observations and infos. Per-arm Python
         here overlaps the other groups' physics (which runs without the GIL)."""
-        for i in range(g.lo, g.hi):
-            self.envs[i].np_random.standard_normal(out=self._noise[i])
-        chain, plan = g.chain, self._plan
+        envs = [self.envs[i] for i in g.arms]
+        for k, e in enumerate(envs):
+            e.np_random.standard_normal(out=g.noise[k])
+        chain, plan, n = g.chain, self._plan, len(envs)
         for j in range(self.n_ctrl):
             chain.command(plan, g.person, g.probe, g.act, g.ctrl)
             if self.physics == "loop":
-                for i, e in enumerate(self.envs[g.lo : g.hi]):
+                for i, e in enumerate(envs):
                     d = e.plant.data
                     d.ctrl[:] = g.ctrl[i]
                     mujoco.mj_step(e.plant.model, d, nstep=self.n_sub)
@@ -301,7 +393,7 @@ class BatchedRehabArm(VecEnv):
                     state=g.state_out,
                     sensordata=g.sens_out,
                     skip_checks=True,
-                    chunk_size=g.hi - g.lo,
+                    chunk_size=n,
                 )
                 g.phys[:] = g.state_out[:, -1]
             chain.sense(g.sens, g.noise, j, plan, g.probe)
@@ -350,50 +442,150 @@ class BatchedRehabArm(VecEnv):
 
 
 SB3_KEYS = ("terminal_observation", "TimeLimit.truncated")
+#: What ``autoreset_mode`` takes besides an :class:`~gymnasium.vector.AutoresetMode`: its values.
+AUTORESET_MODES = tuple(mode.value for mode in AutoresetMode)
+
+
+def as_autoreset_mode(value: AutoresetMode | str) -> AutoresetMode:
+    """``value`` as an :class:`~gymnasium.vector.AutoresetMode` (the enum or its value, as
+    ``SyncVectorEnv`` takes it); anything else is a ``ValueError`` naming the allowed ones."""
+    if isinstance(value, AutoresetMode):
+        return value
+    try:
+        return AutoresetMode(value)
+    except (ValueError, TypeError):
+        pass
+    raise ValueError(
+        f"autoreset_mode must be an AutoresetMode or one of its values {list(AUTORESET_MODES)}, got {value!r}"
+    )
 
 
 class RehabArmVectorEnv(gym.vector.VectorEnv):
     """Gymnasium's ``VectorEnv`` over :class:`BatchedRehabArm` (same arms, same numbers).
 
-    Autoreset is Gymnasium's ``SAME_STEP`` mode: an arm whose episode ends is reset in the
-    same call; its last observation and info are in ``infos["final_obs"]`` and
-    ``infos["final_info"]`` (masks ``infos["_final_obs"]``, ``infos["_final_info"]``), as
-    ``gymnasium.vector.SyncVectorEnv(..., autoreset_mode=AutoresetMode.SAME_STEP)`` gives
-    them for N single environments (a test). Infos are dicts of per-arm arrays with
-    ``_key`` masks, Gymnasium's vector convention.
+    ``autoreset_mode`` is Gymnasium's (:class:`~gymnasium.vector.AutoresetMode` or its value,
+    as ``gymnasium.vector.SyncVectorEnv`` takes it), and each mode gives what
+    ``SyncVectorEnv(..., autoreset_mode=mode)`` gives for N single environments with the
+    same seeds, bit for bit (tests); ``metadata["autoreset_mode"]`` is the instance's mode:
 
-    Args: as :class:`BatchedRehabArm` (``num_envs`` arms).
+    - ``NEXT_STEP`` (the default, Gymnasium's): an arm whose episode ends on step t is reset
+      on step t+1, which ignores its action and returns its reset observation and info,
+      reward 0 and ``terminated = truncated = False``. That step does not step the arm (its
+      physics and random stream are those of its single env); the other arms step. When
+      every arm ended together (equal-length episodes) the step is a reset of all of them.
+    - ``SAME_STEP``: an arm whose episode ends is reset in the same call; its last
+      observation and info are in ``infos["final_obs"]`` and ``infos["final_info"]`` (masks
+      ``infos["_final_obs"]``, ``infos["_final_info"]``), the observation and the rest of
+      its info are the reset's.
+    - ``DISABLED``: no reset; reset the arms that ended with
+      ``reset(options={"reset_mask": mask})`` (a boolean array, one per arm) before the
+      next step, which otherwise raises ``RuntimeError``.
+
+    ``reset(options={"reset_mask": mask})`` resets only the arms of ``mask`` (seeds as in a
+    full reset, the other options go to each arm's env) in every mode, as in ``SyncVectorEnv``.
+    Infos are dicts of per-arm arrays with ``_key`` masks, Gymnasium's vector convention.
+
+    ``gymnasium.make_vec(ENV_ID, num_envs=N, autoreset_mode=mode)`` passes the mode here:
+    Gymnasium 1.4's ``make_vec`` refuses ``vector_kwargs`` for a vector entry point (they
+    are for ``SyncVectorEnv`` and ``AsyncVectorEnv``: ``vectorization_mode="sync"``).
+
+    Args:
+        num_envs: number of arms.
+        physics, threads, **env_kwargs: as :class:`BatchedRehabArm`.
+        autoreset_mode: ``NEXT_STEP`` (default), ``SAME_STEP`` or ``DISABLED``.
     """
 
-    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
     def __init__(
-        self, num_envs: int = 64, physics: str = "rollout", threads: int = 2, **env_kwargs: Any
+        self,
+        num_envs: int = 64,
+        physics: str = "rollout",
+        threads: int = 2,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        **env_kwargs: Any,
     ) -> None:
+        self.autoreset_mode = as_autoreset_mode(autoreset_mode)
         self.batch = BatchedRehabArm(num_envs, physics=physics, threads=threads, **env_kwargs)
         self.num_envs = num_envs
+        self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
         self.single_observation_space = self.batch.observation_space
         self.single_action_space = self.batch.action_space
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
+        self._autoreset = np.zeros(num_envs, dtype=bool)  # the arms whose episode ended
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
-        """Seeds as SyncVectorEnv: an int gives arm i ``seed + i``; a list one per arm."""
+        """Seeds as SyncVectorEnv: an int gives arm i ``seed + i``; a list one per arm.
+        ``options["reset_mask"]`` (bool array, one per arm) resets only those arms; the
+        other arms' observations are their current ones, the infos only the reset arms'."""
+        mask = None
+        if options is not None and "reset_mask" in options:
+            options = dict(options)  # the caller's dict is left as it was
+            mask = self._reset_mask(options.pop("reset_mask"))
         super().reset(seed=seed if isinstance(seed, int) else None)  # the VectorEnv's own np_random
+        b, n = self.batch, self.num_envs
         if isinstance(seed, int):
-            self.batch.seed(seed)
+            b.seed(seed)
         elif seed is not None:
-            if len(seed) != self.num_envs:
-                raise ValueError(f"give one seed per arm ({self.num_envs}), got {len(seed)}")
-            self.batch._seeds = list(seed)
-        self.batch.set_options(options)
-        obs = self.batch.reset()
+            if len(seed) != n:
+                raise ValueError(f"give one seed per arm ({n}), got {len(seed)}")
+            b._seeds = list(seed)
+        b.set_options(options)
+        if mask is None:
+            obs = b.reset()
+            rows = np.arange(n)
+            self._autoreset[:] = False
+        else:
+            rows = np.flatnonzero(mask)
+            b._reset_rows(rows)
+            b._seeds, b._options_list = [None] * n, [None] * n
+            obs = b._observation()
+            self._autoreset[rows] = False
         infos: dict[str, Any] = {}
-        for i, info in enumerate(self.batch.reset_infos):
-            infos = self._add_info(infos, info, i)
+        for i in rows.tolist():
+            infos = self._add_info(infos, b.reset_infos[i], i)
         return obs, infos
 
     def step(self, actions: np.ndarray):
+        if self.autoreset_mode is AutoresetMode.SAME_STEP:
+            return self._step_same_step(actions)
+        b, n, ended = self.batch, self.num_envs, self._autoreset
+        actions = np.asarray(actions, dtype=float).reshape(n, 2)
+        if not np.all(np.isfinite(actions[~ended])):  # an arm being reset ignores its action
+            raise ValueError(f"actions must be finite, got {actions!r}")
+        arm_infos: list[dict[str, Any]]
+        if not ended.any():  # the common path: every arm steps
+            obs, rewards, terminated, truncated, arm_infos = b._advance(actions)
+        elif self.autoreset_mode is AutoresetMode.DISABLED:
+            raise RuntimeError(
+                f"arms {np.flatnonzero(ended).tolist()} ended their episodes and autoreset_mode is "
+                "DISABLED: reset them with reset(options={'reset_mask': mask}) before stepping"
+            )
+        else:  # NEXT_STEP: the arms that ended on the last step are reset, not stepped
+            done, active = np.flatnonzero(ended), np.flatnonzero(~ended)
+            rewards, terminated, truncated = np.zeros(n), np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+            arm_infos = [{} for _ in range(n)]
+            if active.size:
+                o, r, te, tr, step_infos = b._advance(actions, active)
+                rewards[active], terminated[active], truncated[active] = r, te, tr
+                for k, info in zip(active.tolist(), step_infos, strict=True):
+                    arm_infos[k] = info
+            b._reset_rows(done)
+            obs = b._observation()
+            if active.size:
+                obs[active] = o
+            for k in done.tolist():
+                arm_infos[k] = b.reset_infos[k]
+        infos: dict[str, Any] = {}
+        for i, info in enumerate(arm_infos):
+            infos = self._add_info(infos, info, i)
+        self._autoreset = terminated | truncated
+        return obs, rewards, terminated, truncated, infos
+
+    def _step_same_step(self, actions: np.ndarray):
+        """``SAME_STEP``: the batch's own step (SB3's reset in the same call), its infos in
+        Gymnasium's form."""
         obs, _, dones, step_infos = self.batch.step(actions)
         infos: dict[str, Any] = {}
         for i, info in enumerate(step_infos):
@@ -405,6 +597,20 @@ class RehabArmVectorEnv(gym.vector.VectorEnv):
             infos = self._add_info(infos, info, i)
         b = self.batch
         return obs, b.last_rewards.copy(), b.last_terminated.copy(), b.last_truncated.copy(), infos
+
+    def _reset_mask(self, mask: Any) -> np.ndarray:
+        """``options["reset_mask"]`` checked as ``SyncVectorEnv`` checks it."""
+        if not isinstance(mask, np.ndarray):
+            raise TypeError(f"`options['reset_mask']` must be a numpy array, got {type(mask)}")
+        if mask.shape != (self.num_envs,):
+            raise ValueError(
+                f"`options['reset_mask']` must have shape `({self.num_envs},)`, got {mask.shape}"
+            )
+        if mask.dtype != np.bool_:
+            raise TypeError(f"`options['reset_mask']` must have `dtype=np.bool_`, got {mask.dtype}")
+        if not np.any(mask):
+            raise ValueError(f"`options['reset_mask']` must have at least one True value, got {mask}")
+        return mask
 
     def get_attr(self, name: str) -> tuple[Any, ...]:
         """The attribute ``name`` of every arm's env (as ``SyncVectorEnv.get_attr``)."""

@@ -140,7 +140,7 @@ def test_gymnasium_vector_env_equals_sync_vector_env_of_single_envs():
     sync = SyncVectorEnv(
         [lambda: RehabArmEnv(**kwargs) for _ in range(N)], autoreset_mode=AutoresetMode.SAME_STEP
     )
-    vec = RehabArmVectorEnv(N, **kwargs)
+    vec = RehabArmVectorEnv(N, autoreset_mode=AutoresetMode.SAME_STEP, **kwargs)
     assert vec.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
     assert vec.observation_space == sync.observation_space and vec.action_space == sync.action_space
     o1, i1 = sync.reset(seed=4)
