@@ -14,7 +14,7 @@ $(PY):
 	$(PYTHON) -m venv $(VENV)
 
 $(VENV)/.installed: pyproject.toml constraints.txt | $(PY)
-	$(PIP) install -q -c constraints.txt -e ".[rl,dist,dev]"
+	$(PIP) install -q -c constraints.txt -e ".[rl,dist,dev,video]"
 	touch $@
 
 demo: $(VENV)/.installed

@@ -17,7 +17,8 @@ Modules:
     train_benchmark   wall time of a training run and whether it beats the paper's law
     report            results/REPORT.md and README's generated tables
     episodes          one policy episode as a tidy table, and its metrics
-    io                tables with metadata, figures
+    episode           one episode of a policy as a plot, a table and a video (`rehab episode`)
+    io                tables with metadata, figures, printed tables with units
     parallel          seeded jobs on all cores
-    stats             confidence intervals
+    stats             confidence intervals (Student t, bootstrap)
 """

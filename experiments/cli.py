@@ -10,12 +10,15 @@ Subcommands:
     variable_impedance  Figs. 8-10 -> results/variable_impedance*
     sensitivity         adaptive vs constant over the person -> results/sensitivity*
     train               train a SAC or PPO stiffness policy -> runs/<algo>_seed<seed>/
-    evaluate            a trained run on the held-out people (printed)
+    evaluate            a trained run (rehab train or rl_zoo3) on the held-out people (printed)
+    episode             one episode of a policy: plot (and video) -> results/episode/
     compare             learned against analytic policies -> results/compare*
     sweep               a sweep spec on a local pool or Ray -> results/sweeps/<name>/
     bench               speed against raw MuJoCo and Reacher-v5 -> results/bench*
     report              results/REPORT.md and README's generated tables
     reproduce           every experiment of the paper reproduction -> results/
+
+Every command ends by printing its summary (units in the headers) and the files it wrote.
 """
 
 from __future__ import annotations
@@ -27,135 +30,244 @@ from pathlib import Path
 
 from agents.config import ALGOS
 
+# ---------------------------------------------------------------------- the experiments
+# Each returns the text of its summary; the paths written are found by main().
 
-def _demo(args: argparse.Namespace) -> None:
+
+def _demo(args: argparse.Namespace) -> str:
+    import numpy as np
+
     from experiments import demo
 
-    demo.run(Path(args.out), seed=args.seed)
+    table = demo.run(Path(args.out), seed=args.seed)
+    lines = []
+    for name, g in table.groupby("participation", sort=False):
+        err = np.hypot(g.x - g.x_desired, g.y - g.y_desired)
+        force = np.hypot(g.force_x, g.force_y)
+        lines.append(
+            f"participation {name}: {g.time.iloc[-1]:.1f} s movement, tracking RMS "
+            f"{1e3 * np.sqrt(np.mean(err**2)):.2f} mm, peak handle force {force.max():.2f} N"
+        )
+    return "\n".join(lines)
 
 
-def _table2(args: argparse.Namespace) -> None:
+def _table2(args: argparse.Namespace) -> str:
     from experiments import table2
+    from experiments.io import console_table
 
-    table2.run(Path(args.out), seeds=args.seeds or 10, base_seed=args.seed)
+    summary = table2.run(Path(args.out), seeds=args.seeds or 10, base_seed=args.seed)
+    return console_table(summary, ["scenario", "estimator", "source"], ["rms_error", "convergence_time"])
 
 
-def _identification(args: argparse.Namespace) -> None:
+def _identification(args: argparse.Namespace) -> str:
     from experiments import identification
 
     summary = identification.run(Path(args.out), seeds=args.seeds or 3, base_seed=args.seed)
-    goal = summary[summary.estimator == "closed_loop"]
-    met = int(goal.meets_goal.astype(bool).sum())
-    print(f"closed_loop meets the goal (K_hat within 20 %, B_hat within 30 %) in {met} of {len(goal)} cells")
-    print(
-        f"wrote {Path(args.out) / 'closed_loop_identification.csv'} and its summary, probe choice and figure"
+    by = summary.groupby("estimator", sort=False)
+    table = by.agg(
+        cells=("meets_goal", "size"),
+        meets_goal=("meets_goal", lambda s: int(s.astype(bool).sum())),
+        median_k_error_pct=("k_err_median", lambda s: 100 * s.median()),
+        median_b_error_pct=("b_err_median", lambda s: 100 * s.median()),
+    )
+    return (
+        "goal: K_hat within 20 % and B_hat within 30 % (median over the episode's last part, worse axis)\n"
+        + table.to_string(float_format=lambda v: f"{v:.1f}")
     )
 
 
-def _stability(args: argparse.Namespace) -> None:
+def _stability(args: argparse.Namespace) -> str:
     from experiments import stability
+    from experiments.io import console_table
 
-    stability.run(Path(args.out), seed=args.seed)
+    table = stability.run(Path(args.out), seed=args.seed)
+    keys = ["admittance_mass", "admittance_damping", "human_stiffness", "robot_stiffness"]
+    return "M_r (kg), B_r (N s/m), K_h and K_r (N/m)\n" + console_table(
+        table, keys, ["force_oscillation", "mean_reward"]
+    )
 
 
-def _table3(args: argparse.Namespace) -> None:
+def _table3(args: argparse.Namespace) -> str:
     from experiments import table3
+    from experiments.io import console_table
 
-    table3.run(Path(args.out), seeds=args.seeds or 10, base_seed=args.seed)
+    summary = table3.run(Path(args.out), seeds=args.people or 10, base_seed=args.seed)
+    metrics = ["mean_reward", "max_reward", "mean_reward_power", "mean_reward_error", "tracking_rms"]
+    return console_table(summary, ["policy", "source"], metrics)
 
 
-def _participation(args: argparse.Namespace) -> None:
+def _participation(args: argparse.Namespace) -> str:
     from experiments import paper_figures
 
-    paper_figures.participation(Path(args.out), seed=args.seed)
+    table = paper_figures.participation(Path(args.out), seed=args.seed)
+    agg = table.groupby(["estimator", "participation"], sort=False).agg(
+        mean_robot_stiffness_n_per_m=("robot_stiffness_x", "mean"),
+        mean_estimated_stiffness_n_per_m=("estimated_stiffness_x", "mean"),
+        mean_reward=("reward", "mean"),
+    )
+    return "x axis, means over the episode\n" + agg.to_string(float_format=lambda v: f"{v:.4g}")
 
 
-def _variable_impedance(args: argparse.Namespace) -> None:
+def _variable_impedance(args: argparse.Namespace) -> str:
     from experiments import paper_figures
+    from experiments.io import console_table
 
-    paper_figures.variable_impedance(Path(args.out), seed=args.seed)
+    summary = paper_figures.variable_impedance(Path(args.out), seed=args.seed)
+    metrics = ["steady_state_max_abs_error_rad", "paper_error_bound", "max_abs_torque_nm"]
+    return console_table(summary, ["joint"], metrics)
 
 
-def _sensitivity(args: argparse.Namespace) -> None:
+def _sensitivity(args: argparse.Namespace) -> str:
     from experiments import sensitivity
 
-    sensitivity.run(Path(args.out), seed=args.seed)
+    table = sensitivity.run(Path(args.out), seed=args.seed, seeds=args.seeds or sensitivity.SEEDS)
+    pivot = table.pivot_table(index=["behaviour", "human_stiffness"], columns="policy", values="mean_reward")
+    return "mean reward (eq. 8 per step), mean over seeds; rows: behaviour, K_h (N/m)\n" + pivot.to_string(
+        float_format=lambda v: f"{v:.4g}"
+    )
 
 
-def _train(args: argparse.Namespace) -> None:
+def _compare(args: argparse.Namespace) -> str:
+    from experiments import compare
+    from experiments.io import console_table
+
+    summary = compare.run(Path(args.out), people=args.people)
+    view = summary[~summary.passivity_filter.astype(bool)]
+    metrics = ["mean_reward", "tracking_rms", "peak_force"]
+    return "passivity filter off (the filtered rows are in the CSV)\n" + console_table(
+        view, ["group", "policy", "n_people"], metrics
+    )
+
+
+def _bench(args: argparse.Namespace) -> str:
+    import contextlib
+    import io
+
+    from experiments import bench
+
+    table = bench.run(Path(args.out), repeats=args.repeats or 5)
+    buffer = io.StringIO()
+    with contextlib.redirect_stdout(buffer):
+        bench.print_table(table)
+    return buffer.getvalue().rstrip()
+
+
+def _report(args: argparse.Namespace) -> str:
+    from experiments import report
+
+    path = report.write_report(Path(args.out))
+    readme = Path(__file__).resolve().parents[1] / "README.md"
+    if Path(args.out).resolve() == readme.parent / "results" and readme.exists():
+        if report.update_readme(readme, Path(args.out)):
+            return f"wrote {path}; updated the generated tables of {readme}"
+    return f"wrote {path}"
+
+
+def _train(args: argparse.Namespace) -> str:
+    import dataclasses
+    import json
+
     from agents.config import config_from_hyperparams
     from agents.train import train
 
     overrides = {"env_kwargs": {"passivity_filter": True}} if args.passivity else None
     config = config_from_hyperparams(
-        args.algo, seed=args.seed, n_timesteps=args.timesteps, overrides=overrides
+        args.algo, seed=args.seed, n_timesteps=args.timesteps, n_envs=args.n_envs, overrides=overrides
     )
+    config = dataclasses.replace(config, vec_env=args.vec_env)
     out = Path(args.model_dir or f"runs/{args.algo}{'_passive' if args.passivity else ''}_seed{args.seed}")
-    path = train(config, out, progress_bar=True)
-    print(f"saved {path}")
+    print(
+        f"training {args.algo.upper()} for {config.n_timesteps} steps on {config.n_envs} "
+        f"{'batched arms' if config.vec_env == 'batched' else 'single envs (DummyVecEnv)'} into {out}",
+        flush=True,
+    )
+    train(config, out, progress_bar=not args.no_progress)
+    meta = json.loads((out / "config.json").read_text())
+    text = f"trained in {meta['wall_seconds']:.1f} s wall ({meta['steps_per_second']:.0f} steps/s)"
+    evaluations = out / "evaluations.npz"
+    if evaluations.exists():
+        import numpy as np
+
+        ev = np.load(evaluations)
+        text += (
+            f"; last evaluation at {int(ev['timesteps'][-1])} steps: mean episode return "
+            f"{float(ev['results'][-1].mean()):.3f} (eq. 8 summed over the episode, "
+            f"{ev['results'].shape[1]} evaluation people)"
+        )
+    return text + f"\nevaluate it with: rehab evaluate --model-dir {out}"
 
 
-def _evaluate(args: argparse.Namespace) -> None:
+def _evaluate(args: argparse.Namespace) -> str:
     from experiments import compare
+    from experiments.io import UNITS
 
-    print(compare.evaluate_model(Path(args.model_dir), episodes=args.seeds or 20).to_string(index=False))
+    people = args.people or 20
+    table = compare.evaluate_model(Path(args.model_dir), episodes=people)
+    lines = [
+        f"{args.model_dir} on {people} in-distribution held-out people "
+        "(mean and 95 % bootstrap interval over the people)"
+    ]
+    for r in table.itertuples():
+        unit, factor = UNITS.get(r.metric, ("", 1.0))
+        interval = f"[{r.ci_low * factor:.4g}, {r.ci_high * factor:.4g}]"
+        lines.append(f"  {r.metric:20s} {r.mean * factor:10.4g} {interval:24s} {unit}")
+    return "\n".join(lines)
 
 
-def _compare(args: argparse.Namespace) -> None:
-    from experiments import compare
+def _episode(args: argparse.Namespace) -> str:
+    from experiments import episode
+    from experiments.io import console_table
 
-    compare.run(Path(args.out), people=args.seeds)
+    paths = episode.run(
+        args.policy,
+        args.human,
+        Path(args.out),
+        seed=args.seed,
+        video=args.video,
+        filtered=args.passivity,
+        width=args.width,
+        height=args.height,
+        force_scale=args.arrow_cm_per_n / 100.0,  # cm/N -> m/N
+    )
+    table = episode.summary(episode.load(paths["csv"]))
+    metrics = ["mean_reward", "mean_reward_power", "mean_reward_error", "tracking_rms_mm", "peak_force_N"]
+    return console_table(table, ["steps", "time_s"], metrics)
 
 
-def _sweep(args: argparse.Namespace) -> None:
+def _sweep(args: argparse.Namespace) -> str:
     from experiments import sweep
 
     if args.target == "summarize":
         if not args.directory:
             raise ValueError("usage: rehab sweep summarize DIR (a sweep's results directory)")
         summary = sweep.summarize(Path(args.directory))
-        print(f"wrote {Path(args.directory) / 'summary.csv'} ({len(summary)} rows)")
-        return
+        return f"{len(summary)} summary rows"
     spec = sweep.load_spec(args.target)
     out = Path(args.out or f"results/sweeps/{spec.name}")
+    args.out = str(out)
     runs, todo = spec.runs(), sweep.pending(spec, out)
     if args.dry_run:
         done = {r["run_id"] for r in runs} - {r["run_id"] for r in todo}
-        for r in runs:
-            fields = ", ".join(f"{k}={r[k]}" for k in spec.grid)
-            print(f"{r['run_id']}  {'done' if r['run_id'] in done else 'todo'}  {fields}")
-        print(f"{len(runs)} runs, {len(todo)} to run, into {out}")
-        return
+        lines = [
+            f"{r['run_id']}  {'done' if r['run_id'] in done else 'todo'}  "
+            + ", ".join(f"{k}={r[k]}" for k in spec.grid)
+            for r in runs
+        ]
+        return "\n".join([*lines, f"{len(runs)} runs, {len(todo)} to run, into {out}"])
     try:
         counts = sweep.run_sweep(spec, out, backend=args.backend, workers=args.workers, address=args.address)
     except KeyboardInterrupt:
         left = len(sweep.pending(spec, out))
         print(f"interrupted: {len(runs) - left} of {len(runs)} runs are saved in {out}; rerun to finish")
         raise SystemExit(130) from None
-    print(
-        f"{counts['ok']} ran, {counts['failed']} failed, {counts['skipped']} already done; results in {out}"
+    summary = sweep.summarize(out)
+    return (
+        f"{counts['ok']} ran, {counts['failed']} failed, {counts['skipped']} already done; "
+        f"{len(summary)} summary rows"
     )
-    sweep.summarize(out)
 
 
-def _bench(args: argparse.Namespace) -> None:
-    from experiments import bench
-
-    bench.print_table(bench.run(Path(args.out), repeats=args.seeds or 5))
-
-
-def _report(args: argparse.Namespace) -> None:
-    from experiments import report
-
-    path = report.write_report(Path(args.out))
-    print(f"wrote {path}")
-    readme = Path(__file__).resolve().parents[1] / "README.md"
-    if Path(args.out).resolve() == readme.parent / "results" and readme.exists():
-        if report.update_readme(readme, Path(args.out)):
-            print(f"updated the generated tables of {readme}")
-
-
-EXPERIMENTS: dict[str, Callable[[argparse.Namespace], None]] = {
+EXPERIMENTS: dict[str, Callable[[argparse.Namespace], str]] = {
     "demo": _demo,
     "table2": _table2,
     "identification": _identification,
@@ -165,28 +277,9 @@ EXPERIMENTS: dict[str, Callable[[argparse.Namespace], None]] = {
     "variable_impedance": _variable_impedance,
     "sensitivity": _sensitivity,
 }
-EXTRA = {
-    "compare": _compare,
-    "bench": _bench,
-    "report": _report,
-}  # compare needs trained models: not in reproduce
-HELP = {
-    "demo": "a short simulated movement",
-    "table2": "band stiffness identification: the paper's Table 2 and beyond",
-    "identification": "closed-loop identification: every estimator on people of known impedance",
-    "stability": "the admittance (M_r, B_r) stability check behind the defaults",
-    "table3": "constant K = 100 against the adaptive law: the paper's Table 3 and Fig. 13",
-    "participation": "high against low participation under the adaptive law (Fig. 12)",
-    "variable_impedance": "the variable-impedance simulation of section 3.2 (Figs. 8-10)",
-    "sensitivity": "where the adaptive law beats constant K = 100, over the person",
-    "compare": "learned against analytic policies on the held-out people (needs agents/models)",
-    "bench": "speed: RehabArm-v0 against raw MuJoCo and Reacher-v5 (--seeds = repeats)",
-    "report": "results/REPORT.md from the tables in results/",
-    "reproduce": "the whole paper reproduction (every experiment, then the report)",
-}
 
 
-def _reproduce(args: argparse.Namespace) -> None:
+def _reproduce(args: argparse.Namespace) -> str:
     from experiments.compare import available_learned
 
     steps = dict(EXPERIMENTS)
@@ -195,48 +288,316 @@ def _reproduce(args: argparse.Namespace) -> None:
     steps["report"] = _report
     for name, fn in steps.items():
         print(f"== {name}", flush=True)
-        fn(args)
+        for attr in ("seeds", "people"):  # every step at its own default count
+            setattr(args, attr, None)
+        print(fn(args), flush=True)
+    return f"the paper reproduction is in {args.out}"
+
+
+# ---------------------------------------------------------------------- the parser
+
+#: name -> (function, one-line help, description)
+COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], str], str, str]] = {
+    "demo": (
+        _demo,
+        "a short simulated movement (position control) of two people",
+        "Simulates the paper's A->C movement under the robot's position chain for a high- and a "
+        "low-participation person; writes demo_movement.csv/png and deflection_compensation.csv.",
+    ),
+    "table2": (
+        _table2,
+        "band stiffness identification: the paper's Table 2 and beyond",
+        "LS, RLS, FFRLS and variants identify an elastic band's stiffness (50 N/m) under position "
+        "control (section 3.1), plus step, ramp, hold and closed-loop scenarios; writes table2.csv "
+        "(errors in N/m, times in s) beside the paper's numbers, identification_runs.csv and figures.",
+    ),
+    "identification": (
+        _identification,
+        "closed-loop identification: every estimator on people of known impedance",
+        "Every estimator (LS ... closed_loop) under admittance control on people of known "
+        "stiffness and damping; writes closed_loop_identification.csv, its summary, the probe "
+        "choice and a figure.",
+    ),
+    "stability": (
+        _stability,
+        "the admittance (M_r, B_r) stability check behind the defaults",
+        "Force oscillation and reward of the coupled robot and person over admittance settings; "
+        "writes admittance_stability.csv.",
+    ),
+    "table3": (
+        _table3,
+        "constant K = 100 against the adaptive law: the paper's Table 3 and Fig. 13",
+        "Constant robot stiffness (100 N/m) against the paper's adaptive law (and variants, and the "
+        "oracle) on people drawn one per seed; writes table3.csv (eq. 8 per step, beside the paper's "
+        "numbers), table3_runs.csv and table3_fig13.png.",
+    ),
+    "participation": (
+        _participation,
+        "high against low participation under the adaptive law (Fig. 12)",
+        "The adaptive law's stiffness for a high- and a low-participation person (Fig. 12); writes "
+        "participation.csv and participation_fig12.png.",
+    ),
+    "variable_impedance": (
+        _variable_impedance,
+        "the variable-impedance simulation of section 3.2 (Figs. 8-10)",
+        "Eq. 17's time-varying impedance under eq. 18's load; writes variable_impedance.csv (joint "
+        "errors in rad against the paper's bound), its series and the figure.",
+    ),
+    "sensitivity": (
+        _sensitivity,
+        "where the adaptive law beats constant K = 100, over the person",
+        "The adaptive law against constant stiffness over person behaviours and stiffnesses; writes "
+        "sensitivity.csv and sensitivity_map.png.",
+    ),
+    "train": (
+        _train,
+        "train a SAC or PPO stiffness policy (stable-baselines3)",
+        "Trains with the hyperparameters of hyperparams/<algo>.yml (rl_zoo3 layout) on "
+        "BatchedRehabArm (N arms stepped as one batch; the same numbers as N single envs), people "
+        "drawn from the training distribution; writes model.zip, vecnormalize.pkl, config.json, "
+        "train.monitor.csv, evaluations.npz and TensorBoard logs into the run directory.",
+    ),
+    "evaluate": (
+        _evaluate,
+        "a trained run (rehab train or rl_zoo3 output) on the held-out people",
+        "Runs a trained model on the in-distribution held-out people (never seen in training) and "
+        "prints each metric's mean with a 95 % bootstrap interval over people (units in the rows).",
+    ),
+    "episode": (
+        _episode,
+        "one episode of a policy: a plot of K_r, K_hat_h, force, error, reward terms (and a video)",
+        "Runs one episode of POLICY (constant:K, adaptive[:ESTIMATOR], adaptive_kmax[:ESTIMATOR], "
+        "oracle, model:RUN_DIR) on one person and writes episode.png (stiffness in N/m, handle force "
+        "in N, tracking error in mm and eq. 8's two reward terms over time in s), episode.csv (one row "
+        "per step, SI units listed in episode.meta.json) and, with --video, episode.mp4 of the arm at "
+        "real speed (one frame per action period) with the person's force on the handle as an arrow.",
+    ),
+    "compare": (
+        _compare,
+        "learned against analytic policies on the held-out people (needs agents/models)",
+        "Every policy (constant grid, adaptive law, oracle, the shipped SAC/PPO models) on every "
+        "held-out person, passivity filter off and on; writes compare_runs.csv, compare.csv and "
+        "compare.png.",
+    ),
+    "sweep": (
+        _sweep,
+        "run a sweep spec (YAML), or `rehab sweep summarize DIR`",
+        "Runs every cell of a sweep spec on a local process pool or a Ray cluster, resuming what "
+        "is done; writes one Parquet/CSV row per run and a summary into the sweep's directory.",
+    ),
+    "bench": (
+        _bench,
+        "speed: RehabArm-v0 against raw MuJoCo and Reacher-v5",
+        "Steps per second and simulated seconds per wall second of the env against raw MuJoCo "
+        "physics and Gymnasium's Reacher-v5, batched arms and training throughput; writes bench.csv "
+        "and bench_breakdown.csv. Run it on an otherwise idle machine.",
+    ),
+    "report": (
+        _report,
+        "results/REPORT.md (and README's generated tables) from the tables in results/",
+        "Regenerates results/REPORT.md from the result tables; with --out results also README's "
+        "generated blocks.",
+    ),
+    "reproduce": (
+        _reproduce,
+        "the whole paper reproduction (every experiment, then the report)",
+        "Runs every experiment of the paper reproduction at its default size into --out, then "
+        "compare (if the shipped models exist) and the report.",
+    ),
+}
+
+OUT_HELP = "output directory (default: results)"
+SEED_HELP = {
+    "demo": "seed of the sensor noise (default: 0)",
+    "table2": "first noise seed; run i uses seed + i (default: 0)",
+    "identification": "first seed of each cell (default: 0)",
+    "stability": "seed of the sensor noise (default: 0)",
+    "table3": "first person's seed; person i is drawn from seed + i (default: 0)",
+    "participation": "seed of the sensor noise (default: 0)",
+    "variable_impedance": "seed of the sensor noise (default: 0)",
+    "sensitivity": "first seed of each cell (default: 0)",
+    "compare": "unused: the held-out people are fixed data (default: 0)",
+    "bench": "unused (default: 0)",
+    "report": "unused (default: 0)",
+    "reproduce": "base seed of every experiment (default: 0)",
+}
+
+
+def _add_counts(name: str, p: argparse.ArgumentParser) -> None:
+    if name in ("table2", "identification", "sensitivity"):
+        what = {
+            "table2": "noise seeds per scenario and estimator (default: 10)",
+            "identification": "seeds per cell (behaviour x K_h x robot x estimator; default: 3)",
+            "sensitivity": "seeds per cell (behaviour x K_h x policy; default: 3)",
+        }[name]
+        p.add_argument("--seeds", type=int, default=None, metavar="N", help=what)
+    if name in ("table3", "compare"):
+        what = {
+            "table3": "people, one drawn per seed (default: 10)",
+            "compare": "held-out people, the first N of the 30 (default: all)",
+        }[name]
+        p.add_argument("--people", type=int, default=None, metavar="N", help=what)
+    if name == "bench":
+        p.add_argument(
+            "--repeats", type=int, default=None, metavar="N", help="repeats per figure (default: 5)"
+        )
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="rehab", description=__doc__.split("\n")[0])
-    sub = parser.add_subparsers(dest="command", required=True)
-    t = sub.add_parser("train", help="train a SAC or PPO stiffness policy (stable-baselines3)")
-    t.add_argument("--algo", choices=ALGOS, required=True, help="the stable-baselines3 algorithm")
-    t.add_argument("--seed", type=int, default=0, help="run seed (default: 0)")
-    t.add_argument("--timesteps", type=int, default=None, help="override n_timesteps of the YAML")
+    parser = argparse.ArgumentParser(
+        prog="rehab",
+        description=(
+            "Zhang et al. 2024's adaptive impedance control in MuJoCo: reproduce the paper's tables "
+            "and figures into results/, train and evaluate stiffness policies, run sweeps."
+        ),
+        epilog="`rehab COMMAND --help` describes each command.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def add(name: str) -> argparse.ArgumentParser:
+        fn, help_, description = COMMANDS[name]
+        p = sub.add_parser(name, help=help_, description=description)
+        p.set_defaults(func=fn)
+        return p
+
+    t = add("train")
+    t.add_argument("--algo", choices=ALGOS, required=True, help="the stable-baselines3 algorithm: sac or ppo")
+    t.add_argument(
+        "--seed", type=int, default=0, help="run seed: arm i's people come from seed + i (default: 0)"
+    )
+    t.add_argument(
+        "--timesteps",
+        type=int,
+        default=None,
+        metavar="N",
+        help="environment steps in total, all arms together (default: the YAML's n_timesteps)",
+    )
+    t.add_argument(
+        "--n-envs",
+        type=int,
+        default=None,
+        metavar="N",
+        help="training arms stepped together (default: the YAML's n_envs)",
+    )
+    t.add_argument(
+        "--vec-env",
+        choices=("batched", "dummy"),
+        default="batched",
+        help="batched: BatchedRehabArm (compiled, default); dummy: SB3 DummyVecEnv (same numbers, slower)",
+    )
     t.add_argument("--passivity", action="store_true", help="train with the passivity filter on")
     t.add_argument("--model-dir", default=None, help="run directory (default: runs/<algo>_seed<seed>)")
-    t.set_defaults(func=_train)
-    ev = sub.add_parser("evaluate", help="evaluate a trained model on the held-out people")
-    ev.add_argument("--model-dir", required=True, help="a run directory written by `rehab train`")
-    ev.add_argument("--seeds", type=int, default=None, help="number of held-out people (default: 20)")
-    ev.set_defaults(func=_evaluate)
-    sw = sub.add_parser("sweep", help="run a sweep spec (YAML), or `rehab sweep summarize DIR`")
-    sw.add_argument("target", help="a spec file, or 'summarize'")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    ev = add("evaluate")
+    ev.add_argument(
+        "--model-dir",
+        required=True,
+        help="a run directory of `rehab train`, or an rl_zoo3 output folder (logs/<algo>/<env>_<n>)",
+    )
+    ev.add_argument("--people", type=int, default=None, metavar="N", help="held-out people (default: 20)")
+
+    ep = add("episode")
+    ep.add_argument(
+        "policy",
+        help="constant:K (K in N/m), adaptive[:ESTIMATOR], adaptive_kmax[:ESTIMATOR], oracle, model:RUN_DIR",
+    )
+    ep.add_argument(
+        "--human",
+        default=None,
+        metavar="PERSON",
+        help=(
+            "the person: a held-out id (in_distribution-00 ... -29, ood_low_participation-00 ... -09, "
+            "ood_fast_fatigue-.., ood_effort_drop-..), its index 0-59 in "
+            "experiments/data/heldout_humans.json, "
+            "participation:P (P in [0, 1]), or a JSON file of a profile dict "
+            "(default: the environment's default person, participation 1.0)"
+        ),
+    )
+    ep.add_argument("--out", default="results/episode", help="output directory (default: results/episode)")
+    ep.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="episode seed: sensor noise, random schedules, policy (default: 0)",
+    )
+    ep.add_argument(
+        "--video",
+        action="store_true",
+        help="also write episode.mp4 at real speed (1 frame per action period, 10 frames/s by default; "
+        "needs imageio-ffmpeg and MUJOCO_GL=egl when headless)",
+    )
+    ep.add_argument("--passivity", action="store_true", help="with the passivity filter on K_r")
+    ep.add_argument("--width", type=int, default=480, help="video width (px, even, 16-640; default: 480)")
+    ep.add_argument("--height", type=int, default=480, help="video height (px, even, 16-640; default: 480)")
+    ep.add_argument(
+        "--arrow-cm-per-n",
+        type=float,
+        default=5.0,
+        metavar="CM",
+        help="length of the video's force arrow per newton of handle force (cm/N; default: 5)",
+    )
+
+    sw = add("sweep")
+    sw.add_argument("target", help="a spec file (YAML), or 'summarize'")
     sw.add_argument("directory", nargs="?", help="with 'summarize': the sweep's results directory")
     sw.add_argument("--out", default=None, help="results directory (default: results/sweeps/<name>)")
     sw.add_argument("--backend", choices=("local", "ray"), default="local", help="local process pool or Ray")
     sw.add_argument("--address", default=None, help="Ray cluster address (ray.init(address=...))")
     sw.add_argument(
-        "--workers", type=int, default=None, help="local processes / Ray CPUs (default: all cores)"
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="local processes / Ray CPUs (default: all cores)",
     )
     sw.add_argument("--dry-run", action="store_true", help="list the runs and what is done; run nothing")
-    sw.set_defaults(func=_sweep)
-    for name, fn in [*EXPERIMENTS.items(), *EXTRA.items(), ("reproduce", _reproduce)]:
-        p = sub.add_parser(name, help=HELP[name])
-        p.add_argument("--out", default="results", help="output directory (default: results)")
-        p.add_argument("--seed", type=int, default=0, help="base random seed (default: 0)")
-        p.add_argument("--seeds", type=int, default=None, help="number of seeds (default: per experiment)")
-        p.set_defaults(func=fn)
+
+    for name in [*EXPERIMENTS, "compare", "bench", "report", "reproduce"]:
+        p = add(name)
+        p.add_argument(
+            "--out",
+            default="results",
+            help=OUT_HELP
+            if name != "report"
+            else ("results directory to read and write REPORT.md into (default: results)"),
+        )
+        p.add_argument("--seed", type=int, default=0, help=SEED_HELP[name])
+        _add_counts(name, p)
     return parser
 
 
+def _written_dir(args: argparse.Namespace) -> Path | None:
+    """The directory a command writes into (for the list of files it wrote)."""
+    if args.command == "train":
+        return Path(
+            args.model_dir or f"runs/{args.algo}{'_passive' if args.passivity else ''}_seed{args.seed}"
+        )
+    if args.command == "evaluate" or (args.command == "sweep" and args.dry_run):
+        return None
+    if args.command == "sweep" and args.target == "summarize":
+        return Path(args.directory) if args.directory else None
+    return Path(args.out) if getattr(args, "out", None) else None
+
+
 def main(argv: list[str] | None = None) -> int:
+    from experiments.io import snapshot, written_since
+
     args = build_parser().parse_args(argv)
+    directory = _written_dir(args)
+    before = snapshot(directory) if directory is not None else {}
     try:
-        args.func(args)
+        text = args.func(args)
     except ValueError as exc:  # bad input: a clear message, no traceback
         print(f"rehab: error: {exc}", file=sys.stderr)
         return 2
+    if text:
+        print(text)
+    directory = _written_dir(args)  # a sweep's directory is known after its spec is read
+    if directory is not None:
+        written = written_since(directory, before)
+        if written:
+            print(f"wrote {len(written)} files:")
+            for path in written:
+                print(f"  {path}")
     return 0

@@ -105,6 +105,7 @@ UNITS: dict[str, tuple[str, float]] = {
     "tracking_rms_mm": ("mm", 1.0),
     "human_power": ("W", 1.0),
     "peak_force": ("N", 1.0),
+    "peak_force_N": ("N", 1.0),
     "switching_rate": ("1/s", 1.0),
     "min_energy_margin": ("J", 1.0),
     "at_k_min": ("fraction of time", 1.0),

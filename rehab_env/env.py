@@ -7,6 +7,7 @@ import math
 import os
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
@@ -101,9 +102,20 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     (eq. 9 by least squares) have no probe unless ``probe_amplitude`` asks for one.
 
     ``reset(seed=..., options={"human": <profile dict>})`` sets the person for that episode.
+
+    ## Rendering
+    ``render_mode="rgb_array"`` draws the arm from the MJCF's ``top`` camera, one frame per
+    call. ``metadata["render_fps"]`` is the instance's action rate, ``1 / action period``
+    (10 for the defaults; the class attribute holds that default), so a video of one frame
+    per step (``gymnasium.wrappers.RecordVideo``) plays at the simulation's speed.
+    ``scene_callback``, when set, is called with the ``mujoco.MjvScene`` after each scene
+    update and before drawing, to add user geoms (e.g. the force arrow of
+    :mod:`experiments.episode`).
     """
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
+    # render_fps is per instance (1 / action period, set in __init__); the class value is that
+    # of the default action rate (10 Hz), for code that reads the class's metadata.
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
 
     def __init__(
         self,
@@ -147,6 +159,7 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.control_dt = self.n_sub * self.plant.timestep
         self.n_ctrl = substeps(action_rate, self.control_dt)
         self.action_dt = self.n_ctrl * self.control_dt
+        self.metadata = {**type(self).metadata, "render_fps": _frame_rate(self.action_dt)}
         self.n_steps = int(round(self.task.total_time / self.action_dt))
         # the chain's settings, validated once; the compiled hot path is built from them
         self.chain_config = ChainConfig(
@@ -180,6 +193,7 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32)
         self._renderer: mujoco.Renderer | None = None
+        self.scene_callback: Callable[[mujoco.MjvScene], None] | None = None
         self._viewer: Any = None
         self.human: Human | None = None
         self.elapsed_steps = 0
@@ -246,6 +260,8 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             if self._renderer is None:
                 self._renderer = mujoco.Renderer(self.plant.model, self.height, self.width)
             self._renderer.update_scene(self.plant.data, camera="top")
+            if self.scene_callback is not None:
+                self.scene_callback(self._renderer.scene)
             return self._renderer.render()
         if self.render_mode == "human":
             if self._viewer is None:
@@ -478,6 +494,13 @@ def _render_settings(
     if render_mode not in (None, *metadata["render_modes"]):
         raise ValueError(f"render_mode {render_mode!r} is not one of {metadata['render_modes']}")
     return render_mode, int(width), int(height)
+
+
+def _frame_rate(period: float) -> float:
+    """Frames per second of one frame per action ``period`` (s), ``1 / period``, snapped to
+    the whole number it is within rounding error of (10.0 for the default 0.1 s)."""
+    fps = 1.0 / period
+    return float(round(fps)) if abs(fps - round(fps)) < 1e-9 * fps else fps
 
 
 def _probe(estimator: str | dict[str, Any], amplitude: float | None) -> ProbeConfig:

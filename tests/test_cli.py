@@ -1,0 +1,49 @@
+"""The command line explains itself: descriptions, help texts, counts named for what they
+count, and every command ends with its summary and the files it wrote."""
+
+import argparse
+
+import pytest
+
+from experiments import cli
+
+
+def _subparsers() -> dict[str, argparse.ArgumentParser]:
+    parser = cli.build_parser()
+    action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return dict(action.choices)
+
+
+def test_every_subcommand_has_a_description_and_every_flag_a_help_text():
+    for name, p in _subparsers().items():
+        assert p.description and len(p.description) > 40, name
+        for action in p._actions:
+            if isinstance(action, argparse._HelpAction):
+                continue
+            assert action.help and len(action.help) > 10, (name, action.dest)
+
+
+def test_counts_are_named_for_what_they_count():
+    """--seeds counts seeds; people are --people, benchmark repeats --repeats."""
+    flags = {name: {s for a in p._actions for s in a.option_strings} for name, p in _subparsers().items()}
+    for name in ("compare", "evaluate", "table3"):
+        assert "--people" in flags[name] and "--seeds" not in flags[name], name
+    assert "--repeats" in flags["bench"] and "--seeds" not in flags["bench"]
+    assert {"--n-envs", "--timesteps", "--algo"} <= flags["train"]
+
+
+def test_a_command_prints_its_summary_with_units_and_the_paths_it_wrote(tmp_path, capsys):
+    assert cli.main(["table3", "--people", "1", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "tracking_rms (mm)" in out and "mean_reward (eq. 8 per step)" in out
+    assert "wrote" in out
+    for name in ("table3.csv", "table3_runs.csv", "table3_fig13.png"):
+        assert str(tmp_path / name) in out
+        assert (tmp_path / name).exists()
+
+
+def test_bad_input_is_a_clear_error_without_a_traceback(tmp_path, capsys):
+    assert cli.main(["sweep", str(tmp_path / "missing.yaml")]) == 2
+    assert "rehab: error:" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        cli.main(["compare", "--seeds", "3"])  # argparse: unknown flag
