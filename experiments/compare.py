@@ -25,7 +25,7 @@ from experiments import heldout  # noqa: E402
 from experiments.episodes import episode_metrics, run_policy_episode  # noqa: E402
 from experiments.io import save_figure, write_table  # noqa: E402
 from experiments.parallel import run_jobs  # noqa: E402
-from experiments.stats import mean_ci  # noqa: E402
+from experiments.stats import bootstrap_ci, mean_ci  # noqa: E402
 from rehab_env.env import RehabArmEnv  # noqa: E402
 
 MODELS = Path(__file__).resolve().parents[1] / "agents" / "models"
@@ -167,7 +167,13 @@ def plot(summary: pd.DataFrame) -> plt.Figure:
 
 
 def evaluate_model(model_dir: Path, episodes: int = 20) -> pd.DataFrame:
-    """A trained model on the first ``episodes`` in-distribution held-out people."""
+    """A trained model on the first ``episodes`` in-distribution held-out people: each
+    metric's mean and 95 % bootstrap interval over the people (:func:`bootstrap_ci`).
+
+    ``model_dir`` is a ``rehab train`` run or an rl_zoo3 output folder
+    (``logs/sac/rehab_env-RehabArm-v0_1``; :func:`agents.registry.find_run`); its final model
+    runs in the environment it was trained in (its ``env_kwargs``), on each held-out person.
+    """
     people = [p for p in heldout.load() if p["group"] == "in_distribution"][:episodes]
     pol = parse_policy(f"model:{Path(model_dir).resolve()}").build(None)
     rows = []
@@ -176,14 +182,9 @@ def evaluate_model(model_dir: Path, episodes: int = 20) -> pd.DataFrame:
         df = run_policy_episode(env, pol, i, {"human": person["profile"]})
         rows.append(episode_metrics(df, env.k_min, env.k_max))
     runs = pd.DataFrame(rows)
+    # bootstrap intervals: they stay inside the people's range, so the interval of a
+    # quantity that cannot be negative (tracking, peak force) stays non-negative
+    intervals = {c: bootstrap_ci(runs[c].to_numpy()) for c in METRICS}
     return pd.DataFrame(
-        [
-            {
-                "metric": c,
-                "mean": runs[c].mean(),
-                "ci_low": mean_ci(runs[c])[1],
-                "ci_high": mean_ci(runs[c])[2],
-            }
-            for c in METRICS
-        ]
+        [{"metric": c, "mean": m, "ci_low": lo, "ci_high": hi} for c, (m, lo, hi) in intervals.items()]
     )

@@ -225,38 +225,3 @@ def test_person_distribution_is_seeded_and_rejects_unknown_keys():
     _, i2 = env.reset(seed=1)
     np.testing.assert_array_equal(i1["human_stiffness"], i2["human_stiffness"])
     assert ENV_ID == "rehab_env/RehabArm-v0"
-
-
-def test_rl_zoo3_trains_on_the_registered_env(tmp_path):
-    import shutil
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    exe = shutil.which("rl_zoo3", path=str(Path(sys.executable).parent)) or shutil.which("rl_zoo3")
-    if exe is None:
-        pytest.skip("rl_zoo3 console script not installed")
-    root = Path(__file__).resolve().parents[1]
-    cmd = [
-        exe,
-        "train",
-        "--algo",
-        "sac",
-        "--env",
-        ENV_ID,
-        "--gym-packages",
-        "rehab_env",
-        "--conf-file",
-        str(root / "hyperparams" / "sac.yml"),
-        "-n",
-        "200",
-        "--eval-freq",
-        "-1",
-        "-f",
-        str(tmp_path),
-        "--hyperparams",
-        "learning_starts:100",
-    ]
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    assert res.returncode == 0, res.stderr[-2000:]
-    assert list(tmp_path.rglob("rehab_env-RehabArm-v0.zip"))

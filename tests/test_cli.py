@@ -47,3 +47,16 @@ def test_bad_input_is_a_clear_error_without_a_traceback(tmp_path, capsys):
     assert "rehab: error:" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         cli.main(["compare", "--seeds", "3"])  # argparse: unknown flag
+
+
+def test_evaluate_intervals_of_non_negative_metrics_stay_non_negative():
+    """With three people a Student-t interval of the tracking error reaches below zero;
+    evaluate's bootstrap intervals stay within the people's range."""
+    from pathlib import Path
+
+    from experiments import compare
+
+    table = compare.evaluate_model(Path(compare.MODELS / "ppo"), episodes=3).set_index("metric")
+    for metric in ("tracking_rms", "peak_force", "switching_rate"):
+        low, mean, high = table.loc[metric, ["ci_low", "mean", "ci_high"]]
+        assert 0.0 <= low <= mean <= high, metric
