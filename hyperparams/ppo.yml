@@ -1,18 +1,22 @@
 # rl_zoo3 layout: hyperparameters keyed by env id. Used by `rehab train --algo ppo` and by
 # `rl_zoo3 train --algo ppo --env rehab_env/RehabArm-v0 --gym-packages rehab_env --conf-file hyperparams/ppo.yml`.
+# 64 arms (`rehab train` steps them as one BatchedRehabArm), a rollout of 32 x 64 = 2048 steps.
+# gamma = gae_lambda = 0.9: a horizon of ~10 actions (1 s); eq. 8 pays each action within the
+# action itself, and with 0.99 the same budget did not beat the paper's law
+# (`python -m experiments.train_benchmark`, README "Budget").
 rehab_env/RehabArm-v0:
-  n_timesteps: !!float 80000
+  n_timesteps: !!float 98304
   policy: 'MlpPolicy'
-  n_envs: 4
+  n_envs: 64
   normalize: "{'norm_obs': True, 'norm_reward': True}"
   env_kwargs:
     human_distribution: train
-  n_steps: 256
-  batch_size: 128
-  gae_lambda: 0.95
-  gamma: 0.99
+  n_steps: 32
+  batch_size: 512
+  gae_lambda: 0.9
+  gamma: 0.9
   n_epochs: 10
   ent_coef: 0.0
-  learning_rate: !!float 3e-4
+  learning_rate: !!float 1e-3
   clip_range: 0.2
   policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-0.5)"

@@ -1,8 +1,12 @@
 # rl_zoo3 layout: hyperparameters keyed by env id. Used by `rehab train --algo sac` and by
 # `rl_zoo3 train --algo sac --env rehab_env/RehabArm-v0 --gym-packages rehab_env --conf-file hyperparams/sac.yml`.
+# 8 arms (`rehab train` steps them as one BatchedRehabArm), 4 gradient steps per step of the
+# 8 arms: 0.5 gradient steps per transition, half the time of one per transition at the same
+# held-out reward (`python -m experiments.train_benchmark --algo sac`, README "Budget").
 rehab_env/RehabArm-v0:
-  n_timesteps: !!float 30000
+  n_timesteps: !!float 20000
   policy: 'MlpPolicy'
+  n_envs: 8
   normalize: "{'norm_obs': True, 'norm_reward': False}"
   env_kwargs:
     human_distribution: train
@@ -13,5 +17,5 @@ rehab_env/RehabArm-v0:
   gamma: 0.98
   tau: 0.02
   train_freq: 1
-  gradient_steps: 1
+  gradient_steps: 4
   policy_kwargs: "dict(net_arch=[64, 64])"

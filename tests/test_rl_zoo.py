@@ -76,7 +76,8 @@ def test_rl_zoo3_writes_the_layout_the_project_detects(zoo_run):
 
     pol = SB3Policy(zoo_run)
     assert (pol.layout, pol.algo, pol.env_kwargs) == ("rl_zoo3", "sac", {"human_distribution": "train"})
-    assert pol.obs_rms is not None and pol.model.num_timesteps == 300
+    n_envs = int(yaml.safe_load((ROOT / "hyperparams" / "sac.yml").read_text())[ENV_ID]["n_envs"])
+    assert pol.obs_rms is not None and 300 <= pol.model.num_timesteps < 300 + n_envs  # whole steps of n_envs
     assert pol.model._n_updates > 0  # it learned: learning_starts:100 took effect
     assert pol.name == f"SAC ({zoo_run.name})"
     batch = pol.act(np.zeros((3, OBS_SIZE)))
