@@ -22,13 +22,46 @@ from typing import Any
 
 import torch
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor, VecNormalize
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper, VecMonitor, VecNormalize
 
 from agents.config import TrainConfig
 from agents.policy import ALGORITHMS
 from rehab_env.env import RehabArmEnv
 
 EVAL_SEED_OFFSET = 10_000  # evaluation people come from a different stream than training people
+
+
+class TimedVecEnv(VecEnvWrapper):
+    """Counts the wall seconds spent stepping and resetting the wrapped arms (``seconds``),
+    so a run can say where its time went (environment against learning)."""
+
+    def __init__(self, venv: VecEnv) -> None:
+        super().__init__(venv)
+        self.seconds = 0.0
+
+    def reset(self) -> Any:
+        start = time.perf_counter()
+        obs = self.venv.reset()
+        self.seconds += time.perf_counter() - start
+        return obs
+
+    def step_wait(self) -> Any:
+        start = time.perf_counter()
+        out = self.venv.step_wait()
+        self.seconds += time.perf_counter() - start
+        return out
+
+
+class TimedEvalCallback(EvalCallback):
+    """EvalCallback that counts its own wall seconds (``seconds``)."""
+
+    seconds = 0.0
+
+    def _on_step(self) -> bool:
+        start = time.perf_counter()
+        out = super()._on_step()
+        self.seconds += time.perf_counter() - start
+        return out
 
 
 def make_env(config: TrainConfig, seed: int, n_envs: int, log_dir: Path | None) -> VecEnv:
@@ -44,7 +77,7 @@ def make_env(config: TrainConfig, seed: int, n_envs: int, log_dir: Path | None) 
         kwargs = config.env_kwargs
         venv = DummyVecEnv([lambda: RehabArmEnv(**kwargs)] * n_envs)
     venv.seed(seed)
-    venv = VecMonitor(venv, filename=str(log_dir / "train") if log_dir else None)
+    venv = VecMonitor(TimedVecEnv(venv), filename=str(log_dir / "train") if log_dir else None)
     if config.normalize is not None:
         venv = VecNormalize(venv, **config.normalize)
     return venv
@@ -65,6 +98,13 @@ class SaveVecNormalizeOnBest(BaseCallback):
         return True
 
 
+def _timed(venv: VecEnv) -> TimedVecEnv:
+    """The :class:`TimedVecEnv` inside ``venv``'s wrappers."""
+    while not isinstance(venv, TimedVecEnv):
+        venv = venv.venv  # type: ignore[attr-defined]
+    return venv
+
+
 def train(config: TrainConfig, out: Path, progress_bar: bool = True, verbose: int = 0) -> Path:
     """Train, save everything into ``out``, return the path of ``model.zip``."""
     torch.set_num_threads(1)
@@ -80,7 +120,7 @@ def train(config: TrainConfig, out: Path, progress_bar: bool = True, verbose: in
         on_best = (
             SaveVecNormalizeOnBest(out / "best_vecnormalize.pkl") if isinstance(venv, VecNormalize) else None
         )
-        callback = EvalCallback(
+        callback = TimedEvalCallback(
             eval_env,
             n_eval_episodes=config.eval_episodes,
             eval_freq=max(config.eval_freq // config.n_envs, 1),
@@ -105,10 +145,17 @@ def train(config: TrainConfig, out: Path, progress_bar: bool = True, verbose: in
     model.save(out / "model.zip")
     if isinstance(venv, VecNormalize):
         venv.save(str(out / "vecnormalize.pkl"))
+    timed = _timed(venv)
+    eval_seconds = callback.seconds if callback is not None else 0.0
     meta: dict[str, Any] = {
         "config": config.to_dict(),
         "wall_seconds": wall,
         "steps_per_second": config.n_timesteps / wall,
+        # where the time went: stepping the training arms, evaluating, the rest (the
+        # algorithm: policy inference, gradient steps, buffers)
+        "env_seconds": timed.seconds,
+        "eval_seconds": eval_seconds,
+        "learning_seconds": wall - timed.seconds - eval_seconds,
     }
     (out / "config.json").write_text(json.dumps(meta, indent=2, default=str) + "\n")
     venv.close()
