@@ -119,6 +119,8 @@ class PaperAdaptive(StiffnessPolicy):
         k_min, k_max: clamp of eq. 16 (N/m).
         nonpositive: what an estimate K_h_hat <= 0 gives, see
             :func:`controllers.stiffness.optimal_stiffness` (``"literal"`` or ``"k_max"``).
+        length_scale: the length unit eq. 8 and eq. 15 are read in, units per metre (1: SI,
+            the paper's symbols as the env uses them; 1000: the millimetre reading).
     """
 
     def __init__(
@@ -129,6 +131,7 @@ class PaperAdaptive(StiffnessPolicy):
         k_min: float = 10.0,
         k_max: float = 400.0,
         nonpositive: str = "literal",
+        length_scale: float = 1.0,
     ) -> None:
         super().__init__(k_min, k_max)
         self.power_reward_weight, self.error_cost_weight = (
@@ -136,8 +139,8 @@ class PaperAdaptive(StiffnessPolicy):
             float(error_cost_weight),
         )
         self.robot_damping = float(robot_damping)
-        self.nonpositive = nonpositive
-        optimal_stiffness(1.0, 1.0, 1.0, 1.0, 1.0, nonpositive)  # validates the rule
+        self.nonpositive, self.length_scale = nonpositive, float(length_scale)
+        optimal_stiffness(1.0, 1.0, 1.0, 1.0, 1.0, nonpositive, self.length_scale)  # validates both
 
     @classmethod
     def from_env(cls, env: Any, **kwargs: Any) -> PaperAdaptive:
@@ -157,6 +160,7 @@ class PaperAdaptive(StiffnessPolicy):
             self.k_min,
             self.k_max,
             self.nonpositive,
+            self.length_scale,
         )
 
     def stiffness(self, obs: NDArray[np.float64]) -> NDArray[np.float64]:

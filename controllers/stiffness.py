@@ -17,6 +17,15 @@ limit, K_max. README ("Table 3") measures both.
 In SI units with a1 = 10, a2 = 2, eq. 15 is K_r* = 0.8 (B_r + B_h) / K_h - K_h, which is
 above 10 N/m only for K_h below a few N/m (DESIGN.md section 2): for realistic people the
 law sits at K_min. See README, "Sensitivity of eq. 15".
+
+``length_scale`` reads eq. 8 (and so eq. 15) with lengths in another unit: ``length_scale``
+units per metre (1: SI, the default; 1000: millimetres, DESIGN.md section 2). With
+e and V in mm, K and B in N/mm and N s/mm, eq. 15 in N/m becomes
+
+    K_r* = 2 a2^2 s (B_r + B_h) / (a1 K_h) - K_h,     s = length_scale
+
+(800 (B_r + B_h) / K_h - K_h for a1 = 10, a2 = 2 in mm): the same law as SI with a2^2
+multiplied by s.
 """
 
 from __future__ import annotations
@@ -36,20 +45,24 @@ def optimal_stiffness(
     power_reward_weight: float,
     error_cost_weight: float,
     nonpositive: str = "literal",
+    length_scale: float = 1.0,
 ) -> Array:
     """Unclamped optimal robot stiffness K_r* of eq. 15 (N/m), per axis, broadcasting;
     ``power_reward_weight`` is a1 (1/W) and ``error_cost_weight`` a2 (1/m) of eq. 8.
 
     ``nonpositive`` says what K_h <= 0 gives: ``"literal"`` (eq. 15 as written, +inf at 0)
-    or ``"k_max"`` (+inf, hence K_max after the clamp).
+    or ``"k_max"`` (+inf, hence K_max after the clamp). ``length_scale``: the length unit
+    eq. 8 is read in, units per metre (module docstring; 1000 for millimetres).
     """
     if nonpositive not in NONPOSITIVE_RULES:
         raise ValueError(f"nonpositive={nonpositive!r}; use one of {NONPOSITIVE_RULES}")
+    if not (np.isfinite(length_scale) and length_scale > 0):
+        raise ValueError(f"length_scale must be > 0 (units per metre: 1 SI, 1000 mm), got {length_scale!r}")
     k_h = np.asarray(human_stiffness, dtype=float)
     b = np.asarray(human_damping, dtype=float) + np.asarray(robot_damping, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         a1, a2 = power_reward_weight, error_cost_weight
-        k_r = 2.0 * a2**2 * b / (a1 * k_h) - k_h  # eq. 15
+        k_r = 2.0 * a2**2 * length_scale * b / (a1 * k_h) - k_h  # eq. 15 (x 1.0 in SI: exact)
     limit = (k_h == 0) if nonpositive == "literal" else (k_h <= 0)
     return np.where(limit | np.isnan(k_r), np.inf, k_r)
 
@@ -68,10 +81,18 @@ def paper_stiffness(
     k_min: float,
     k_max: float,
     nonpositive: str = "literal",
+    length_scale: float = 1.0,
 ) -> Array:
-    """The paper's adaptive law: eq. 15 then eq. 16 (N/m)."""
+    """The paper's adaptive law: eq. 15 then eq. 16 (N/m); ``length_scale`` as in
+    :func:`optimal_stiffness`."""
     k_r = optimal_stiffness(
-        human_stiffness, human_damping, robot_damping, power_reward_weight, error_cost_weight, nonpositive
+        human_stiffness,
+        human_damping,
+        robot_damping,
+        power_reward_weight,
+        error_cost_weight,
+        nonpositive,
+        length_scale,
     )
     return clamp_stiffness(k_r, k_min, k_max)
 

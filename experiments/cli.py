@@ -109,12 +109,22 @@ def _participation(args: argparse.Namespace) -> str:
 
 
 def _variable_impedance(args: argparse.Namespace) -> str:
+    import pandas as pd
+
     from experiments import paper_figures
     from experiments.io import console_table
 
     summary = paper_figures.variable_impedance(Path(args.out), seed=args.seed)
     metrics = ["steady_state_max_abs_error_rad", "paper_error_bound", "max_abs_torque_nm"]
-    return console_table(summary, ["joint"], metrics)
+    check = pd.read_csv(Path(args.out) / "variable_impedance_check.csv")
+    view = check[["admittance", "simulated_stiffness", "predicted_stiffness", "prediction_nrmse", "fits"]]
+    return (
+        "the paper's joint-error bound (not discriminating: met whatever the stiffness)\n"
+        + console_table(summary, ["joint"], metrics)
+        + "\n\nthe check that can fail: the handle's deviation from X_d against the commanded "
+        "admittance's prediction (normalised RMS error; fits <= tolerance)\n"
+        + view.to_string(index=False, float_format=lambda v: f"{v:.3f}")
+    )
 
 
 def _sensitivity(args: argparse.Namespace) -> str:
@@ -240,7 +250,7 @@ def _sweep(args: argparse.Namespace) -> str:
     if args.target == "summarize":
         if not args.directory:
             raise ValueError("usage: rehab sweep summarize DIR (a sweep's results directory)")
-        summary = sweep.summarize(Path(args.directory))
+        summary = sweep.summarize(Path(args.directory), baseline=args.baseline)
         return f"{len(summary)} summary rows"
     spec = sweep.load_spec(args.target)
     out = Path(args.out or f"results/sweeps/{spec.name}")
@@ -260,7 +270,7 @@ def _sweep(args: argparse.Namespace) -> str:
         left = len(sweep.pending(spec, out))
         print(f"interrupted: {len(runs) - left} of {len(runs)} runs are saved in {out}; rerun to finish")
         raise SystemExit(130) from None
-    summary = sweep.summarize(out)
+    summary = sweep.summarize(out, baseline=args.baseline or spec.baseline)
     return (
         f"{counts['ok']} ran, {counts['failed']} failed, {counts['skipped']} already done; "
         f"{len(summary)} summary rows"
@@ -552,6 +562,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="local processes / Ray CPUs (default: all cores)",
     )
     sw.add_argument("--dry-run", action="store_true", help="list the runs and what is done; run nothing")
+    sw.add_argument(
+        "--baseline",
+        default=None,
+        metavar="POLICY",
+        help="the policy the others meet paired in summary_paired.csv (default: the spec's "
+        "baseline, else constant:100 if the sweep ran it, else its first policy)",
+    )
 
     for name in [*EXPERIMENTS, "compare", "bench", "report", "reproduce"]:
         p = add(name)

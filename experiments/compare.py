@@ -5,8 +5,11 @@ paper's adaptive law, the oracle (privileged), and the shipped SAC and PPO model
 SAC model trained with the passivity filter on). Every policy runs on every held-out
 person (:mod:`experiments.heldout`) with the passivity filter off and on, in the default
 environment (10 Hz actions, the training setting). Writes ``compare_runs.csv`` (one row
-per policy, filter, person) and ``compare.csv`` (mean, std, 95 % CI per policy, filter and
-group) and ``compare.png``.
+per policy, filter, person), ``compare.csv`` (mean, std, 95 % CI per policy, filter and
+group; eq. 8's power and error terms beside the reward), ``compare_paired.csv`` (every
+policy against the paper's law and the oracle, paired over the same people: mean
+difference, 95 % CI, wins, Wilcoxon p), ``compare.png`` and the Pareto figure
+(:func:`experiments.table3.write_pareto`).
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from experiments import heldout  # noqa: E402
 from experiments.episodes import episode_metrics, run_policy_episode  # noqa: E402
 from experiments.io import save_figure, write_table  # noqa: E402
 from experiments.parallel import run_jobs  # noqa: E402
-from experiments.stats import bootstrap_ci, mean_ci  # noqa: E402
+from experiments.stats import bootstrap_ci, mean_ci, paired_table  # noqa: E402
 from rehab_env.env import RehabArmEnv  # noqa: E402
 
 MODELS = Path(__file__).resolve().parents[1] / "agents" / "models"
@@ -39,7 +42,19 @@ ANALYTIC = {
 }
 MODEL_FILE = "model.zip"  # the final model, the one its vecnormalize.pkl belongs to
 TRAINING_PEOPLE = 20  # people of the training stream used to pick the best constant
-METRICS = ("mean_reward", "tracking_rms", "human_power", "peak_force", "switching_rate", "min_energy_margin")
+METRICS = (
+    "mean_reward",
+    "mean_reward_power",
+    "mean_reward_error",
+    "tracking_rms",
+    "human_power",
+    "peak_force",
+    "switching_rate",
+    "min_energy_margin",
+)
+#: The references of the paired table and of :func:`verdict`.
+REFERENCES = ("adaptive (paper)", "oracle (privileged)")
+PAIRED_METRICS = ("mean_reward", "mean_reward_power", "mean_reward_error", "human_power", "tracking_rms")
 
 
 def policy_name(name: str) -> str:
@@ -99,15 +114,23 @@ def run(out: Path, workers: int | None = None, people: int | None = None) -> pd.
     }
     write_table(runs, out / "compare_runs.csv", cfg)
     write_table(summary, out / "compare.csv", cfg)
+    write_table(paired(runs), out / "compare_paired.csv", {**cfg, "references": REFERENCES})
     save_figure(plot(summary), out / "compare.png")
+    from experiments.table3 import write_pareto
+
+    write_pareto(out)
     return summary
+
+
+def with_ood_all(runs: pd.DataFrame) -> pd.DataFrame:
+    """The runs plus every out-of-distribution run again as group 'ood_all'."""
+    return pd.concat([runs, runs[runs.group != "in_distribution"].assign(group="ood_all")], ignore_index=True)
 
 
 def summarize(runs: pd.DataFrame) -> pd.DataFrame:
     """Mean, std and 95 % CI per policy, filter and group ('in_distribution', OOD groups, 'ood_all')."""
-    ood = runs[runs.group != "in_distribution"].assign(group="ood_all")
     rows = []
-    for (pol, filt, group), g in pd.concat([runs, ood]).groupby(
+    for (pol, filt, group), g in with_ood_all(runs).groupby(
         ["policy", "passivity_filter", "group"], sort=False
     ):
         row = {
@@ -126,15 +149,39 @@ def summarize(runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def verdict(summary: pd.DataFrame, group: str, filtered: bool = False) -> dict[str, str]:
-    """For each learned policy: does it beat the paper's law and the oracle with non-overlapping CIs?"""
-    s = summary[(summary.group == group) & (summary.passivity_filter == filtered)].set_index("policy")
+def paired(runs: pd.DataFrame) -> pd.DataFrame:
+    """Every policy against each of :data:`REFERENCES`, paired over the same people, per
+    group ('ood_all' included) and filter (:func:`experiments.stats.paired_table`)."""
+    long = with_ood_all(runs)
+    return pd.concat(
+        [
+            paired_table(long, "person", "policy", PAIRED_METRICS, ref, by=["group", "passivity_filter"])
+            for ref in REFERENCES
+        ],
+        ignore_index=True,
+    )
+
+
+def verdict(paired: pd.DataFrame, group: str, filtered: bool = False) -> dict[str, str]:
+    """For each learned policy: does it beat the paper's law and the oracle on mean reward,
+    paired over the same people? It beats a reference when the 95 % CI of the paired
+    difference is above zero, loses to it when below, and does not beat it otherwise.
+    ``paired`` is :func:`paired`'s table (``compare_paired.csv``)."""
+    p = paired[
+        (paired.group == group)
+        & (paired.passivity_filter.astype(bool) == filtered)
+        & (paired.metric == "mean_reward")
+    ]
     out = {}
-    for name in [n for n in LEARNED if n in s.index]:
+    for name in [n for n in LEARNED if n in set(p.policy)]:
         parts = []
-        for ref in ("adaptive (paper)", "oracle (privileged)"):
-            beats = s.loc[name, "mean_reward_ci_low"] > s.loc[ref, "mean_reward_ci_high"]
-            parts.append(f"{'beats' if beats else 'does not beat'} {ref}")
+        for ref in REFERENCES:
+            r = p[(p.policy == name) & (p.baseline == ref)].iloc[0]
+            word = "beats" if r.ci_low > 0 else "loses to" if r.ci_high < 0 else "does not beat"
+            parts.append(
+                f"{word} {ref} ({r.mean_diff:+.3f} [{r.ci_low:+.3f}, {r.ci_high:+.3f}], ahead for "
+                f"{int(r.wins)} of {int(r.n)}, Wilcoxon p = {r.wilcoxon_p:.2g})"
+            )
         out[name] = ", ".join(parts)
     return out
 

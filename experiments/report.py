@@ -82,20 +82,25 @@ def scenarios_markdown(summary: pd.DataFrame) -> str:
 
 
 def table3_markdown(summary: pd.DataFrame) -> str:
-    """Table 3: mean and max reward per policy (95 % CI), the paper's rows beside."""
+    """Table 3: mean and max reward per policy (95 % CI), eq. 8's two terms beside the mean,
+    the paper's rows beside."""
     df = summary.copy()
     df["mean"] = with_ci(df, "mean_reward", 4)
     df["max"] = with_ci(df, "max_reward", 4)
+    df["power"] = [_fmt(v, 4) for v in df.mean_reward_power]
+    df["error"] = [_fmt(v, 4) for v in df.mean_reward_error]
     df["track_mm"] = [_fmt(v * 1000, 2) if isinstance(v, float) else "–" for v in df.tracking_rms]
     df["k_r"] = [_fmt(v, 1) for v in df.mean_robot_stiffness]
     df["kmin"] = [_fmt(v, 2) for v in df.at_k_min]
     return markdown_table(
         df,
-        ["policy", "source", "mean", "max", "track_mm", "k_r", "kmin"],
+        ["policy", "source", "mean", "power", "error", "max", "track_mm", "k_r", "kmin"],
         headers=[
             "policy",
             "source",
             "mean reward",
+            "power term a1 F.V",
+            "error term -(a2 e)^2",
             "max reward",
             "tracking RMS (mm)",
             "mean K_r (N/m)",
@@ -104,22 +109,24 @@ def table3_markdown(summary: pd.DataFrame) -> str:
     )
 
 
-def _sentence_table3(summary: pd.DataFrame) -> str:
+def _sentence_table3(summary: pd.DataFrame, paired: pd.DataFrame | None = None) -> str:
     sim = summary[summary.source == "simulation"].set_index("policy")
     paper = summary[summary.source != "simulation"].set_index("policy")  # the paper's rows
     c, a = sim.loc["constant K=100"], sim.loc["adaptive"]
-    overlap = not (
-        a.mean_reward_ci_low > c.mean_reward_ci_high or c.mean_reward_ci_low > a.mean_reward_ci_high
-    )
-    verdict = (
-        "the 95 % confidence intervals overlap, so the simulation does not confirm the paper's advantage"
-        if overlap
-        else (
-            "the adaptive law is ahead with non-overlapping 95 % CIs"
-            if a.mean_reward > c.mean_reward
-            else "constant stiffness is ahead with non-overlapping 95 % CIs"
+    verdict = "no paired table (run `rehab table3`)"
+    if paired is not None:
+        q = paired[(paired.variant == "SI, p = 1") & (paired.metric == "mean_reward")]
+        r = q[(q.policy == "adaptive") & (q.baseline == "constant K=100")].iloc[0]
+        verdict = (
+            f"paired over the same {int(r.n)} people the law minus constant K = 100 is {_said(r)}, so "
+            + (
+                "the simulation confirms the paper's direction"
+                if r.ci_low > 0
+                else "constant stiffness is ahead"
+                if r.ci_high < 0
+                else "the simulation cannot tell them apart"
+            )
         )
-    )
     o = sim.loc["oracle (privileged)"]
     return (
         f"In simulation the adaptive law's mean reward is {a.mean_reward:.4f} against "
@@ -197,8 +204,9 @@ def write_report(results: Path) -> Path:
         "",
         "![Fig. 13](table3_fig13.png)",
         "",
-        _sentence_table3(t3),
+        _sentence_table3(t3, _read(results / "table3_paired.csv")),
         "",
+        *_table3_variants_section(results),
         "## Fig. 12: high against low participation",
         "",
         "![Fig. 12](participation_fig12.png)",
@@ -207,6 +215,10 @@ def write_report(results: Path) -> Path:
         "",
         *_identification_section(results),
         "## Figs. 8-10: variable impedance (section 3.2)",
+        "",
+        *_variable_check_section(results),
+        "The paper's check, the steady-state joint error against 0.06 (the eq. 17 run at the paper's "
+        "B_r; `wrong_stiffness_max_abs_error_rad`: the worst of the runs commanding a wrong stiffness):",
         "",
         markdown_table(vi, digits=4),
         "",
@@ -221,6 +233,11 @@ def write_report(results: Path) -> Path:
         "",
         markdown_table(adv, digits=3),
         "",
+        "Paired over each cell's seeds (wins/seeds; * where the 95 % CI excludes zero; per cell the "
+        "power and error terms are in `sensitivity_paired.csv`):",
+        "",
+        sensitivity_paired_markdown(sens),
+        "",
         "![sensitivity](sensitivity_map.png)",
         "",
         _sentence_sensitivity(sens, threshold),
@@ -233,6 +250,58 @@ def write_report(results: Path) -> Path:
     path = results / "REPORT.md"
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def _read(path: Path) -> pd.DataFrame | None:
+    return pd.read_csv(path) if path.exists() else None
+
+
+def _table3_variants_section(results: Path) -> list[str]:
+    """Table 3's variants (readings, participation), paired tables, the a2 sweep, Pareto."""
+    if not (results / "table3_variants.csv").exists():
+        return []
+    b = issue13_blocks(results)
+    return [
+        "### Beyond the paper: eq. 8's two terms, two readings, two participation levels",
+        "",
+        "Mean reward = power term + error term, per policy and variant (SI: the paper's units; mm: eq. 8 "
+        "and eq. 15 with lengths in millimetres, the law and the oracle rerun with the mm law):",
+        "",
+        b["table3_variants"],
+        "",
+        "Paired against constant K = 100 over the same people (difference [95 % CI], wins/n, Wilcoxon p):",
+        "",
+        b["table3_paired"],
+        "",
+        "Paired against the paper's law:",
+        "",
+        b["table3_paired_law"],
+        "",
+        "The a2 sweep (p = 1, SI; constants rescored offline, the laws rerun with each a2):",
+        "",
+        b["table3_a2"],
+        "",
+        "![Pareto](pareto.png)",
+        "",
+        b["table3_decides"],
+        "",
+    ]
+
+
+def _variable_check_section(results: Path) -> list[str]:
+    if not (results / "variable_impedance_check.csv").exists():
+        return []
+    b = issue13_blocks(results)
+    return [
+        "The check that can fail: the normalised RMS error of the deviation predicted by the commanded "
+        "impedance against the simulated one, per admittance and commanded stiffness (rows) and the "
+        "stiffness assumed by the prediction (columns):",
+        "",
+        b["variable_check"],
+        "",
+        b["variable_check_reading"],
+        "",
+    ]
 
 
 def _identification_section(results: Path) -> list[str]:
@@ -344,10 +413,12 @@ def _sentence_sensitivity(sens: pd.DataFrame, threshold: float) -> str:
 
 
 def _sentence_variable(worst: float, bound: float) -> str:
+    """The paper's bound (kept beside the check; it does not discriminate)."""
     if worst <= bound:
         return (
             f"The steady-state joint tracking error stays below {worst:.4f} rad (paper: {bound:g}), so "
-            "the simulation agrees with the paper's bound."
+            "the simulation meets the paper's bound; so do the runs that command a wrong stiffness, "
+            "so the bound is no check of the stiffness (the check above is)."
         )
     return f"The steady-state joint error reaches {worst:.4f} rad, above the paper's {bound:g}."
 
@@ -567,14 +638,18 @@ def readme_blocks(results: Path) -> dict[str, str]:
         extra["sweep_bench"] = markdown_table(pd.read_csv(results / "sweep_bench.csv"), digits=2)
     if (results / "sweeps" / "participation" / "summary.csv").exists():
         extra["sweep"] = sweep_markdown(pd.read_csv(results / "sweeps" / "participation" / "summary.csv"))
-    return extra | {
-        "table2": table2_markdown(t2),
-        "scenarios": scenarios_markdown(scen),
-        "table3": table3_markdown(pd.read_csv(results / "table3.csv")),
-        "sensitivity": markdown_table(adv, digits=3),
-        "stability": markdown_table(worst, digits=3),
-        "compensation": markdown_table(comp, digits=2),
-    }
+    return (
+        extra
+        | issue13_blocks(results)
+        | {
+            "table2": table2_markdown(t2),
+            "scenarios": scenarios_markdown(scen),
+            "table3": table3_markdown(pd.read_csv(results / "table3.csv")),
+            "sensitivity": markdown_table(adv, digits=3),
+            "stability": markdown_table(worst, digits=3),
+            "compensation": markdown_table(comp, digits=2),
+        }
+    )
 
 
 def update_readme(readme: Path, results: Path) -> bool:
@@ -594,7 +669,8 @@ def update_readme(readme: Path, results: Path) -> bool:
 
 
 def compare_markdown(summary: pd.DataFrame) -> str:
-    """Episode-mean reward per policy on held-out people, in distribution and out of it."""
+    """Episode-mean reward per policy on held-out people, in distribution and out of it, with
+    eq. 8's power and error terms (in distribution) beside."""
     rows = []
     for (pol, filt), g in summary.groupby(["policy", "passivity_filter"], sort=False):
         g = g.set_index("group")
@@ -605,6 +681,9 @@ def compare_markdown(summary: pd.DataFrame) -> str:
         for group, label in (("in_distribution", "in distribution"), ("ood_all", "out of distribution")):
             row[label] = with_ci(g.loc[[group]], "mean_reward", 3).iloc[0]
         d = g.loc["in_distribution"]
+        if "mean_reward_power" in g:
+            row["power term"] = f"{d.mean_reward_power:.3f}"
+            row["error term"] = _fmt(float(d.mean_reward_error), 4)
         row["tracking RMS (mm)"] = f"{1000 * d.tracking_rms:.1f}"
         row["peak force (N)"] = f"{d.peak_force:.1f}"
         row["switches / s"] = f"{d.switching_rate:.2f}"
@@ -730,9 +809,18 @@ def _learned_section(results: Path) -> list[str]:
             "![compare](compare.png)",
             "",
         ]
-        for group in ("in_distribution", "ood_all"):
-            for name, text in verdict(summary, group).items():
-                lines.append(f"- {group}, filter off: {name} {text}.")
+        if (results / "compare_paired.csv").exists():
+            paired = pd.read_csv(results / "compare_paired.csv")
+            lines += [
+                "Paired over the same held-out people (filter off): mean difference [95 % CI], wins/n, "
+                "Wilcoxon p.",
+                "",
+                compare_paired_markdown(paired),
+                "",
+            ]
+            for group in ("in_distribution", "ood_all"):
+                for name, text in verdict(paired, group).items():
+                    lines.append(f"- {group}, filter off: {name} {text}.")
         if (results / "compare_runs.csv").exists():
             lines += ["", compare_closed_loop_sentence(pd.read_csv(results / "compare_runs.csv"))]
     sweep = results / "sweeps" / "participation" / "summary.csv"
@@ -746,3 +834,287 @@ def _learned_section(results: Path) -> list[str]:
             "![sweep](sweeps/participation/summary.png)",
         ]
     return lines
+
+
+# --------------------------------------------------------------- paired statistics (issue 13)
+def _paired_cell(r: Any, digits: int = 3) -> str:
+    """'Δ [low, high], wins/n, p = ...' of one paired row (:func:`experiments.stats.paired`)."""
+    if r is None or pd.isna(r.mean_diff):
+        return "–"
+    ci = "" if pd.isna(r.ci_low) else f" [{_fmt(float(r.ci_low), digits)}, {_fmt(float(r.ci_high), digits)}]"
+    p = "" if pd.isna(r.wilcoxon_p) else f", p = {r.wilcoxon_p:.2g}"
+    ties = f" ({int(r.ties)} ties)" if r.ties else ""
+    return f"{_fmt(float(r.mean_diff), digits)}{ci}, {int(r.wins)}/{int(r.n)}{ties}{p}"
+
+
+def paired_wide(
+    paired: pd.DataFrame, column: str, baseline: str, metric: str = "mean_reward", digits: int = 3
+) -> str:
+    """Rows: policy; columns: the values of ``column`` (a variant, a participation level);
+    cells: the paired difference to ``baseline`` with its CI, wins/n and the Wilcoxon p."""
+    p = paired[(paired.baseline == baseline) & (paired.metric == metric)]
+    cols = list(dict.fromkeys(p[column]))
+    rows = []
+    for name in dict.fromkeys(p.policy):
+        row = {"policy": name}
+        for c in cols:
+            hit = p[(p.policy == name) & (p[column] == c)]
+            row[str(c)] = _paired_cell(hit.iloc[0] if len(hit) else None, digits)
+        rows.append(row)
+    headers = ["policy", *[f"{column} = {c:g}" if isinstance(c, float) else str(c) for c in cols]]
+    return markdown_table(pd.DataFrame(rows), headers=headers)
+
+
+def table3_variants_markdown(summary: pd.DataFrame) -> str:
+    """Mean reward (power term / error term), per policy (rows) and variant (columns)."""
+    rows = []
+    for name in dict.fromkeys(summary.policy):
+        row = {"policy": name}
+        for v, g in summary.groupby("variant", sort=False):
+            r = g[g.policy == name].iloc[0]
+            d, e = (3, 5) if r.reading == "SI" else (1, 1)
+            row[v] = (
+                f"{_fmt(float(r.mean_reward), d)} ({_fmt(float(r.mean_reward_power), d)} / "
+                f"{_fmt(float(r.mean_reward_error), e)})"
+            )
+        rows.append(row)
+    return markdown_table(pd.DataFrame(rows))
+
+
+def table3_a2_markdown(ranking: pd.DataFrame) -> str:
+    """Per a2: the best policy, the ranks of K = 100, the law and the oracle, K = 100's error
+    share (|error term| / |power term|) and whether the ranking changed."""
+    rows = []
+    for a2, g in ranking.groupby("a2", sort=True):
+        g = g.set_index("policy")
+        k100 = g.loc["constant K=100"]
+        best = ", ".join(g.index[g["rank"] == 1])
+        row = {
+            "a2 (1/m)": f"{a2:.4g}",
+            "best": best,
+            "K=100 error / power": f"{abs(k100.mean_reward_error / k100.mean_reward_power):.3g}",
+        }
+        for name in ("constant K=100", "adaptive", "adaptive (closed_loop)", "oracle (privileged)"):
+            row[f"rank: {name}"] = str(int(g.loc[name, "rank"])) if name in g.index else "–"
+        row["ranking changed"] = "yes" if g.ranking_changed.any() else ""
+        rows.append(row)
+    return markdown_table(pd.DataFrame(rows))
+
+
+def table3_decides_sentence(variants: pd.DataFrame, paired: pd.DataFrame, ranking: pd.DataFrame) -> str:
+    """What decides Table 3, every number read from the variants, their paired table and the
+    a2 sweep."""
+    return " ".join(
+        [
+            _decides_si(variants[variants.variant == "SI, p = 1"].set_index("policy")),
+            _decides_paired(paired),
+            _decides_mm(variants[variants.reading == "mm"].set_index(["participation", "policy"])),
+            _decides_a2(ranking),
+            "So Table 3 is decided by the person's power under the stiffness each policy commands, and by "
+            "the reading of eq. 8 that sets how much tracking counts, not by the identification.",
+        ]
+    )
+
+
+def _decides_si(si: pd.DataFrame) -> str:
+    share = (si.mean_reward_error / si.mean_reward_power).abs()
+    same = list(si.mean_reward.sort_values(ascending=False).index) == list(
+        si.human_power.sort_values(ascending=False).index
+    )
+    consts = si[si.index.str.startswith("constant K=")].copy()
+    consts["k"] = [float(n.split("=")[1]) for n in consts.index]
+    consts = consts.sort_values("k")
+    rising = bool(np.all(np.diff(consts.mean_reward.to_numpy()) > 0))
+    grid = ", ".join(f"K = {r.k:g}: {r.mean_reward:.3f}" for r in consts.itertuples())
+    return (
+        f"In SI units (the paper's protocol, p = 1) the error term is {share.min():.2%} to "
+        f"{share.max():.2%} of the power term (K = 100: {share['constant K=100']:.2%}), so eq. 8 ranks "
+        "the policies by the person's power alone: the order by mean reward "
+        + ("is" if same else "is nearly")
+        + " the order by the person's mean power F.V. Over the constant grid the reward "
+        + ("rises monotonically with K" if rising else "does not rise monotonically with K")
+        + f" ({grid}), so the best constant is K = {consts.mean_reward.idxmax().split('=')[1]} N/m, "
+        f"while eq. 15 (the oracle) sits at K_min {si.loc['oracle (privileged)', 'at_k_min']:.0%} of "
+        "the time."
+    )
+
+
+def _said(r: Any) -> str:
+    return (
+        f"{r.mean_diff:+.3f} [{r.ci_low:+.3f}, {r.ci_high:+.3f}] (ahead for {int(r.wins)} of {int(r.n)}, "
+        f"Wilcoxon p = {r.wilcoxon_p:.2g})"
+    )
+
+
+def _decides_paired(paired: pd.DataFrame) -> str:
+    q = paired[(paired.policy == "adaptive") & (paired.baseline == "constant K=100")]
+    q = q[q.metric == "mean_reward"].set_index("variant")
+    one, low = q.loc["SI, p = 1"], q.loc["SI, p = 0.8"]
+    return (
+        f"Paired over the same {int(one.n)} people, the law minus constant K = 100 is {_said(one)} at "
+        f"p = 1 and {_said(low)} at p = 0.8: which of the two wins depends on the person, and "
+        "overlapping unpaired intervals hide a consistent difference."
+    )
+
+
+def _decides_mm(mm: pd.DataFrame) -> str:
+    from experiments.sensitivity import k_min_threshold
+    from rehab_env.env import RehabArmEnv
+
+    env = RehabArmEnv()
+    args = (env.power_reward_weight, env.error_cost_weight, env.admittance_damping, env.k_min)
+    t_si, t_mm = k_min_threshold(*args), k_min_threshold(*args, length_scale=1000.0)
+    o1, o08 = mm.loc[(1.0, "oracle (privileged)")], mm.loc[(0.8, "oracle (privileged)")]
+    k100 = mm.loc[(1.0, "constant K=100")]
+    scale = mm.loc[1.0].mean_reward.abs() / 0.0152  # the paper's constant K = 100 scores 0.0152
+    fig12 = o08.mean_robot_stiffness > o1.mean_robot_stiffness
+    return (
+        "Read in millimetres (eq. 8 and eq. 15 with lengths in mm), eq. 15's threshold for K_min moves "
+        f"from {t_si:.2f} to {t_mm:.0f} N/m and the oracle leaves K_min: mean K_r "
+        f"{o1.mean_robot_stiffness:.0f} N/m at p = 1 and {o08.mean_robot_stiffness:.0f} N/m at p = 0.8 ("
+        + (
+            "lower participation gets the stiffer robot, Fig. 12's direction"
+            if fig12
+            else "not Fig. 12's direction"
+        )
+        + f"); the reward scale becomes {scale.min():.0f} to {scale.max():.0f} times the paper's 0.0152 at "
+        f"p = 1 (constant K = 100: power term {k100.mean_reward_power:.1f}, error term "
+        f"{k100.mean_reward_error:.1f}, sum {k100.mean_reward:.1f})."
+    )
+
+
+def _decides_a2(ranking: pd.DataFrame) -> str:
+    a2s = sorted(set(ranking.a2))
+    changes = sorted(set(ranking[ranking.ranking_changed].a2))
+    spans = [f"{a2s[a2s.index(a) - 1]:.4g} and {a:.4g}" for a in changes]
+    best = ranking[ranking["rank"] == 1].groupby("a2").policy.apply(lambda s: " = ".join(s))
+    runs: list[list[Any]] = []  # consecutive a2 values with the same best policy
+    for a, b in best.items():
+        if runs and runs[-1][0] == b:
+            runs[-1][2] = a
+        else:
+            runs.append([b, a, a])
+    where = "; ".join(f"{b} for a2 = {lo:.4g}" + (f" to {hi:.4g}" if hi != lo else "") for b, lo, hi in runs)
+    return (
+        "Raising a2 from the paper's 2 changes the ranking between a2 = "
+        + (", ".join(spans) if spans else "none of the values tried")
+        + f" (1/m, {len(a2s)} values from {a2s[0]:g} to {a2s[-1]:g}); the best policy is {where}."
+    )
+
+
+def variable_check_markdown(check: pd.DataFrame) -> str:
+    """The check's matrix: per admittance and commanded stiffness (rows), the normalised error
+    of the prediction with each assumed stiffness (columns; 'fits' where within tolerance),
+    and the paper's joint-error bound of the run."""
+    names = list(dict.fromkeys(check.predicted_stiffness))
+    rows = []
+    for (case, sim), g in check.groupby(["admittance", "simulated_stiffness"], sort=False):
+        g = g.set_index("predicted_stiffness")
+        row = {"admittance": case, "robot commands": sim}
+        for n in names:
+            row[f"predicted with {n}"] = f"{g.loc[n, 'prediction_nrmse']:.3f}" + (
+                " fits" if g.loc[n, "fits"] else ""
+            )
+        r = g.iloc[0]
+        row["joint error (rad)"] = f"{r.steady_state_max_abs_error_rad:.4f}"
+        row["paper's bound"] = "met" if r.within_paper_bound else "exceeded"
+        rows.append(row)
+    return markdown_table(pd.DataFrame(rows))
+
+
+def variable_check_sentence(check: pd.DataFrame) -> str:
+    """The §3.2 check's verdict per admittance, read from variable_impedance_check.csv."""
+    from experiments.paper_figures import TRUE_STIFFNESS
+
+    parts = []
+    for case, g in check.groupby("admittance", sort=False):
+        r = g.iloc[0]
+        right = g[(g.simulated_stiffness == TRUE_STIFFNESS) & g.expected].prediction_nrmse.iloc[0]
+        wrong = g[(g.simulated_stiffness == TRUE_STIFFNESS) != (g.predicted_stiffness == TRUE_STIFFNESS)]
+        passed = wrong[wrong.fits]
+        slip = (
+            "; wrongly accepted: "
+            + ", ".join(
+                f"{w.simulated_stiffness} predicted with {w.predicted_stiffness} ({w.prediction_nrmse:.3f})"
+                for w in passed.itertuples()
+            )
+            if len(passed)
+            else ""
+        )
+        parts.append(
+            f"at {case} (M_r = {r.admittance_mass:g} kg, B_r = {r.admittance_damping:g} N s/m) the eq. 17 "
+            f"run fits its prediction within {right:.3f} (tolerance {r.tolerance:g}) and the wrong "
+            f"pairings give {wrong.prediction_nrmse.min():.3f} to {wrong.prediction_nrmse.max():.3f}: "
+            "the check "
+            + ("discriminates" if r.discriminates else "does not discriminate every wrong stiffness")
+            + slip
+        )
+    runs = check.drop_duplicates(["admittance", "simulated_stiffness"])
+    return (
+        "The handle's deviation from X_d predicted by integrating the commanded admittance "
+        "M_r dx'' + B_r dx' + K(t) dx = F with the measured force, against the simulated one "
+        "(normalised RMS error over t >= 2 s): "
+        + "; ".join(parts)
+        + ". The paper's joint-error bound is met "
+        f"by {int(runs.within_paper_bound.sum())} of {len(runs)} runs, whatever stiffness they command "
+        f"(largest {runs.steady_state_max_abs_error_rad.max():.4f} rad against 0.06): it cannot fail."
+    )
+
+
+def sensitivity_paired_markdown(sens: pd.DataFrame) -> str:
+    """The law minus constant K = 100 per cell: mean over seeds, wins/seeds, * where the paired
+    95 % CI excludes zero."""
+    from experiments.sensitivity import BEHAVIOURS, advantage_ci
+
+    ci = advantage_ci(sens)
+    ks = sorted(set(ci.human_stiffness))
+    rows = []
+    for b in BEHAVIOURS:
+        row = {"behaviour": b}
+        for k in ks:
+            c = ci[(ci.behaviour == b) & (ci.human_stiffness == k)].iloc[0]
+            star = "*" if c.ci_low > 0 or c.ci_high < 0 else ""
+            row[f"{k:g}"] = f"{_fmt(float(c.advantage), 3)} ({int(c.wins)}/{int(c.n)}){star}"
+        rows.append(row)
+    return markdown_table(pd.DataFrame(rows))
+
+
+def compare_paired_markdown(paired: pd.DataFrame) -> str:
+    """Every policy against the paper's law and the oracle, paired over the held-out people
+    (filter off), in distribution and pooled out of distribution."""
+    p = paired[~paired.passivity_filter.astype(bool) & (paired.metric == "mean_reward")]
+    rows = []
+    for name in dict.fromkeys(p.policy):
+        row = {"policy": name}
+        for group, label in (("in_distribution", "in distribution"), ("ood_all", "out of distribution")):
+            for ref in ("adaptive (paper)", "oracle (privileged)"):
+                hit = p[(p.policy == name) & (p.group == group) & (p.baseline == ref)]
+                row[f"vs {ref}, {label}"] = _paired_cell(hit.iloc[0] if len(hit) else None)
+        rows.append(row)
+    return markdown_table(pd.DataFrame(rows))
+
+
+def issue13_blocks(results: Path) -> dict[str, str]:
+    """README blocks of the paired statistics, eq. 8's two terms and the §3.2 check."""
+    out: dict[str, str] = {}
+    if (results / "table3_variants.csv").exists():
+        variants = pd.read_csv(results / "table3_variants.csv")
+        paired = pd.read_csv(results / "table3_paired.csv")
+        ranking = pd.read_csv(results / "table3_a2.csv")
+        out["table3_paired"] = paired_wide(paired, "variant", "constant K=100")
+        out["table3_paired_law"] = paired_wide(paired, "variant", "adaptive")
+        out["table3_variants"] = table3_variants_markdown(variants)
+        out["table3_a2"] = table3_a2_markdown(ranking)
+        out["table3_decides"] = table3_decides_sentence(variants, paired, ranking)
+    if (results / "variable_impedance_check.csv").exists():
+        check = pd.read_csv(results / "variable_impedance_check.csv")
+        out["variable_check"] = variable_check_markdown(check)
+        out["variable_check_reading"] = variable_check_sentence(check)
+    if (results / "compare_paired.csv").exists():
+        out["compare_paired"] = compare_paired_markdown(pd.read_csv(results / "compare_paired.csv"))
+    if (results / "sensitivity.csv").exists():
+        out["sensitivity_paired"] = sensitivity_paired_markdown(pd.read_csv(results / "sensitivity.csv"))
+    sweep = results / "sweeps" / "participation" / "summary_paired.csv"
+    if sweep.exists():
+        out["sweep_paired"] = paired_wide(pd.read_csv(sweep), "participation", "constant:100")
+    return out

@@ -9,9 +9,13 @@ model (DESIGN.md section 3: whether adaptive beats constant depends on it):
     lagging    intent 0.5 s behind the plan
     passive    intent at the start posture: the limb resists being moved
 
-For each cell: mean reward of constant K = 100, the adaptive law and the oracle; how
+For each cell: mean reward of constant K = 100, the adaptive law and the oracle, with
+eq. 8's power and error terms beside (``mean_reward_power``, ``mean_reward_error``); how
 often the adaptive law and the oracle sit at K_min or K_max. Eq. 15 in SI units puts
 the oracle at K_min whenever K_h exceeds ``k_min_threshold`` (closed form below).
+``sensitivity_paired.csv``: per cell, the adaptive law and the oracle against constant
+K = 100 paired over the cell's seeds (mean difference, 95 % CI, wins, Wilcoxon p; with
+three seeds the smallest two-sided Wilcoxon p is 0.25, so only the CI can decide).
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ from agents.registry import make_policy  # noqa: E402
 from experiments.episodes import episode_metrics, run_policy_episode  # noqa: E402
 from experiments.io import save_figure, write_table  # noqa: E402
 from experiments.parallel import run_jobs  # noqa: E402
-from experiments.stats import mean_ci  # noqa: E402
+from experiments.stats import PAIRED_COLUMNS, paired_table  # noqa: E402
 from rehab_env.env import RehabArmEnv  # noqa: E402
 from rehab_env.human import HumanProfile  # noqa: E402
 
@@ -52,14 +56,16 @@ def k_min_threshold(
     robot_damping: float,
     k_min: float,
     damping_ratio: float = DAMPING_RATIO,
+    length_scale: float = 1.0,
 ) -> float:
-    """K_h (N/m) above which eq. 15 gives K_r* <= k_min, for B_h = damping_ratio * K_h.
+    """K_h (N/m) above which eq. 15 gives K_r* <= k_min, for B_h = damping_ratio * K_h;
+    ``length_scale``: the unit eq. 8 is read in, per metre (1000: mm, about 216 N/m).
 
-    Solves 2 a2^2 (B_r + c K) / (a1 K) - K = k_min, i.e.
-    K^2 + (k_min - 2 a2^2 c / a1) K - 2 a2^2 B_r / a1 = 0, for its positive root.
+    Solves 2 a2^2 s (B_r + c K) / (a1 K) - K = k_min, i.e.
+    K^2 + (k_min - 2 a2^2 s c / a1) K - 2 a2^2 s B_r / a1 = 0, for its positive root.
     """
     a1, a2 = power_reward_weight, error_cost_weight  # eq. 8's symbols
-    g = 2 * a2**2 / a1
+    g = 2 * a2**2 * length_scale / a1
     b = k_min - g * damping_ratio
     return (-b + math.sqrt(b * b + 4 * g * robot_damping)) / 2
 
@@ -103,6 +109,7 @@ def run(out: Path, seed: int = 0, seeds: int = SEEDS, workers: int | None = None
     )
     cfg = {"seed": seed, "seeds": seeds, "behaviours": BEHAVIOURS, "k_min_threshold": threshold}
     write_table(table, out / "sensitivity.csv", cfg)
+    write_table(paired(table), out / "sensitivity_paired.csv", cfg)
     save_figure(plot(table, threshold), out / "sensitivity_map.png")
     return table
 
@@ -115,21 +122,38 @@ def advantage(table: pd.DataFrame, other: str = "adaptive") -> pd.DataFrame:
     return (wide[other] - wide["constant K=100"]).unstack("human_stiffness").loc[list(BEHAVIOURS)]
 
 
-def advantage_ci(table: pd.DataFrame, other: str = "adaptive") -> pd.DataFrame:
-    """Per cell: mean paired difference (other - constant) over seeds and its 95 % CI."""
-    wide = table.pivot_table(
-        index=["behaviour", "human_stiffness", "seed"], columns="policy", values="mean_reward"
+PAIRED_METRICS = ("mean_reward", "mean_reward_power", "mean_reward_error")
+
+
+def paired(table: pd.DataFrame) -> pd.DataFrame:
+    """Per cell (behaviour, K_h): the adaptive law and the oracle against constant K = 100,
+    paired over the cell's seeds, for the reward and each of its terms."""
+    return paired_table(
+        table, "seed", "policy", PAIRED_METRICS, "constant K=100", by=["behaviour", "human_stiffness"]
     )
-    diff = (wide[other] - wide["constant K=100"]).rename("diff").reset_index()
-    rows = []
-    for (b, k), g in diff.groupby(["behaviour", "human_stiffness"], sort=False):
-        m, lo, hi = mean_ci(g["diff"].to_numpy())
-        rows.append({"behaviour": b, "human_stiffness": k, "advantage": m, "ci_low": lo, "ci_high": hi})
-    return pd.DataFrame(rows)
+
+
+def advantage_ci(table: pd.DataFrame, other: str = "adaptive", metric: str = "mean_reward") -> pd.DataFrame:
+    """Per cell: the paired difference ``other`` - constant K = 100 over the seeds
+    (``advantage``, its 95 % CI ``ci_low``/``ci_high``), with n, wins, losses, ties and the
+    Wilcoxon p of :func:`experiments.stats.paired`."""
+    p = paired_table(
+        table[table.policy.isin([other, "constant K=100"])],
+        "seed",
+        "policy",
+        metric,
+        "constant K=100",
+        by=["behaviour", "human_stiffness"],
+    )
+    cols = ["behaviour", "human_stiffness", "advantage", *[c for c in PAIRED_COLUMNS if c != "mean_diff"]]
+    return p.rename(columns={"mean_diff": "advantage"})[cols].reset_index(drop=True)
 
 
 def plot(table: pd.DataFrame, threshold: float) -> plt.Figure:
+    """Left: the paired advantage of the law over constant K = 100 per cell, with the law's
+    wins over the seeds and a star where the 95 % CI excludes zero; right: time at K_min."""
     adv = advantage(table)
+    ci = advantage_ci(table).set_index(["behaviour", "human_stiffness"])
     at_min = (
         table[table.policy == "adaptive"]
         .pivot_table(index="behaviour", columns="human_stiffness", values="at_k_min")
@@ -138,16 +162,29 @@ def plot(table: pd.DataFrame, threshold: float) -> plt.Figure:
     fig, axes = plt.subplots(1, 2, figsize=(12, 4))
     lim = float(np.nanmax(np.abs(adv.to_numpy())))
     for ax, data, title, cmap, vmin, vmax in (
-        (axes[0], adv, "mean reward: adaptive - constant K=100", "RdBu", -lim, lim),
+        (
+            axes[0],
+            adv,
+            "mean reward: adaptive - constant K=100 (wins/seeds, * CI excludes 0)",
+            "RdBu",
+            -lim,
+            lim,
+        ),
         (axes[1], at_min, "adaptive law: fraction of time at K_min", "viridis", 0, 1),
     ):
         im = ax.imshow(data.to_numpy(), cmap=cmap, vmin=vmin, vmax=vmax, aspect="auto")
         ax.set_xticks(range(data.shape[1]), [f"{k:g}" for k in data.columns])
         ax.set_yticks(range(data.shape[0]), data.index)
         ax.set_xlabel("person's stiffness K_h (N/m)")
-        ax.set_title(title)
+        ax.set_title(title, fontsize=9)
         for (i, j), v in np.ndenumerate(data.to_numpy()):
-            ax.text(j, i, f"{v:.2f}", ha="center", va="center", fontsize=7)
+            label = f"{v:.2f}"
+            if data is adv:
+                c = ci.loc[(data.index[i], data.columns[j])]
+                star = "*" if c.ci_low > 0 or c.ci_high < 0 else ""
+                label += f"\n{int(c.wins)}/{int(c.n)}{star}"
+            dark = abs(v) > 0.55 * lim if data is adv else v < 0.45  # white text on dark cells
+            ax.text(j, i, label, ha="center", va="center", fontsize=6.5, color="w" if dark else "k")
         fig.colorbar(im, ax=ax)
     fig.suptitle(f"eq. 15 gives K_min for K_h > {threshold:.2f} N/m (closed form, B_r = 50 N s/m)")
     return fig

@@ -1,54 +1,32 @@
-"""Small statistics helpers for the result tables."""
+"""Statistics for the result tables: intervals of a mean, and paired comparisons.
+
+Two policies met on the same people (or seeds) are compared **paired** (DESIGN.md
+section 10): the per-unit differences, their mean with a 95 % Student-t interval, how many
+units each policy wins, and a Wilcoxon signed-rank test (scipy). :func:`paired` compares
+two aligned arrays; :func:`paired_table` does it over a tidy long table, one row per
+(group, policy, metric) against a baseline policy.
+"""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
+import pandas as pd
 from numpy.typing import ArrayLike
-
-# Two-sided 97.5 % quantiles of Student's t for small samples (df 1..30); beyond, 1.96.
-_T975 = [
-    12.706,
-    4.303,
-    3.182,
-    2.776,
-    2.571,
-    2.447,
-    2.365,
-    2.306,
-    2.262,
-    2.228,
-    2.201,
-    2.179,
-    2.160,
-    2.145,
-    2.131,
-    2.120,
-    2.110,
-    2.101,
-    2.093,
-    2.086,
-    2.080,
-    2.074,
-    2.069,
-    2.064,
-    2.060,
-    2.056,
-    2.052,
-    2.048,
-    2.045,
-    2.042,
-]
+from scipy import stats
 
 
 def t_quantile_975(df: int) -> float:
-    """0.975 quantile of Student's t with ``df`` degrees of freedom (table, then normal)."""
-    return _T975[df - 1] if 1 <= df <= len(_T975) else 1.959964
+    """0.975 quantile of Student's t with ``df`` >= 1 degrees of freedom (scipy)."""
+    return float(stats.t.ppf(0.975, df))
 
 
 def mean_ci(x: ArrayLike) -> tuple[float, float, float]:
-    """Mean and the 95 % Student-t confidence interval of the mean (NaN if empty)."""
+    """Mean and the 95 % Student-t confidence interval of the mean (NaN if empty; NaN
+    bounds for one value)."""
     x = np.asarray(x, dtype=float)
     if x.size == 0:
         return math.nan, math.nan, math.nan
@@ -59,6 +37,77 @@ def mean_ci(x: ArrayLike) -> tuple[float, float, float]:
     return m, m - half, m + half
 
 
+#: The columns of :func:`paired` (and of every paired table), in order.
+PAIRED_COLUMNS = ("n", "mean_diff", "ci_low", "ci_high", "wins", "losses", "ties", "wilcoxon_p")
+
+
+def wilcoxon_p(diff: ArrayLike) -> float:
+    """Two-sided p of the Wilcoxon signed-rank test of ``diff`` (scipy, zero differences
+    dropped); NaN with fewer than two non-zero differences, where no test is possible."""
+    d = np.asarray(diff, dtype=float)
+    d = d[d != 0]
+    if d.size < 2:
+        return math.nan
+    return float(stats.wilcoxon(d).pvalue)
+
+
+def paired(a: ArrayLike, b: ArrayLike) -> dict[str, Any]:
+    """``a`` against ``b``, paired element by element (the same people, in the same order).
+
+    Returns n, the mean difference ``mean(a - b)`` with its 95 % Student-t interval (the
+    interval of ``scipy.stats.ttest_rel(a, b)``), ``wins`` (a > b), ``losses`` (a < b),
+    ``ties`` (a == b) and the Wilcoxon signed-rank p (:func:`wilcoxon_p`). Pairs with a NaN
+    on either side are dropped.
+    """
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if a.shape != b.shape:
+        raise ValueError(f"paired samples need the same shape, got {a.shape} and {b.shape}")
+    d = (a - b)[~(np.isnan(a) | np.isnan(b))]
+    m, lo, hi = mean_ci(d)
+    return {
+        "n": int(d.size),
+        "mean_diff": m,
+        "ci_low": lo,
+        "ci_high": hi,
+        "wins": int((d > 0).sum()),
+        "losses": int((d < 0).sum()),
+        "ties": int((d == 0).sum()),
+        "wilcoxon_p": wilcoxon_p(d),
+    }
+
+
+def paired_table(
+    long: pd.DataFrame,
+    unit: str,
+    policy: str,
+    values: str | Sequence[str],
+    baseline: str,
+    by: Sequence[str] = (),
+) -> pd.DataFrame:
+    """Every policy against ``baseline`` on the same units, per group of ``by``.
+
+    ``long`` has one row per (groups..., policy, unit) with the metric columns ``values``;
+    a unit is a person or a seed, met by both policies. One output row per group, policy
+    (other than the baseline; a group without the baseline gives none) and metric: the
+    ``by`` columns, ``policy``, ``baseline``, ``metric`` and :data:`PAIRED_COLUMNS` of
+    :func:`paired` (policy minus baseline). Units only one policy met are left out.
+    """
+    cols = [values] if isinstance(values, str) else list(values)
+    rows = []
+    groups = long.groupby(list(by), sort=False, dropna=False) if by else [((), long)]
+    for key, g in groups:
+        keys = dict(zip(by, key if isinstance(key, tuple) else (key,), strict=True))
+        if baseline not in set(g[policy]):
+            continue
+        for col in cols:
+            wide = g.pivot_table(index=unit, columns=policy, values=col, aggfunc="mean", dropna=False)
+            for name in [p for p in dict.fromkeys(g[policy]) if p != baseline]:
+                pair = wide[[name, baseline]].dropna()
+                res = paired(pair[name].to_numpy(), pair[baseline].to_numpy())
+                rows.append({**keys, "policy": name, "baseline": baseline, "metric": col, **res})
+    return pd.DataFrame(rows, columns=[*by, "policy", "baseline", "metric", *PAIRED_COLUMNS])
+
+
 def bootstrap_ci(x: ArrayLike, seed: int = 0, resamples: int = 9999) -> tuple[float, float, float]:
     """Mean and the 95 % bootstrap (BCa, scipy) interval of the mean, seeded.
 
@@ -66,8 +115,6 @@ def bootstrap_ci(x: ArrayLike, seed: int = 0, resamples: int = 9999) -> tuple[fl
     quantity that cannot be negative (a tracking error, a peak force) stays non-negative,
     unlike a Student-t interval of a few people. NaN bounds with fewer than two values or
     when every value is equal (the interval is then the value itself)."""
-    from scipy import stats
-
     x = np.asarray(x, dtype=float)
     if x.size == 0:
         return math.nan, math.nan, math.nan
@@ -79,8 +126,6 @@ def bootstrap_ci(x: ArrayLike, seed: int = 0, resamples: int = 9999) -> tuple[fl
     )
     low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
     if not (math.isfinite(low) and math.isfinite(high)):  # BCa degenerate: percentile instead
-        res = stats.bootstrap(
-            (x,), np.mean, n_resamples=resamples, method="percentile", random_state=seed
-        )
+        res = stats.bootstrap((x,), np.mean, n_resamples=resamples, method="percentile", random_state=seed)
         low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
     return m, low, high

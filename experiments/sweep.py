@@ -96,6 +96,7 @@ class Spec:
     name: str
     grid: dict[str, list[Any]]
     fixed: dict[str, Any]
+    baseline: str | None = None  # the policy every other meets paired in summary_paired.csv
 
     def runs(self) -> list[dict[str, Any]]:
         """Every run's full configuration, in grid order, each with its ``run_id``."""
@@ -176,10 +177,13 @@ def load_spec(path: str | Path) -> Spec:
         raise SpecError(f"sweep spec {path} does not exist")
     data = yaml.safe_load(path.read_text()) or {}
     if not isinstance(data, dict):
-        raise SpecError(f"{path}: a spec is a mapping with 'name', 'grid' and optional 'fixed'")
-    if unknown := set(data) - {"name", "grid", "fixed"}:
         raise SpecError(
-            f"unknown top-level key(s) {sorted(unknown)}; valid keys are ['fixed', 'grid', 'name']"
+            f"{path}: a spec is a mapping with 'name', 'grid' and optional 'fixed' and 'baseline'"
+        )
+    if unknown := set(data) - {"name", "grid", "fixed", "baseline"}:
+        raise SpecError(
+            f"unknown top-level key(s) {sorted(unknown)}; "
+            "valid keys are ['baseline', 'fixed', 'grid', 'name']"
         )
     grid, fixed = data.get("grid") or {}, data.get("fixed") or {}
     if not isinstance(grid, dict) or not grid:
@@ -193,7 +197,13 @@ def load_spec(path: str | Path) -> Spec:
         _check_value(key, value, "fixed")
     if overlap := set(grid) & set(fixed):
         raise SpecError(f"key(s) {sorted(overlap)} are in both grid and fixed")
-    spec = Spec(str(data.get("name", path.stem)), grid, fixed)
+    baseline = data.get("baseline")
+    if baseline is not None and baseline not in grid.get("policy", []):
+        raise SpecError(
+            f"baseline {baseline!r} must be one of the grid's policies {grid.get('policy', [])} "
+            "(the policy every other is compared with, paired over the seeds)"
+        )
+    spec = Spec(str(data.get("name", path.stem)), grid, fixed, baseline)
     for cfg in spec.runs():  # cross-field checks (e.g. k_min < k_max) before anything runs
         if not cfg["k_min"] < cfg["k_max"]:
             raise SpecError(f"k_min ({cfg['k_min']}) must be below k_max ({cfg['k_max']})")
@@ -387,8 +397,15 @@ def load_results(out: Path) -> pd.DataFrame:
     return pd.concat([pd.read_parquet(f) for f in files], ignore_index=True)
 
 
-def summarize(out: Path) -> pd.DataFrame:
-    """Mean and 95 % CI over seeds per condition and metric -> OUT/summary.csv and plots."""
+def summarize(out: Path, baseline: str | None = None) -> pd.DataFrame:
+    """Mean and 95 % CI over seeds per condition and metric -> OUT/summary.csv and plots.
+
+    Where the sweep has a policy axis, every policy also meets ``baseline`` on the same
+    seeds (the same people and noise): OUT/summary_paired.csv holds, per other condition
+    and metric, the paired difference policy - baseline with its 95 % CI, wins and the
+    Wilcoxon p (:func:`experiments.stats.paired_table`). ``baseline`` defaults to
+    :func:`default_baseline`.
+    """
     from experiments.io import save_figure, write_table
     from experiments.stats import mean_ci
 
@@ -408,17 +425,38 @@ def summarize(out: Path) -> pd.DataFrame:
             }
         )
     summary = pd.DataFrame(rows)
-    write_table(
-        summary,
-        out / "summary.csv",
-        {
-            "conditions": conditions,
-            "failed_runs": int((long.drop_duplicates("run_id").status == "failed").sum()),
-        },
-    )
+    meta = {
+        "conditions": conditions,
+        "failed_runs": int((long.drop_duplicates("run_id").status == "failed").sum()),
+    }
+    write_table(summary, out / "summary.csv", meta)
+    if "policy" in conditions:
+        baseline = baseline or default_baseline(list(ok.policy))
+        table = paired_summary(ok, conditions, baseline)
+        write_table(table, out / "summary_paired.csv", {**meta, "baseline": baseline, "unit": "seed"})
     if "participation" in conditions and "policy" in conditions:
         save_figure(plot_participation(summary), out / "summary.png")
     return summary
+
+
+def default_baseline(policies: list[str]) -> str:
+    """The paired tables' reference policy: the paper's constant K = 100 if the sweep ran it,
+    else the first policy in sorted order."""
+    names = sorted(set(policies))
+    return "constant:100" if "constant:100" in names else names[0]
+
+
+def paired_summary(ok: pd.DataFrame, conditions: list[str], baseline: str) -> pd.DataFrame:
+    """Every policy against ``baseline`` paired over seeds, per other condition and metric."""
+    from experiments.stats import paired_table
+
+    if baseline not in set(ok.policy):
+        raise ValueError(f"baseline policy {baseline!r} is not in the sweep; it ran {sorted(set(ok.policy))}")
+    index = [*conditions, "seed"]
+    wide = ok.pivot_table(index=index, columns="metric", values="value", dropna=False).reset_index()
+    metrics = sorted(set(ok.metric))
+    by = [c for c in conditions if c != "policy"]
+    return paired_table(wide, "seed", "policy", metrics, baseline, by=by)
 
 
 def plot_participation(summary: pd.DataFrame) -> Any:

@@ -8,11 +8,27 @@ clamped by eq. 16) with eq. 15 evaluated literally, and with K_h_hat <= 0 read a
 participation (K_max); the same law fed by the ``closed_loop`` estimator (a probe of the
 reference and instrumental variables, whose estimates are right in closed loop); the
 oracle (eq. 15-16 from the true K_h, B_h; privileged).
-Reward eq. 8 (a1 = 10, a2 = 2), averaged (mean) and maximised (max) over the episode.
+Reward eq. 8 (a1 = 10, a2 = 2), averaged (mean) and maximised (max) over the episode, with
+its power term a1 F.V and its error term -(a2 e)^2 beside.
+
+Beyond the paper, on the same seeds' people (:func:`run_variants`, part of :func:`run`):
+
+* variants: the constant grid K = 10 ... 400 N/m with Table 3's laws, at p = 1 (the paper's
+  protocol) and p = 0.8, with eq. 8 and eq. 15 read in SI units and in millimetres (the
+  ``mm`` reading rescores eq. 8 from the per-step SI terms, power x 1000 and error x 10^6,
+  and reruns the laws with eq. 15 in mm, ``PaperAdaptive(length_scale=1000)``): one row
+  per variant, policy, seed in table3_variants_runs.csv, means in table3_variants.csv;
+* table3_paired.csv: every policy against the paper's law and against constant K = 100,
+  paired over the same people (mean difference, 95 % CI, wins, Wilcoxon p) per variant;
+* the a2 sweep (p = 1, SI): the constants rescored offline (a2 only enters the reward),
+  the laws rerun with each a2 (eq. 15 reads it): table3_a2_runs.csv, and the ranking per
+  a2 with where it changes in table3_a2.csv;
+* pareto.png: the person's power against the tracking error (:func:`write_pareto`).
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -24,10 +40,11 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from agents.registry import parse_policy  # noqa: E402
+from controllers.policies import Oracle, PaperAdaptive  # noqa: E402
 from experiments.episodes import episode_metrics, run_policy_episode  # noqa: E402
 from experiments.io import label_time_axes, save_figure, write_table  # noqa: E402
 from experiments.parallel import run_jobs  # noqa: E402
-from experiments.stats import mean_ci  # noqa: E402
+from experiments.stats import mean_ci, paired_table  # noqa: E402
 from rehab_env.env import RehabArmEnv  # noqa: E402
 from rehab_env.human import sample_profile  # noqa: E402
 
@@ -57,16 +74,72 @@ def person(seed: int, participation: float = PARTICIPATION) -> dict:
     return sample_profile(np.random.default_rng([seed, 7]), participation).to_dict()
 
 
-def episode(name: str, seed: int) -> tuple[dict, pd.DataFrame]:
-    """One episode of policy ``name`` with the seed's person (builds its own env)."""
-    spec = parse_policy(POLICIES[name])
-    env = RehabArmEnv(**{**ENV_KWARGS, **spec.env_kwargs})
-    df = run_policy_episode(env, spec.build(env), seed, {"human": person(seed)})
+def build_policy(name: str, env: RehabArmEnv, length_scale: float = 1.0) -> Any:
+    """The policy of table name ``name`` for ``env``; a law (``adaptive*``, ``oracle``) reads
+    eq. 15 with lengths in ``length_scale`` units per metre (1000: the millimetre reading)."""
+    spec = parse_policy(registry_name(name))
+    if length_scale == 1.0 or spec.kind not in LAWS:
+        return spec.build(env)
+    if spec.kind == "oracle":
+        return Oracle(env, length_scale=length_scale)
+    spec._check_estimator(env)
+    nonpositive = "k_max" if spec.kind == "adaptive_kmax" else "literal"
+    return PaperAdaptive.from_env(env, nonpositive=nonpositive, length_scale=length_scale)
+
+
+def registry_name(name: str) -> str:
+    """The :mod:`agents.registry` name of a table row (``constant K=30`` -> ``constant:30``)."""
+    if name in POLICIES:
+        return POLICIES[name]
+    if name.startswith("constant K="):
+        return f"constant:{name.split('=')[1]}"
+    raise ValueError(f"unknown Table 3 policy {name!r}; use one of {list(POLICIES)} or 'constant K=<N/m>'")
+
+
+def episode(
+    name: str,
+    seed: int,
+    participation: float = PARTICIPATION,
+    length_scale: float = 1.0,
+    error_cost_weight: float | None = None,
+) -> tuple[dict, pd.DataFrame]:
+    """One episode of policy ``name`` with the seed's person (builds its own env); its
+    metrics (SI, eq. 8 with the env's a2) and the per-step table. ``length_scale`` is the
+    law's reading of eq. 15 (:func:`build_policy`); ``error_cost_weight`` sets a2 of the
+    env's reward and of the law (None: the env's default)."""
+    extra = {} if error_cost_weight is None else {"error_cost_weight": error_cost_weight}
+    spec = parse_policy(registry_name(name))
+    env = RehabArmEnv(**{**ENV_KWARGS, **extra, **spec.env_kwargs})
+    df = run_policy_episode(
+        env, build_policy(name, env, length_scale), seed, {"human": person(seed, participation)}
+    )
     return episode_metrics(df, env.k_min, env.k_max), df
 
 
+def scored_episode(
+    name: str, seed: int, participation: float, length_scale: float, error_cost_weight: float | None
+) -> dict[str, float]:
+    """:func:`episode`'s metrics, plus eq. 8 read in millimetres (``mm_*``, :func:`reading_metrics`)."""
+    metrics, df = episode(name, seed, participation, length_scale, error_cost_weight)
+    return {**metrics, **{f"mm_{k}": v for k, v in reading_metrics(df, READINGS["mm"]).items()}}
+
+
+def reading_metrics(df: pd.DataFrame, length_scale: float) -> dict[str, float]:
+    """Eq. 8 of an episode read with lengths in ``length_scale`` units per metre: the power
+    term a1 F V scales with V (x s), the error term (a2 e)^2 with e^2 (x s^2). Mean and max
+    reward and the mean of each term, from the per-step SI terms."""
+    power, error = df.reward_power * length_scale, df.reward_error * length_scale**2
+    return {
+        "mean_reward": float((power + error).mean()),
+        "max_reward": float((power + error).max()),
+        "mean_reward_power": float(power.mean()),
+        "mean_reward_error": float(error.mean()),
+    }
+
+
 def run(out: Path, seeds: int = 10, base_seed: int = 0, write: bool = True) -> pd.DataFrame:
-    """Run every policy on every seed's person; write table3.csv, table3_runs.csv, figure."""
+    """Run every policy on every seed's person; write table3.csv, table3_runs.csv, figure
+    and (with ``write``) the variants of :func:`run_variants` and the Pareto figure."""
     names = list(POLICIES)
     jobs = [(name, base_seed + i) for i in range(seeds) for name in names]
     rows, traces = [], {}
@@ -87,6 +160,7 @@ def run(out: Path, seeds: int = 10, base_seed: int = 0, write: bool = True) -> p
         write_table(runs, out / "table3_runs.csv", config)
         write_table(summary, out / "table3.csv", config)
         save_figure(plot(traces), out / "table3_fig13.png")
+        run_variants(out, seeds, base_seed)
     return summary
 
 
@@ -104,8 +178,8 @@ METRICS = (
 )
 
 
-def summarize(runs: pd.DataFrame) -> pd.DataFrame:
-    """Mean and 95 % CI over seeds per policy, with the paper's Table 3 beside."""
+def summarize(runs: pd.DataFrame, paper: bool = True) -> pd.DataFrame:
+    """Mean and 95 % CI over seeds per policy, with the paper's Table 3 beside (``paper``)."""
     out = []
     for name, g in runs.groupby("policy", sort=False):
         row = {"policy": name, "source": "simulation", "n_seeds": len(g)}
@@ -113,8 +187,10 @@ def summarize(runs: pd.DataFrame) -> pd.DataFrame:
             m, lo, hi = mean_ci(g[col].to_numpy())
             row.update({col: m, f"{col}_ci_low": lo, f"{col}_ci_high": hi})
         out.append(row)
-    paper = PAPER.assign(source="paper (Zhang et al. 2024, Table 3)")
-    return pd.concat([pd.DataFrame(out), paper], ignore_index=True)
+    if not paper:
+        return pd.DataFrame(out)
+    rows = PAPER.assign(source="paper (Zhang et al. 2024, Table 3)")
+    return pd.concat([pd.DataFrame(out), rows], ignore_index=True)
 
 
 def plot(traces: dict[str, pd.DataFrame]) -> plt.Figure:
@@ -131,4 +207,276 @@ def plot(traces: dict[str, pd.DataFrame]) -> plt.Figure:
         fig, axes, labels, "A (0.5, 0) -> C (0.2, 0), high participation, seed 0", legend_size=None
     )
     axes[0].legend(fontsize=7)
+    return fig
+
+
+# ------------------------------------------------------------------------ variants
+#: The constant stiffnesses of the variants (N/m); the best constant is read off this grid.
+CONSTANT_GRID = (10.0, 30.0, 100.0, 200.0, 400.0)
+#: Policies whose stiffness comes from eq. 15 (they change with its reading and with a2).
+LAWS = ("adaptive", "adaptive_kmax", "oracle")
+LAW_POLICIES = [name for name in POLICIES if not name.startswith("constant")]
+#: Length units per metre in which eq. 8 and eq. 15 are read (DESIGN.md section 2).
+READINGS = {"SI": 1.0, "mm": 1000.0}
+#: Participation levels of the variants: the paper's protocol (1) and p = 0.8.
+VARIANT_PARTICIPATION = (1.0, 0.8)
+#: a2 of eq. 8 (1/m), sqrt(10) apart from the paper's 2 to 2000; 2 sqrt(1000) = 63.2 is the
+#: SI a2 of the millimetre reading (eq. 8 in mm is 1000 x eq. 8 in SI with a2^2 x 1000).
+A2_GRID = tuple(round(2.0 * 10 ** (i / 2), 4) for i in range(7))
+
+
+def variant_name(reading: str, participation: float) -> str:
+    """``"SI, p = 1"`` (the paper's protocol), ``"mm, p = 0.8"``, ..."""
+    return f"{reading}, p = {participation:g}"
+
+
+def variant_policies() -> list[str]:
+    """The constant grid, then Table 3's laws."""
+    return [f"constant K={k:g}" for k in CONSTANT_GRID] + LAW_POLICIES
+
+
+def _variant_jobs(seeds: int, base_seed: int) -> list[tuple[str, int, float, float, float | None]]:
+    """(policy, seed, participation, law reading, a2) of every episode of the variants: a
+    constant runs once per person (both readings and every a2 score it offline), a law once
+    per reading and per a2 (its stiffness depends on them)."""
+    constants = [f"constant K={k:g}" for k in CONSTANT_GRID]
+    jobs: list[tuple[str, int, float, float, float | None]] = []
+    for p in VARIANT_PARTICIPATION:
+        for i in range(seeds):
+            jobs += [(n, base_seed + i, p, 1.0, None) for n in constants]
+            jobs += [(n, base_seed + i, p, s, None) for s in READINGS.values() for n in LAW_POLICIES]
+    for a2 in A2_GRID[1:]:
+        jobs += [(n, base_seed + i, 1.0, 1.0, a2) for i in range(seeds) for n in LAW_POLICIES]
+    return jobs
+
+
+#: Metrics that a reading rescales (the rest stay SI: m, W, N, N/m).
+REWARD_METRICS = ("mean_reward", "max_reward", "mean_reward_power", "mean_reward_error")
+
+
+def _variant_rows(jobs: list, results: list[dict]) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The variants' runs (one row per variant, policy, seed) and the a2 sweep's runs."""
+    variants, sweep = [], []
+    for (name, seed, p, scale, a2), m in zip(jobs, results, strict=True):
+        is_law = not name.startswith("constant")
+        for reading, s in READINGS.items():
+            if a2 is None and (not is_law or s == scale):
+                scored = m if reading == "SI" else {k: m[f"mm_{k}"] for k in REWARD_METRICS}
+                base = {k: v for k, v in m.items() if not k.startswith("mm_")}
+                row = {"variant": variant_name(reading, p), "reading": reading, "participation": p}
+                variants.append({**row, "policy": name, "seed": seed, **base, **scored})
+        if p == PARTICIPATION and scale == 1.0:
+            for a in A2_GRID if not is_law else [a2 or A2_GRID[0]]:
+                ratio = 1.0 if is_law else (a / A2_GRID[0]) ** 2  # a constant is rescored offline
+                error = m["mean_reward_error"] * ratio
+                sweep.append(
+                    {
+                        "a2": a,
+                        "policy": name,
+                        "seed": seed,
+                        "mean_reward": m["mean_reward_power"] + error,
+                        "mean_reward_power": m["mean_reward_power"],
+                        "mean_reward_error": error,
+                        **{
+                            k: m[k]
+                            for k in ("tracking_rms", "human_power", "at_k_min", "mean_robot_stiffness")
+                        },
+                    }
+                )
+    return pd.DataFrame(variants), pd.DataFrame(sweep)
+
+
+def run_variants(out: Path, seeds: int = 10, base_seed: int = 0, workers: int | None = None) -> pd.DataFrame:
+    """Table 3 beyond the paper's protocol, on the same seeds' people: SI and millimetre
+    readings of eq. 8 and eq. 15 at p = 1 and p = 0.8 with the constant grid; the a2 sweep
+    at p = 1; the paired comparisons; the Pareto figure. Writes table3_variants_runs.csv,
+    table3_variants.csv, table3_paired.csv, table3_a2_runs.csv, table3_a2.csv, pareto.png."""
+    jobs = _variant_jobs(seeds, base_seed)
+    runs, sweep = _variant_rows(jobs, run_jobs(scored_episode, jobs, "table3 variants", workers))
+    order = {name: i for i, name in enumerate(variant_policies())}
+    runs = runs.sort_values(["participation", "reading", "policy", "seed"], key=_policy_key(order),
+                            ascending=[False, True, True, True], ignore_index=True)  # fmt: skip
+    sweep = sweep.sort_values(["a2", "policy", "seed"], key=_policy_key(order), ignore_index=True)
+    config = {
+        "seeds": seeds,
+        "base_seed": base_seed,
+        "env": ENV_KWARGS,
+        "readings": READINGS,
+        "participation": VARIANT_PARTICIPATION,
+        "constant_grid": CONSTANT_GRID,
+        "a2_grid": A2_GRID,
+        "laws": {name: POLICIES[name] for name in LAW_POLICIES},
+    }
+    write_table(runs, out / "table3_variants_runs.csv", config)
+    summary = summarize_variants(runs)
+    write_table(summary, out / "table3_variants.csv", config)
+    write_table(paired_variants(runs), out / "table3_paired.csv", config)
+    write_table(sweep, out / "table3_a2_runs.csv", config)
+    write_table(a2_ranking(sweep), out / "table3_a2.csv", config)
+    write_pareto(out)
+    return summary
+
+
+def _policy_key(order: dict[str, int]) -> Any:
+    """A sort key putting the policy column in table order (others sort as they are)."""
+    return lambda col: col.map(order) if col.name == "policy" else col
+
+
+def summarize_variants(runs: pd.DataFrame) -> pd.DataFrame:
+    """Mean and 95 % CI over the people per variant and policy (:func:`summarize`'s columns)."""
+    parts = [
+        summarize(g.drop(columns=["variant", "reading", "participation"]), paper=False).assign(
+            variant=v, reading=g.reading.iloc[0], participation=g.participation.iloc[0]
+        )
+        for v, g in runs.groupby("variant", sort=False)
+    ]
+    out = pd.concat(parts, ignore_index=True)
+    return out[
+        [
+            "variant",
+            "reading",
+            "participation",
+            *[c for c in out if c not in ("variant", "reading", "participation")],
+        ]
+    ]
+
+
+#: The two references every policy of a variant is paired against.
+BASELINES = ("adaptive", "constant K=100")
+PAIRED_METRICS = ("mean_reward", "mean_reward_power", "mean_reward_error")
+
+
+def paired_variants(runs: pd.DataFrame) -> pd.DataFrame:
+    """Each policy against the paper's law and against constant K = 100, paired over the same
+    people (seeds), per variant and metric (:func:`experiments.stats.paired_table`)."""
+    tables = [
+        paired_table(runs, "seed", "policy", PAIRED_METRICS, baseline, by=["variant"])
+        for baseline in BASELINES
+    ]
+    return pd.concat(tables, ignore_index=True)
+
+
+def a2_ranking(sweep: pd.DataFrame) -> pd.DataFrame:
+    """Per a2: each policy's mean reward (95 % CI) and terms, its rank (1 = best mean
+    reward; equal means share a rank), its paired difference to constant K = 100, the
+    ranking (``>`` between ranks, ``=`` within one) and whether it changed from the
+    previous a2 (``ranking_changed``, on every row of that a2)."""
+    rows, previous = [], None
+    for a2, g in sweep.groupby("a2", sort=True):
+        means = g.groupby("policy", sort=False).mean_reward.mean()
+        # equal up to rounding (a constant rescored offline, a law at K_min rerun) share a rank
+        ranks = means.map(lambda v: float(f"{v:.9g}")).rank(ascending=False, method="min").astype(int)
+        ranking = " > ".join(" = ".join(ranks.index[ranks == r]) for r in sorted(set(ranks)))
+        pairs = paired_table(g, "seed", "policy", "mean_reward", "constant K=100").set_index("policy")
+        for name in means.index:
+            p = g[g.policy == name]
+            m, lo, hi = mean_ci(p.mean_reward.to_numpy())
+            row = {"a2": a2, "policy": name, "n_seeds": len(p), "mean_reward": m, "mean_reward_ci_low": lo,
+                   "mean_reward_ci_high": hi, "rank": int(ranks[name])}  # fmt: skip
+            for col in ("mean_reward_power", "mean_reward_error", "tracking_rms", "human_power", "at_k_min"):
+                row[col] = float(p[col].mean())
+            vs = pairs.loc[name] if name in pairs.index else None
+            for col in ("mean_diff", "ci_low", "ci_high", "wins", "wilcoxon_p"):
+                row[f"vs_k100_{col}"] = math.nan if vs is None else vs[col]
+            row["ranking"] = ranking
+            row["ranking_changed"] = previous is not None and ranks.to_dict() != previous
+            rows.append(row)
+        previous = ranks.to_dict()
+    return pd.DataFrame(rows)
+
+
+# ------------------------------------------------------------------------- Pareto
+#: Hook: a table of the optimum planner's runs (policy, human_power, tracking_rms per person),
+#: drawn on the Table 3 panel when present in the results folder.
+OPTIMUM_RUNS = "optimum_runs.csv"
+
+
+def pareto_points(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per policy: mean person's power (W) and tracking RMS (mm) over the people, 95 % CIs."""
+    rows = []
+    for name, g in runs.groupby("policy", sort=False):
+        p, p_lo, p_hi = mean_ci(g.human_power.to_numpy())
+        e, e_lo, e_hi = mean_ci(1000 * g.tracking_rms.to_numpy())
+        rows.append({"policy": name, "power": p, "power_lo": p_lo, "power_hi": p_hi,
+                     "error_mm": e, "error_lo": e_lo, "error_hi": e_hi})  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def write_pareto(results: Path) -> Path | None:
+    """results/pareto.png from table3_variants_runs.csv (Table 3's people, p = 1) and, when
+    present, compare_runs.csv (held-out people, in distribution, filter off) and the optimum
+    hook (:data:`OPTIMUM_RUNS`)."""
+    path = results / "table3_variants_runs.csv"
+    if not path.exists():
+        return None
+    t3 = pd.read_csv(path).query("variant == @variant_name('SI', 1.0)")
+    if (results / OPTIMUM_RUNS).exists():
+        t3 = pd.concat([t3, pd.read_csv(results / OPTIMUM_RUNS).assign(policy="optimum")])
+    panels = {"Table 3's people (p = 1, K_r at 100 Hz)": t3}
+    if (results / "compare_runs.csv").exists():
+        held = pd.read_csv(results / "compare_runs.csv")
+        panels["held-out people (in distribution, 10 Hz, filter off)"] = held[
+            (held.group == "in_distribution") & ~held.passivity_filter.astype(bool)
+        ]
+    return save_figure(plot_pareto(panels), results / "pareto.png")
+
+
+#: One colour per policy in every panel (the constants are black squares).
+PARETO_COLOURS = {
+    "adaptive": "C0",
+    "adaptive (paper)": "C0",
+    "adaptive (K_hat<=0 -> k_max)": "C1",
+    "adaptive (closed_loop)": "C2",
+    "oracle (privileged)": "C3",
+    "SAC": "C4",
+    "PPO": "C5",
+    "SAC (trained with filter)": "C6",
+    "optimum": "C8",
+}
+
+
+def _draw_pareto(ax: Any, pts: pd.DataFrame, a1: float, a2: float) -> None:
+    const = pts[pts.policy.str.startswith("constant K=")].copy()
+    const["k"] = const.policy.str.split("=").str[1].astype(float)
+    const = const.sort_values("k")
+    ax.plot(const.error_mm, const.power, "k-", lw=0.8, zorder=1)
+    for _, r in pts.iterrows():
+        is_const = r.policy.startswith("constant K=")
+        ax.errorbar(
+            r.error_mm, r.power, xerr=[[r.error_mm - r.error_lo], [r.error_hi - r.error_mm]],
+            yerr=[[r.power - r.power_lo], [r.power_hi - r.power]], fmt="s" if is_const else "o",
+            color="k" if is_const else PARETO_COLOURS.get(r.policy, "C9"), ms=5, capsize=2, lw=0.8,
+            label=None if is_const else r.policy,
+        )  # fmt: skip
+        if is_const:
+            ax.annotate(f"K={r.policy.split('=')[1]}", (r.error_mm, r.power), fontsize=7,
+                        textcoords="offset points", xytext=(4, -9))  # fmt: skip
+    ref = pts.set_index("policy").loc["constant K=100"] if "constant K=100" in set(pts.policy) else None
+    if ref is not None:  # iso-reward through K = 100: mean reward = s a1 P - s^2 a2^2 e_rms^2
+        e = np.linspace(0, ax.get_xlim()[1], 100)
+        for reading, s in READINGS.items():
+            slope = s * a2**2 / a1 / 1e6  # W per mm^2
+            ax.plot(e, ref.power + slope * (e**2 - ref.error_mm**2), ":" if s == 1 else "--", color="grey",
+                    lw=1, label=f"equal eq. 8 reward as K=100, {reading} reading")  # fmt: skip
+
+
+def plot_pareto(panels: dict[str, pd.DataFrame], a1: float = 10.0, a2: float = 2.0) -> plt.Figure:
+    """The person's power against the tracking error, one panel per set of people, with the
+    curves of equal eq. 8 reward through constant K = 100 in the SI and the mm reading (a
+    policy above a curve beats K = 100 in that reading)."""
+    fig, axes = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 5), squeeze=False)
+    for ax, (title, runs) in zip(axes[0], panels.items(), strict=True):
+        pts = pareto_points(runs)
+        ax.set_xlim(0, 1.1 * float(np.nanmax(pts.error_hi.fillna(pts.error_mm))))
+        _draw_pareto(ax, pts, a1, a2)
+        lo = float(np.nanmin(pts.power_lo.fillna(pts.power)))
+        hi = float(np.nanmax(pts.power_hi.fillna(pts.power)))
+        ax.set_ylim(lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo))
+        ax.set(
+            xlabel="tracking error RMS (mm)", ylabel="person's power F.V (W), mean and 95 % CI", title=title
+        )
+        ax.axhline(0, color="k", lw=0.4)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    fig.suptitle("Eq. 8's two terms: the person's power against tracking error (constants: squares)")
     return fig

@@ -208,3 +208,42 @@ def test_a_sweep_runs_the_papers_law_on_the_closed_loop_estimator(tmp_path):
     long = sweep.load_results(tmp_path)
     k_hat = long[long.metric == "mean_reward"].set_index("estimator").value
     assert k_hat["FFRLS"] != k_hat["closed_loop"]  # the estimator changed what the law did
+
+
+def test_summarize_pairs_every_policy_with_the_baseline_over_seeds(tmp_path):
+    """A sweep with a policy axis gets summary_paired.csv: per other condition and metric,
+    each policy minus the baseline (constant:100 when the sweep ran it) on the same seeds."""
+    spec = sweep.load_spec(
+        write_spec(
+            tmp_path / "s.yaml",
+            {"policy": ["adaptive", "constant:100", "oracle"], "seed": [0, 1, 2]},
+            {"participation": 0.8},
+        )
+    )
+    sweep.run_sweep(spec, tmp_path, workers=2, progress=False)
+    sweep.summarize(tmp_path)
+    paired = pd.read_csv(tmp_path / "summary_paired.csv")
+    long = sweep.load_results(tmp_path)
+    reward = long[long.metric == "mean_reward"].pivot(index="seed", columns="policy", values="value")
+    row = paired[(paired.policy == "adaptive") & (paired.metric == "mean_reward")].iloc[0]
+    diff = reward["adaptive"] - reward["constant:100"]
+    assert row.baseline == "constant:100" and row.n == 3
+    assert row.mean_diff == pytest.approx(diff.mean())
+    assert row.wins == int((diff > 0).sum()) and row.losses == int((diff < 0).sum())
+    assert set(paired.policy) == {"adaptive", "oracle"}
+    assert {"mean_reward_power", "mean_reward_error"} <= set(paired.metric)
+    other = sweep.summarize(tmp_path, baseline="oracle")  # an explicit baseline
+    assert len(other) > 0 and set(pd.read_csv(tmp_path / "summary_paired.csv").baseline) == {"oracle"}
+    with pytest.raises(ValueError, match="baseline policy 'nobody'"):
+        sweep.summarize(tmp_path, baseline="nobody")
+
+
+def test_spec_baseline_must_be_a_policy_of_the_grid(tmp_path):
+    from experiments.sweep import SpecError, load_spec
+
+    spec = tmp_path / "s.yaml"
+    spec.write_text("name: s\nbaseline: oracle\ngrid:\n  policy: [constant:100, adaptive]\n")
+    with pytest.raises(SpecError, match="baseline 'oracle' must be one of"):
+        load_spec(spec)
+    spec.write_text("name: s\nbaseline: adaptive\ngrid:\n  policy: [constant:100, adaptive]\n")
+    assert load_spec(spec).baseline == "adaptive"
