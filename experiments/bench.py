@@ -32,6 +32,7 @@ import pandas as pd
 import rehab_env
 from experiments.io import write_table
 from rehab_env.env import RehabArmEnv
+from rehab_env.human import EVERY_PERSON_FEATURE
 
 if TYPE_CHECKING:
     from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
@@ -321,6 +322,7 @@ def run(out: Path, repeats: int = 5, env_steps: int = 300, physics_steps: int = 
     for name, env_id, model, state, kwargs in (
         ("RehabArm-v0", rehab_env.ENV_ID, ours, start, {}),
         ("RehabArm-v0, estimator closed_loop", rehab_env.ENV_ID, ours, start, {"estimator": "closed_loop"}),
+        ("RehabArm-v0, every person feature", rehab_env.ENV_ID, ours, start, {"human": EVERY_PERSON_FEATURE}),
         ("Reacher-v5", "Reacher-v5", reacher, None, {}),
     ):
         run_env, dt, close = env_runner(env_id, env_steps, **kwargs)

@@ -24,8 +24,27 @@ from controllers.probe import ProbeConfig, probe_phases, probe_signal
 from controllers.stiffness import action_to_stiffness
 from controllers.trajectory import Task, get_task
 from rehab_env.chain import ChainConfig
-from rehab_env.hotpath import NOISE_PER_STEP, ChainState, CompiledChain, TrueSignals, true_signals
-from rehab_env.human import Human, HumanProfile, HumanState, PersonDistribution, profile_from_participation
+from rehab_env.hotpath import (
+    NOISE_PER_STEP,
+    PERSON_COLUMNS,
+    ChainState,
+    Col,
+    CompiledChain,
+    PersonVar,
+    TrueSignals,
+    person_rows,
+    true_signals,
+)
+from rehab_env.human import (
+    Human,
+    HumanProfile,
+    HumanState,
+    PersonDistribution,
+    PersonDynamics,
+    PersonState,
+    profile_from_participation,
+    work_fraction,
+)
 from rehab_env.plant import RehabPlant, SensorNoise
 from rehab_env.simulation import substeps
 
@@ -101,7 +120,26 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     unbiased in closed loop (:mod:`controllers.identification`); the paper's estimators
     (eq. 9 by least squares) have no probe unless ``probe_amplitude`` asks for one.
 
-    ``reset(seed=..., options={"human": <profile dict>})`` sets the person for that episode.
+    ``reset(seed=..., options={"human": <profile dict>})`` sets the person for that episode
+    (:class:`~rehab_env.human.HumanProfile`: impedance matrices or ellipses, intent, effort,
+    tremor, spasticity, slacking, fatigue); ``options={"person_state": {"slack": s,
+    "fatigue": phi, "learned_command": u}}`` starts the person's adaptive state there (default
+    s = 1, phi = 0, u = 0 N), and :attr:`person_state` reads it after any step (a session's
+    trials carry it). Options are checked before anything changes: a refused reset leaves
+    the env as it was.
+
+    ## Info
+    Every step: ``time`` (s), both reward terms, the person's true ``human_stiffness`` and
+    ``human_damping`` (diagonals, N/m and N s/m) and their 2x2 ``*_matrix``, the estimates,
+    ``robot_stiffness``, ``requested_stiffness``, ``tracking_error`` (m),
+    ``interaction_force`` (N), ``handle_velocity`` (m/s), ``joint_torque`` (N m),
+    ``energy_margin`` (J); the person's reaction: ``voluntary_force`` (N, f_vol applied),
+    ``spastic_damping`` (N s/m), ``slack``, ``fatigue``, ``learned_command`` (N); and the
+    participation so far in the episode: ``person_work`` W_a and ``robot_work`` W_r (J),
+    their positive parts ``person_work_positive``, ``robot_work_positive`` (J),
+    ``person_work_fraction`` W_a+ / (W_a+ + W_r+), ``mean_voluntary_effort`` (N) and
+    ``task_error_integral`` (m s, the tracking error along the task direction); see
+    :mod:`rehab_env.human` for their definitions.
 
     ## Rendering
     ``render_mode="rgb_array"`` draws the arm from the MJCF's ``top`` camera, one frame per
@@ -186,7 +224,7 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         d = self.plant.data
         self._sensordata, self._ctrl, self._act = (a.reshape(1, -1) for a in (d.sensordata, d.ctrl, d.act))
         self._plan = np.zeros((0, 4))
-        self._person = np.zeros((1, 0, 6))
+        self._person = np.zeros((1, 0, len(PERSON_COLUMNS)))
         self._probe = np.zeros((1, 0, 2))
         self._probe_phases: tuple[Array, Array] | None = None
         self._noise_buffer = np.empty((1, self.n_ctrl, NOISE_PER_STEP))
@@ -200,16 +238,14 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     # ------------------------------------------------------------------ API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        given, person_state = self.parse_reset_options(options)  # before anything changes
         super().reset(seed=seed)
-        options = dict(options or {})
-        if "human" in options:
-            profile = _profile(options.pop("human"))
+        if given is not None:
+            profile = given
         elif self.human_distribution is not None:
             profile = self.human_distribution.sample(self.np_random)
         else:
             profile = self.default_human
-        if options:
-            raise ValueError(f"unknown reset option(s) {sorted(options)}; the only option is 'human'")
         self.profile = profile
         self.human = Human(profile, self.task, self.np_random)
         # the probe's phases come from a child of the episode's seed (Generator.spawn), so the
@@ -221,12 +257,28 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._plan = np.zeros((0, 4))
         self._ensure_tables(self.n_steps * self.n_ctrl + 2)
         self.compiled.reset_rows(self.chain_state, np.array([0]), self.k_max)
+        dynamics = PersonDynamics(profile, self.human.direction, self.control_dt, person_state)
+        self.chain_state.person_params[0], self.chain_state.person_state[0] = person_rows(dynamics)
         noise = self.np_random.standard_normal((1, 1, NOISE_PER_STEP))
         self._bound.sense(self._sensordata, noise, 0, self._plan, self._probe, advance=False, reset=True)
         self.elapsed_steps = 0
         if self.render_mode == "human":
             self.render()
         return self._observation(), self._info(0.0, 0.0)
+
+    @staticmethod
+    def parse_reset_options(options: dict[str, Any] | None) -> tuple[HumanProfile | None, PersonState]:
+        """``reset``'s options, checked: (the person of ``options["human"]`` or None, the
+        starting :class:`~rehab_env.human.PersonState`); a bad option raises ``ValueError``."""
+        options = dict(options or {})
+        profile = _profile(options.pop("human")) if "human" in options else None
+        state = options.pop("person_state", None) or {}
+        person_state = state if isinstance(state, PersonState) else PersonState.from_dict(state)
+        if options:
+            raise ValueError(
+                f"unknown reset option(s) {sorted(options)}; the options are 'human' and 'person_state'"
+            )
+        return profile, person_state
 
     def step(self, action: NDArray[np.float32]):
         if self.human is None:
@@ -344,9 +396,18 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         return self.chain_config.admittance_damping
 
     def true_impedance(self) -> tuple[Array, Array]:
-        """Privileged ground truth: the person's K_h (N/m) and B_h (N s/m) now."""
-        person = self._person[0, self.chain_state.step[0]]
-        return person[0:2].copy(), person[2:4].copy()
+        """Privileged ground truth: the person's K_h (N/m) and B_h (N s/m) now, per axis (the
+        matrices' diagonals; the spastic reflex's extra damping not included)."""
+        kx, ky, kxy, bx, by, bxy = self._person[0, self.chain_state.step[0], _IMPEDANCE]
+        return np.array([kx + kxy, ky + kxy]), np.array([bx + bxy, by + bxy])  # a = (a - b) + b
+
+    @property
+    def person_state(self) -> dict[str, float]:
+        """The person's adaptive state now: ``{"slack": s, "fatigue": phi, "learned_command":
+        u (N)}``; ``reset(options={"person_state": ...})`` starts an episode from it."""
+        ps = self.chain_state.person_state[0]
+        names = ("slack", "fatigue", "learned_command")
+        return {name: float(ps[PersonVar[name]]) for name in names}
 
     @property
     def time(self) -> float:
@@ -425,16 +486,19 @@ def arm_info(
     power: float,
     error: float,
 ) -> dict[str, Any]:
-    """The ``info`` dict of arm ``i`` (person tables ``person``, (N, M, 6)); every array is
+    """The ``info`` dict of arm ``i`` (person tables ``person``, (N, M, 12)); every array is
     fresh or a view of a per-call array (``signals``)."""
     m = int(st.step[i])
-    here = person[i, m]
+    kx, ky, kxy, bx, by, bxy = person[i, m, _IMPEDANCE].tolist()  # controls (a - b, d - b, b)
+    k, b = (kx + kxy, ky + kxy), (bx + bxy, by + bxy)  # the diagonals (a, d)
     return {
         "time": m * dt,
         "reward_power": power,
         "reward_error": error,
-        "human_stiffness": here[0:2].copy(),
-        "human_damping": here[2:4].copy(),
+        "human_stiffness": np.array(k),
+        "human_damping": np.array(b),
+        "human_stiffness_matrix": np.array([[k[0], kxy], [kxy, k[1]]]),
+        "human_damping_matrix": np.array([[b[0], bxy], [bxy, b[1]]]),
         "estimated_stiffness": st.theta[i, :, 0].copy(),
         "estimated_damping": st.theta[i, :, 1].copy(),
         "robot_stiffness": st.stiffness[i].copy(),
@@ -444,7 +508,39 @@ def arm_info(
         "handle_velocity": signals.velocity[i],
         "joint_torque": signals.joint_torque[i],
         "energy_margin": float(st.tank[i]),
+        **person_info(st.person_state[i]),
     }
+
+
+_IMPEDANCE = [int(Col[name]) for name in ("k_x", "k_y", "k_xy", "b_x", "b_y", "b_xy")]
+#: info key -> PersonVar column, the scalars of :func:`person_info`.
+_PERSON_SCALARS = tuple(
+    (key, int(PersonVar[name]))
+    for key, name in (
+        ("spastic_damping", "extra_damping"),
+        ("slack", "slack"),
+        ("fatigue", "fatigue"),
+        ("learned_command", "learned_command"),
+        ("person_work", "work_person"),
+        ("robot_work", "work_robot"),
+        ("person_work_positive", "work_person_positive"),
+        ("robot_work_positive", "work_robot_positive"),
+        ("task_error_integral", "error_integral"),
+    )
+)
+_FORCE, _EFFORT, _DURATION = (int(PersonVar[n]) for n in ("force_x", "effort_integral", "duration"))
+
+
+def person_info(ps: Array) -> dict[str, Any]:
+    """The person's reaction and participation so far from one arm's ``person_state`` row
+    (columns :class:`~rehab_env.hotpath.PersonVar`; definitions in :mod:`rehab_env.human`)."""
+    v = ps.tolist()
+    info: dict[str, Any] = {key: v[j] for key, j in _PERSON_SCALARS}
+    info["voluntary_force"] = np.array(v[_FORCE : _FORCE + 2])
+    info["person_work_fraction"] = work_fraction(info["person_work_positive"], info["robot_work_positive"])
+    duration = v[_DURATION]
+    info["mean_voluntary_effort"] = v[_EFFORT] / duration if duration > 0 else 0.0
+    return info
 
 
 def chain_infos(
@@ -462,13 +558,29 @@ def chain_infos(
 
 
 def episode_tables(task: Task, human: Human, rows: int, dt: float) -> tuple[Array, Array]:
-    """The plan (rows, 4: x_d, y_d, vx_d, vy_d) and the person (rows, 6: K_h x, y; B_h x, y;
-    K_h x_h + f_effort x, y) on the control grid t_m = m ``dt``, vectorised."""
+    """The plan (rows, 4: x_d, y_d, vx_d, vy_d) and the person (rows, 12: columns
+    :data:`~rehab_env.hotpath.PERSON_COLUMNS`) on the control grid t_m = m ``dt``, vectorised."""
     t = np.arange(rows) * dt
     x_d, v_d, _ = task.evaluate(t)
-    hs = human.trajectory(t)
-    person = np.concatenate([hs.stiffness, hs.damping, hs.stiffness * hs.intent + hs.effort], axis=1)
-    return np.ascontiguousarray(np.concatenate([x_d, v_d], axis=1)), np.ascontiguousarray(person)
+    person = person_table(human.trajectory(t))
+    return np.ascontiguousarray(np.concatenate([x_d, v_d], axis=1)), person
+
+
+def person_table(hs: HumanState) -> Array:
+    """The person table (n, 12) of a :meth:`~rehab_env.human.Human.trajectory`: the
+    controls (a - b, d - b, b) of K_h and of B_h, g = K_h x_h + f_tremor, f_des and the
+    equilibrium-point shift K_h (x_h - x_h(0)) (N), x_h(0) the intent at the first row."""
+    (kx, ky), kxy = hs.stiffness.T, np.broadcast_to(hs.stiffness_xy, hs.stiffness.shape[:1])
+    (bx, by), bxy = hs.damping.T, np.broadcast_to(hs.damping_xy, hs.damping.shape[:1])
+    x, y = hs.intent.T
+    dx, dy = (hs.intent - hs.intent[0]).T
+    columns = (
+        kx - kxy, ky - kxy, kxy, bx - bxy, by - bxy, bxy,
+        kx * x + kxy * y + hs.tremor[:, 0], kxy * x + ky * y + hs.tremor[:, 1],
+        hs.effort[:, 0], hs.effort[:, 1],
+        kx * dx + kxy * dy, kxy * dx + ky * dy,
+    )  # fmt: skip
+    return np.ascontiguousarray(np.stack(columns, axis=1))
 
 
 def _stiffness_range(k_min: float, k_max: float, passivity_filter: bool) -> tuple[float, float]:

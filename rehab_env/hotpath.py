@@ -5,10 +5,12 @@ Each control step of :class:`~rehab_env.env.RehabArmEnv` (and of
 
     command   passivity filter -> admittance filter -> workspace clamp -> inverse
               kinematics -> deflection compensation -> motor set-point rates, and the
-              person's actuator controls for the coming control period
+              person's actuator controls for the coming control period (the scheduled
+              table row, the voluntary force under slack and fatigue, the spastic damping)
     physics   mj_step(nstep) for one arm, mujoco.rollout for a batch
     sense     noisy encoders and F/T sensor -> state-variable filters -> LS / RLS / FFRLS
-              update of [K_h, B_h] per axis; eq. 8's reward terms from the true signals
+              update of [K_h, B_h] per axis; eq. 8's reward terms from the true signals;
+              the person's reaction (work and effort integrals, fatigue, slack, reflex)
 
 The equations are those of ``controllers/`` (plain numpy), which stays the reference:
 each function here is tested against its numpy counterpart and a whole episode against
@@ -17,9 +19,13 @@ objects built in :meth:`CompiledChain.from_config` from a
 :class:`~rehab_env.chain.ChainConfig`; each parameter is declared once in :data:`PARAMS`.
 
 All state has a leading arm axis (:class:`ChainState`): one arm and a batch run the same
-compiled code, the single environment being a batch of one. The plan and the person are
-tables on the control grid ``t_m = m dt`` (evaluated once per episode, vectorised), so a
-control step only indexes them. Units SI throughout.
+compiled code, the single environment being a batch of one. The plan and the person's
+time schedules are tables on the control grid ``t_m = m dt`` (evaluated once per episode,
+vectorised), so a control step only indexes them; what the person does in reaction (slack,
+fatigue, reflex, the participation integrals) is a per-arm state (``person_state``, columns
+:class:`PersonVar`) with per-arm parameters (``person_params``, :class:`PersonParam`: each
+arm has its own person), updated by the kernels, twins of
+:class:`~rehab_env.human.PersonDynamics`. Units SI throughout.
 """
 
 from __future__ import annotations
@@ -39,6 +45,7 @@ from controllers.identification import HandImpedanceIdentifier
 from controllers.joint_control import DeflectionCompensator
 from controllers.kinematics import reachable_annulus
 from controllers.passivity import StiffnessRateLimiter
+from rehab_env.human import ACCUMULATORS, HumanProfile, PersonDynamics
 
 if TYPE_CHECKING:
     from rehab_env.chain import ChainConfig
@@ -153,6 +160,8 @@ LAYOUT: tuple[tuple[str, tuple[str, str]], ...] = (
     ("c_hand_b_y", ("ctrl", "hand_damping_y")),
     ("c_hand_f_x", ("ctrl", "hand_force_x")),
     ("c_hand_f_y", ("ctrl", "hand_force_y")),
+    ("c_hand_k_xy", ("ctrl", "hand_stiffness_xy")),  # on the tendon hand_xy (x + y)
+    ("c_hand_b_xy", ("ctrl", "hand_damping_xy")),
     ("a_servo_1", ("act", "servo_1")),  # the servo set-points
     ("a_servo_2", ("act", "servo_2")),
 )
@@ -163,9 +172,64 @@ LAYOUT_DTYPE = np.dtype([(name, np.int64) for name, _ in LAYOUT])
 Param = IntEnum("Param", [(name, i) for i, name in enumerate(PARAM_NAMES)])  # type: ignore[misc]
 Lay = IntEnum("Lay", [(name, i) for i, (name, _) in enumerate(LAYOUT)])  # type: ignore[misc]
 
-#: Columns of the plan table (M, 4) and of the person table (N, M, 6).
+#: Columns of the plan table (M, 4).
 PLAN_COLUMNS = ("x_d", "y_d", "vx_d", "vy_d")
-PERSON_COLUMNS = ("k_x", "k_y", "b_x", "b_y", "f_x", "f_y")  # f = K_h x_h + f_effort
+#: Columns of the person table (N, M, len(PERSON_COLUMNS)), the time-scheduled person on the
+#: control grid (:func:`rehab_env.env.episode_tables`): the actuator controls of K = [[a, b],
+#: [b, d]] (k_x = a - b, k_y = d - b, k_xy = b; B likewise), the involuntary force
+#: g = K x_h + f_tremor (N), the voluntary force the person means, f_des (N), and the
+#: equilibrium-point shift K (x_h - x_h(0)) (N) of the active work.
+PERSON_COLUMNS = ("k_x", "k_y", "k_xy", "b_x", "b_y", "b_xy", "g_x", "g_y", "vol_x", "vol_y",
+                  "shift_x", "shift_y")  # fmt: skip
+
+
+def _indices(name: str, names: Any) -> Any:
+    """An IntEnum of ``names`` in order (typed Any for mypy, which cannot see generated
+    members; numba reads the members as integer constants, as it reads Param's)."""
+    return IntEnum(name, [(n, i) for i, n in enumerate(names)])
+
+
+Col = _indices("Col", PERSON_COLUMNS)
+
+#: Each arm's person parameters, declared once: (name, meaning and unit, its value from the
+#: arm's :class:`~rehab_env.human.PersonDynamics`). Rows of ``ChainState.person_params``.
+PERSON_PARAMS: tuple[tuple[str, str, Callable[[PersonDynamics], float]], ...] = (
+    ("spastic_damping", "reflex damping B_s (N s/m)", lambda d: d.spastic_damping),
+    ("spastic_threshold", "reflex speed threshold v_th (m/s)", lambda d: d.spastic_threshold),
+    ("slack_gain", "slacking gain (1/N)", lambda d: d.slack_gain),
+    ("slack_decay", "exp(-dt / tau) of the slack factor", lambda d: d.slack_decay),
+    ("fatigue_rate", "fatigue rate F (1/s)", lambda d: d.fatigue_rate),
+    ("fatigue_decay", "exp(-R dt) of the fatigued fraction", lambda d: d.fatigue_decay),
+    ("fatigue_gain", "(1 - exp(-R dt)) / R (s; dt for R = 0)", lambda d: d.fatigue_gain),
+    ("mvc", "maximum voluntary force (N)", lambda d: d.mvc),
+    ("dir_x", "unit task direction d, x", lambda d: d.direction[0]),
+    ("dir_y", "unit task direction d, y", lambda d: d.direction[1]),
+    ("dt", "control period (s)", lambda d: d.dt),
+)
+#: Each arm's reactive person state, declared once: (name, meaning and unit, its value in a
+#: :class:`~rehab_env.human.PersonDynamics`). Rows of ``ChainState.person_state``.
+PERSON_VARS: tuple[tuple[str, str, Callable[[PersonDynamics], float]], ...] = (
+    ("slack", "slack factor s in [0, 1]", lambda d: d.slack),
+    ("fatigue", "fatigued fraction phi in [0, 1]", lambda d: d.fatigue),
+    ("learned_command", "carried voluntary command u along d (N)", lambda d: d.learned_command),
+    ("force_x", "voluntary force f_vol applied this period, x (N)", lambda d: d.force[0]),
+    ("force_y", "voluntary force f_vol applied this period, y (N)", lambda d: d.force[1]),
+    ("active_x", "f_active = f_vol + K (x_h - x_h(0)) this period, x (N)", lambda d: d.active[0]),
+    ("active_y", "f_active this period, y (N)", lambda d: d.active[1]),
+    ("extra_damping", "spastic damping b_s of the coming period (N s/m)", lambda d: d.extra_damping),
+    *((name, "participation integral (J, N s, m s or s)", lambda d, n=name: getattr(d, n))
+      for name in ACCUMULATORS),
+)  # fmt: skip
+PersonParam = _indices("PersonParam", [name for name, _, _ in PERSON_PARAMS])
+PersonVar = _indices("PersonVar", [name for name, _, _ in PERSON_VARS])
+
+
+def person_rows(dynamics: PersonDynamics) -> tuple[Array, Array]:
+    """The ``person_params`` and ``person_state`` rows of one arm whose person is ``dynamics``."""
+    params = np.array([float(source(dynamics)) for _, _, source in PERSON_PARAMS])
+    return params, np.array([float(source(dynamics)) for _, _, source in PERSON_VARS])
+
+
 #: Standard normals drawn per arm and control step: encoders theta (2), q (2), force (2).
 NOISE_PER_STEP = 6
 #: Rows of ``ChainState.measured``.
@@ -202,6 +266,8 @@ class ChainState:
         step: control-grid index m of each arm (t = m dt), (N,).
         bad: 1 once a sensor read was not finite in this episode (that sample changed
             nothing: measurement, reward, filters and estimate kept their values), (N,).
+        person_params: each arm's person parameters, columns :class:`PersonParam`.
+        person_state: each arm's reactive person state, columns :class:`PersonVar`.
     """
 
     dx: Array
@@ -221,6 +287,8 @@ class ChainState:
     reward: Array
     step: NDArray[np.int64]
     bad: NDArray[np.int64]
+    person_params: Array
+    person_state: Array
 
     @classmethod
     def zeros(cls, n: int) -> ChainState:
@@ -242,6 +310,8 @@ class ChainState:
             reward=np.zeros((n, 2)),
             step=np.zeros(n, dtype=np.int64),
             bad=np.zeros(n, dtype=np.int64),
+            person_params=np.zeros((n, len(PersonParam))),
+            person_state=np.zeros((n, len(PersonVar))),
         )
 
     def copy_row(self, i: int, other: ChainState, j: int = 0) -> None:
@@ -271,6 +341,8 @@ class CompiledChain:
         self.signal_columns = signal_columns(layout)  # for true_signals
         self.tank_initial, self.n_theta = float(tank_initial), int(n_theta)
         self.dt, self.n_ctrl = float(params[0]["dt"]), int(params[0]["n_ctrl"])
+        # an arm reset without a person of its own: the default profile (nothing reactive)
+        self.default_person = person_rows(PersonDynamics(HumanProfile(), (0.0, 0.0), self.dt))
 
     @classmethod
     def from_config(cls, config: ChainConfig, plant: Any) -> CompiledChain:
@@ -325,13 +397,15 @@ class CompiledChain:
             self.params[0][name] = float(value)
 
     def reset_rows(self, state: ChainState, rows: NDArray[np.int64], stiffness: float) -> None:
-        """Arms ``rows`` start at rest with K_r = ``stiffness`` (N/m); call :meth:`sense`
+        """Arms ``rows`` start at rest with K_r = ``stiffness`` (N/m) and the default person
+        (set each arm's own person rows after this, :func:`person_rows`); call :meth:`sense`
         with ``reset=True`` next to start their identification on the first sample."""
         for f in fields(state):
             getattr(state, f.name)[rows] = 0
         state.stiffness[rows] = stiffness
         state.requested[rows] = stiffness
         state.tank[rows] = self.tank_initial
+        state.person_params[rows], state.person_state[rows] = self.default_person
 
     def bind(self, state: ChainState) -> BoundChain:
         """The kernels with this chain's parameters and ``state``'s arrays bound once (the
@@ -355,10 +429,11 @@ class BoundChain:
         self._chain, self._st = chain, st
         flat, lay = chain.params.view(np.float64), chain.layout.view(np.int64)  # views: set() shows
         self._command = (flat, lay, st.dx, st.dv, st.torque, st.stiffness, st.requested, st.tank,
-                         st.measured, st.step)  # fmt: skip
+                         st.measured, st.step, st.person_params, st.person_state)  # fmt: skip
         self._sense = (flat, chain.vectors, lay, chain.svf)
         self._state = (st.step, st.filters, st.highpass, st.velocity, st.theta, st.cov, st.rhs,
-                       st.work, st.measured, st.reward, st.bad)  # fmt: skip
+                       st.work, st.measured, st.reward, st.bad, st.person_params,
+                       st.person_state)  # fmt: skip
 
     _command_fn: Any = None
     _command_key: tuple[Any, ...] = (None,) * 5
@@ -635,12 +710,59 @@ def ls_update(theta, cov, rhs, phi0, phi1, y):
     theta[0], theta[1] = pinv_solve_sym2(cov[0, 0], cov[0, 1], cov[1, 1], rhs[0], rhs[1])
 
 
+@jit
+def person_command(pp, ps, desired0, desired1, shift0, shift1):
+    """rehab_env.human.PersonDynamics.command for one arm (parameters ``pp``, state ``ps``):
+    the voluntary force f_vol = (1 - phi) s (f_des + u d) (N) held over the coming control
+    period, kept in ``ps`` with f_active = f_vol + K (x_h - x_h(0))."""
+    scale = (1.0 - ps[PersonVar.fatigue]) * ps[PersonVar.slack]
+    u = ps[PersonVar.learned_command]
+    f0 = scale * (desired0 + u * pp[PersonParam.dir_x])
+    f1 = scale * (desired1 + u * pp[PersonParam.dir_y])
+    ps[PersonVar.force_x], ps[PersonVar.force_y] = f0, f1
+    ps[PersonVar.active_x], ps[PersonVar.active_y] = f0 + shift0, f1 + shift1
+    return f0, f1
+
+
+@jit
+def person_observe(pp, ps, fx, fy, vx, vy, e0, e1, advance):
+    """rehab_env.human.PersonDynamics.observe for one arm: at a control period's end, with
+    the person's true force on the handle (fx, fy) (N), the handle velocity (vx, vy) (m/s)
+    and the tracking error (e0, e1) (m): the participation integrals, fatigue and slack move
+    on (``advance``), and the spastic damping of the next period follows |v|."""
+    if advance:
+        dt, d0, d1 = pp[PersonParam.dt], pp[PersonParam.dir_x], pp[PersonParam.dir_y]
+        person = ps[PersonVar.active_x] * vx + ps[PersonVar.active_y] * vy  # f_active . v
+        robot = -(fx * vx + fy * vy)  # (-F_h) . v
+        magnitude = math.hypot(ps[PersonVar.force_x], ps[PersonVar.force_y])
+        ps[PersonVar.work_person] += person * dt
+        ps[PersonVar.work_robot] += robot * dt
+        ps[PersonVar.work_person_positive] += max(person, 0.0) * dt
+        ps[PersonVar.work_robot_positive] += max(robot, 0.0) * dt
+        ps[PersonVar.effort_integral] += magnitude * dt
+        ps[PersonVar.error_integral] += (e0 * d0 + e1 * d1) * dt
+        ps[PersonVar.duration] += dt
+        # fatigue (Liu, Brown & Yue 2002), exact for the period's held u = |f_vol| / mvc
+        use = magnitude / pp[PersonParam.mvc]
+        phi = ps[PersonVar.fatigue] * pp[PersonParam.fatigue_decay]
+        phi += pp[PersonParam.fatigue_rate] * use * pp[PersonParam.fatigue_gain]
+        ps[PersonVar.fatigue] = min(max(phi, 0.0), 1.0)
+        # slack (Wolbrecht et al. 2008), exact for a = max(0, -F_h . d) held
+        assistance = max(0.0, -(fx * d0 + fy * d1))
+        target = min(max(1.0 - pp[PersonParam.slack_gain] * assistance, 0.0), 1.0)
+        slack = target + (ps[PersonVar.slack] - target) * pp[PersonParam.slack_decay]
+        ps[PersonVar.slack] = min(max(slack, 0.0), 1.0)
+    speed, threshold = math.hypot(vx, vy), pp[PersonParam.spastic_threshold]
+    extra = pp[PersonParam.spastic_damping] * (1.0 - threshold / speed) if speed > threshold else 0.0
+    ps[PersonVar.extra_damping] = extra  # Lance 1980: B_s max(0, 1 - v_th / |v|)
+
+
 # ================================================================ the two kernels
 
 
 @jit
-def command(P, L, dx, dv, torque, stiffness, requested, tank, measured, step, plan, person, probe,
-            act, ctrl):  # fmt: skip
+def command(P, L, dx, dv, torque, stiffness, requested, tank, measured, step, person_params,
+            person_state, plan, person, probe, act, ctrl):  # fmt: skip
     """rehab_env.reference.ReferenceEpisode.control_step up to the physics (the chain of Fig. 3)
     for every arm; writes ctrl (N, nu). See module docstring."""
     dt = P[Param.dt]
@@ -667,18 +789,26 @@ def command(P, L, dx, dv, torque, stiffness, requested, tank, measured, step, pl
             torque[i, a] = torque[i, a] + P[Param.comp_alpha] * (measured[i, MEAS_TORQUE, a] - torque[i, a])
             target = q[a] + torque[i, a] / ks[a]
             ctrl[i, servo[a]] = min(max((target - act[i, setpoint[a]]) / dt, -speed[a]), speed[a])
-        # the person during [t_m, t_m+1]: K_h, B_h and K_h x_h + f_effort
-        ctrl[i, L[Lay.c_hand_k_x]] = person[i, m, 0]
-        ctrl[i, L[Lay.c_hand_k_y]] = person[i, m, 1]
-        ctrl[i, L[Lay.c_hand_b_x]] = person[i, m, 2]
-        ctrl[i, L[Lay.c_hand_b_y]] = person[i, m, 3]
-        ctrl[i, L[Lay.c_hand_f_x]] = person[i, m, 4]
-        ctrl[i, L[Lay.c_hand_f_y]] = person[i, m, 5]
+        # the person during [t_m, t_m+1]: K_h and B_h (+ the spastic reflex b_s I) as the
+        # axis and tendon controls, K_h x_h + f_tremor + f_vol (slack and fatigue on f_des)
+        row = person[i, m]
+        f0, f1 = person_command(person_params[i], person_state[i], row[Col.vol_x], row[Col.vol_y],
+                                row[Col.shift_x], row[Col.shift_y])  # fmt: skip
+        extra = person_state[i, PersonVar.extra_damping]
+        ctrl[i, L[Lay.c_hand_k_x]] = row[Col.k_x]
+        ctrl[i, L[Lay.c_hand_k_y]] = row[Col.k_y]
+        ctrl[i, L[Lay.c_hand_k_xy]] = row[Col.k_xy]
+        ctrl[i, L[Lay.c_hand_b_x]] = row[Col.b_x] + extra
+        ctrl[i, L[Lay.c_hand_b_y]] = row[Col.b_y] + extra
+        ctrl[i, L[Lay.c_hand_b_xy]] = row[Col.b_xy]
+        ctrl[i, L[Lay.c_hand_f_x]] = row[Col.g_x] + f0
+        ctrl[i, L[Lay.c_hand_f_y]] = row[Col.g_y] + f1
 
 
 @jit
 def sense(P, vectors, L, svf, sensordata, noise, j, plan, probe, step, filters, highpass, velocity,
-          theta, cov, rhs, work, measured, reward, bad, advance, reset):  # fmt: skip
+          theta, cov, rhs, work, measured, reward, bad, person_params, person_state, advance,
+          reset):  # fmt: skip
     """rehab_env.reference.ReferenceEpisode.control_step after the physics: sensors,
     identification and reward for every arm. See module docstring."""
     dt = P[Param.dt]
@@ -713,6 +843,9 @@ def sense(P, vectors, L, svf, sensordata, noise, j, plan, probe, step, filters, 
         ):  # a broken sample (the physics diverged): keep every state as it was, flag the arm
             bad[i] = 1
             continue
+        # the person reacts to the period just ended (true force, velocity, error)
+        person_observe(person_params[i], person_state[i], fx, fy, s[L[Lay.s_vel]], s[L[Lay.s_vel] + 1],
+                       e0, e1, advance)  # fmt: skip
         meas = measured[i]
         meas[MEAS_POSITION, 0], meas[MEAS_POSITION, 1] = x0, x1
         meas[MEAS_FORCE, 0], meas[MEAS_FORCE, 1] = f0, f1

@@ -88,6 +88,25 @@ class Measurement:
     interaction_force: Array
 
 
+def _impedance_controls(value: ArrayLike, name: str, x_h: Array) -> tuple[Array, float, Array]:
+    """The axis controls, the tendon control and K x_h (N) of a stiffness or damping given as
+    a pair (>= 0) or a symmetric positive semi-definite 2x2 matrix (N/m or N s/m)."""
+    v = np.asarray(value, dtype=float)
+    if v.shape == (2,):
+        if not np.all(np.isfinite(v)):
+            raise ValueError(f"human {name} must be a finite (x, y) pair, got {v!r}")
+        if np.any(v < 0):
+            raise ValueError(f"human {name} must be >= 0 per axis, got {v!r}")
+        return v, 0.0, v * x_h
+    if v.shape != (2, 2) or not np.all(np.isfinite(v)):
+        raise ValueError(f"human {name} must be a finite (x, y) pair or 2x2 matrix, got {v!r}")
+    scale = float(np.abs(v).max())
+    if abs(v[0, 1] - v[1, 0]) > 1e-9 * scale or np.linalg.eigvalsh(v).min() < -1e-9 * scale:
+        raise ValueError(f"human {name} matrix must be symmetric positive semi-definite, got {v.tolist()}")
+    b = float(v[0, 1])
+    return np.array([v[0, 0] - b, v[1, 1] - b]), b, v @ x_h
+
+
 class RehabPlant:
     """The MuJoCo plant: a 2-link series-elastic arm with a person's hand at the handle.
 
@@ -119,6 +138,7 @@ class RehabPlant:
         self._act_hand_stiffness = np.array([m.actuator(f"hand_stiffness_{a}").id for a in "xy"])
         self._act_hand_damping = np.array([m.actuator(f"hand_damping_{a}").id for a in "xy"])
         self._act_hand_force = np.array([m.actuator(f"hand_force_{a}").id for a in "xy"])
+        self._act_hand_xy = np.array([m.actuator("hand_stiffness_xy").id, m.actuator("hand_damping_xy").id])
         self._act_state = np.array([m.actuator_actadr[i] for i in self._act_servo])
         self._hand_body = m.body("hand").id
         self._handle_site = m.site("handle").id
@@ -165,20 +185,22 @@ class RehabPlant:
         effort: ArrayLike = (0.0, 0.0),
     ) -> None:
         """Set the person's K_h (N/m), B_h (N s/m), intended position x_h (m) and
-        active effort force (N), per axis. Takes effect at the next step.
+        active force f (N). Takes effect at the next step.
 
-        They are the controls of the hand actuators (see the MJCF): ``K_h``, ``B_h`` and
-        ``K_h x_h + f_effort``, so the hand feels ``K_h (x_h - x) - B_h x' + f_effort``."""
-        k, b = np.asarray(stiffness, dtype=float), np.asarray(damping, dtype=float)
+        ``stiffness`` and ``damping`` are per-axis pairs (each >= 0) or symmetric positive
+        semi-definite 2x2 matrices [[a, b], [b, d]]. They are the controls of the hand
+        actuators (see the MJCF): a - b, d - b on the axes and b on the tendon x + y, and the
+        force ``K_h x_h + f``, so the hand feels ``K_h (x_h - x) - B_h x' + f``."""
         x_h, f = np.asarray(intent, dtype=float), np.asarray(effort, dtype=float)
-        for name, v in (("stiffness", k), ("damping", b), ("intent", x_h), ("effort", f)):
+        for name, v in (("intent", x_h), ("effort", f)):
             if v.shape != (2,) or not np.all(np.isfinite(v)):
                 raise ValueError(f"human {name} must be a finite (x, y) pair, got {v!r}")
-        if np.any(k < 0) or np.any(b < 0):
-            raise ValueError(f"human stiffness and damping must be >= 0, got K={k}, B={b}")
+        k, k_xy, spring = _impedance_controls(stiffness, "stiffness", x_h)
+        b, b_xy, _ = _impedance_controls(damping, "damping", x_h)
         self.data.ctrl[self._act_hand_stiffness] = k
         self.data.ctrl[self._act_hand_damping] = b
-        self.data.ctrl[self._act_hand_force] = k * x_h + f
+        self.data.ctrl[self._act_hand_xy] = k_xy, b_xy
+        self.data.ctrl[self._act_hand_force] = spring + f
 
     def set_hand_mass(self, mass: float | ArrayLike) -> None:
         """Set M_h (kg), scalar or per axis (x, y).
@@ -285,7 +307,8 @@ class RehabPlant:
         return -(axes[0][:2] * f[0] + axes[1][:2] * f[1] + axes[2][:2] * f[2])
 
     def human_force(self) -> Array:
-        """K_h (x_h - x) - B_h x' + f_effort on the hand (N): the person's own force."""
+        """K_h (x_h - x) - B_h x' + f on the hand (N): the person's own force (the tendon's
+        off-diagonal terms included)."""
         return self.data.qfrc_actuator[self._dof_hand].copy()
 
     # ------------------------------------------------------------------ sensors

@@ -11,6 +11,11 @@ Random draws follow the environment's order for a person given by the reset opti
 draws for the person): six standard normals at reset, then six per control step
 (encoders theta, q, force), from ``numpy.random.default_rng(seed)`` (Gymnasium's
 ``np_random`` for that seed).
+
+The person: :meth:`~rehab_env.human.Human.state` at each control step (the time schedules,
+matrices set through :meth:`~rehab_env.plant.RehabPlant.set_human`) and a
+:class:`~rehab_env.human.PersonDynamics` (voluntary force under slack and fatigue, spastic
+damping, participation integrals) fed with the plant's true signals.
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ from controllers.probe import probe_phases, probe_signal
 from controllers.stiffness import action_to_stiffness
 from rehab_env.chain import ControlChain
 from rehab_env.env import RehabArmEnv
-from rehab_env.human import Human, HumanProfile
+from rehab_env.human import Human, HumanProfile, PersonDynamics, PersonState
 from rehab_env.plant import RehabPlant
 
 Array = NDArray[np.float64]
@@ -37,10 +42,17 @@ Array = NDArray[np.float64]
 class ReferenceEpisode:
     """One episode of ``RehabArmEnv(**env_kwargs)`` with ``profile`` at ``seed``, in numpy.
 
-    Every setting is read from the environment built with ``env_kwargs``.
+    Every setting is read from the environment built with ``env_kwargs``; ``person_state``
+    is the reset option of that name.
     """
 
-    def __init__(self, env_kwargs: dict[str, Any], profile: HumanProfile, seed: int) -> None:
+    def __init__(
+        self,
+        env_kwargs: dict[str, Any],
+        profile: HumanProfile,
+        seed: int,
+        person_state: PersonState | dict[str, Any] | None = None,
+    ) -> None:
         env = RehabArmEnv(**env_kwargs)  # its settings, parsed and validated
         self.env, self.rng = env, np.random.default_rng(seed)
         self.plant, self.task, dt = RehabPlant(timestep=env.plant.timestep), env.task, env.control_dt
@@ -56,8 +68,11 @@ class ReferenceEpisode:
         self.limiter.reset(np.full(2, env.k_max))
         self.m, self.dt = 0, dt
         self.stiffness = np.full(2, env.k_max)
+        self.person = PersonDynamics(profile, self.human.direction, dt, person_state)
+        self.intent0 = self.human.state(0.0).intent  # x_h(0) of the equilibrium-point shift
         self.position, self.force, self.torque = self.measure()
         x_d = self.task.evaluate(0.0)[0]
+        self.observe_person(x_d, advance=False)
         self.identifier.reset(x_d, self.position, self.force, self.probe(0))
         self.estimate = self.identifier.update(x_d, self.position, self.force, self.probe(0))
 
@@ -83,15 +98,26 @@ class ReferenceEpisode:
         self.stiffness = k
         chain.step(self.m * dt, self.force, self.torque, k, self.probe(self.m + 1))
         hs = self.human.state(self.m * dt)
-        plant.set_human(hs.stiffness, hs.damping, hs.intent, hs.effort)
+        stiffness = hs.stiffness_matrix
+        voluntary = self.person.command(hs.effort, stiffness @ (hs.intent - self.intent0))
+        damping = hs.damping_matrix + self.person.extra_damping * np.eye(2)  # + the spastic reflex
+        plant.set_human(stiffness, damping, hs.intent, hs.tremor + voluntary)
         plant.step(env.n_sub)
         self.m += 1
         self.position, self.force, self.torque = self.measure()
         x_d = task.evaluate(self.m * dt)[0]
+        self.observe_person(x_d)
         power = env.power_reward_weight * float(plant.interaction_force() @ plant.handle_velocity())
         error = -float(np.sum((env.error_cost_weight * (x_d - plant.handle_position())) ** 2))
         self.estimate = self.identifier.update(x_d, self.position, self.force, self.probe(self.m))
         return power, error
+
+    def observe_person(self, x_d: Array, advance: bool = True) -> None:
+        """The person's reaction to the true signals now (the plan's position ``x_d``, m)."""
+        plant = self.plant
+        self.person.observe(
+            plant.interaction_force(), plant.handle_velocity(), x_d - plant.handle_position(), advance
+        )
 
     def step(self, action: Array) -> tuple[NDArray[np.float32], float]:
         """One action: (observation, reward) as ``RehabArmEnv.step`` gives them."""

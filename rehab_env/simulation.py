@@ -63,7 +63,10 @@ def run_episode(
     for k in range(int(round(task.total_time / dt)) + 1):
         t = k * dt
         state = human.state(t)
-        plant.set_human(state.stiffness, state.damping, state.intent, state.effort)
+        # the full impedance matrices and the tremor (a pair gives a x + 0 y: the old numbers)
+        plant.set_human(
+            state.stiffness_matrix, state.damping_matrix, state.intent, state.effort + state.tremor
+        )
         meas = plant.measure(rng, noise)
         row = _row(t, task.evaluate(t)[0], meas, plant, state)
         row["x_reference"], row["y_reference"] = chain.reference

@@ -18,7 +18,10 @@ test): the MJCF disables the solver's warm start, so the physics state is exactl
 ``mjSTATE_FULLPHYSICS`` and rollout's restart from it each control step changes nothing.
 
 Per arm, and only at reset: the person (each arm's own seeded generator), the plan and
-person tables, the hand mass (each arm keeps its own ``MjModel``). Per agent step, each
+person tables, the hand mass (each arm keeps its own ``MjModel``), and the person's
+parameters and starting adaptive state (rows of ``ChainState.person_params`` and
+``person_state``; ``set_options([{"human": ..., "person_state": ...}, ...])`` gives each
+arm its own, ``get_attr("person_state")`` reads them back). Per agent step, each
 arm draws its sensor noise from its own generator in the single env's order. The arms'
 :class:`RehabArmEnv` objects in ``envs`` serve resets, random streams and rendering; with
 rollout physics their plants are brought up to date by :meth:`BatchedRehabArm.sync_plants`.
@@ -59,7 +62,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from controllers.stiffness import action_to_stiffness
 from rehab_env.env import RehabArmEnv, chain_infos, chain_observation
-from rehab_env.hotpath import NOISE_PER_STEP, ChainState, true_signals
+from rehab_env.hotpath import NOISE_PER_STEP, PERSON_COLUMNS, ChainState, true_signals
 
 STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
 #: Groups of arms per thread for rollout physics: the threads take groups as they come free,
@@ -130,7 +133,7 @@ class BatchedRehabArm(VecEnv):
         self.elapsed_steps = np.zeros(n_envs, dtype=int)
         self.ctrl = np.zeros((n_envs, model.nu))
         self._plan = np.zeros((rows, 4))
-        self._person = np.zeros((n_envs, rows, 6))
+        self._person = np.zeros((n_envs, rows, len(PERSON_COLUMNS)))
         self._probe = np.zeros((n_envs, rows, 2))
         self._noise = np.zeros((n_envs, self.n_ctrl, NOISE_PER_STEP))
         nstate = mujoco.mj_stateSize(model, STATE)
@@ -405,7 +408,10 @@ class BatchedRehabArm(VecEnv):
 
     def _reset_rows(self, rows: np.ndarray) -> None:
         """Reset the arms ``rows``: each through its own env (person, tables, first sample),
-        then copied into the batch."""
+        then copied into the batch. Every arm's options are checked first: a refused option
+        resets no arm."""
+        for i in rows:
+            RehabArmEnv.parse_reset_options(self._options_list[i])
         for i in rows:
             e = self.envs[i]
             _, self.reset_infos[i] = e.reset(seed=self._seeds[i], options=self._options_list[i])

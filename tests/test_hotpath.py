@@ -15,7 +15,7 @@ from controllers.kinematics import clamp_to_annulus, forward_kinematics, inverse
 from controllers.passivity import StiffnessRateLimiter
 from rehab_env import hotpath
 from rehab_env.env import RehabArmEnv
-from rehab_env.human import HumanProfile, Schedule
+from rehab_env.human import EVERY_PERSON_FEATURE, HumanProfile, Schedule
 from rehab_env.reference import ReferenceEpisode
 
 
@@ -212,6 +212,39 @@ def test_episode_equals_the_numpy_reference_chain(env_kwargs):
         theta_ref = reference.identifier.theta
         np.testing.assert_allclose(env.theta, theta_ref, rtol=1e-7, atol=1e-9 * np.abs(theta_ref).max())
     assert env.theta.shape == (2, env.compiled.n_theta)
+
+
+@pytest.mark.parametrize(
+    "env_kwargs",
+    [{}, {"estimator": "closed_loop", "passivity_filter": True}, {"estimator": "LS", "action_rate": 20.0}],
+)
+def test_episode_with_every_person_feature_equals_the_numpy_reference_chain(env_kwargs):
+    """Impedance matrices (tendon controls), a windowed lateral intent, effort vector,
+    tremor, spasticity, slacking, fatigue, a carried start state: the compiled person
+    (table + person_command / person_observe) against rehab_env.human.PersonDynamics with
+    Human.state at each step, and the participation integrals with it."""
+    state = {"slack": 0.9, "fatigue": 0.05, "learned_command": 0.5}
+    person = HumanProfile.from_dict(EVERY_PERSON_FEATURE)
+    env = RehabArmEnv(**env_kwargs)
+    reference = ReferenceEpisode(env_kwargs, person, 3, person_state=state)
+    env.reset(seed=3, options={"human": EVERY_PERSON_FEATURE, "person_state": state})
+    actions = rng(6).uniform(-1, 1, (env.n_steps, 2)).astype(np.float32)
+    names = {"slack": "slack", "fatigue": "fatigue", "spastic_damping": "extra_damping",
+             "person_work": "work_person", "robot_work": "work_robot",
+             "person_work_positive": "work_person_positive", "robot_work_positive": "work_robot_positive",
+             "task_error_integral": "error_integral", "voluntary_force": "force"}  # fmt: skip
+    reflex = 0
+    for k, a in enumerate(actions):
+        obs_ref, r_ref = reference.step(a)
+        obs, r, _, _, info = env.step(a)
+        np.testing.assert_allclose(obs, obs_ref, rtol=3e-7, atol=1e-9, err_msg=f"step {k}")
+        assert r == pytest.approx(r_ref, rel=1e-8, abs=1e-12), k
+        for key, attr in names.items():
+            want = getattr(reference.person, attr)
+            np.testing.assert_allclose(info[key], want, rtol=1e-8, atol=1e-10, err_msg=f"{key}, step {k}")
+        reflex += info["spastic_damping"] > 0
+    assert 0 < info["slack"] < 0.9 and info["fatigue"] > 0.05 and reflex > 10  # every behaviour acted
+    assert env.person_state == pytest.approx(reference.person.state.to_dict(), rel=1e-8)
 
 
 def test_episode_with_the_workspace_clamp_active_equals_the_reference():

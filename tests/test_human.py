@@ -135,10 +135,33 @@ def test_vectorised_trajectory_equals_the_state_at_each_time():
         ),
         effort_schedule=Schedule("step", value=1.0, end_value=0.0, t_start=4.0),
     )
-    human = Human(profile, task, np.random.default_rng(5))
+    matrix = HumanProfile(
+        stiffness={"magnitude": 250.0, "anisotropy": 3.0, "orientation": 40.0},
+        damping=[[12.0, -3.0], [-3.0, 6.0]],
+        intent_offset=(0.0, 0.03),
+        intent_offset_schedule=Schedule("window", value=0.0, end_value=1.0, t_start=3.0, t_end=7.0),
+        effort_vector=(0.5, -1.0),
+        effort_vector_schedule=(Schedule("sinusoid", value=1.0, amplitude=0.5, frequency_hz=0.7), Schedule()),
+        tremor={"amplitude": (0.3, 0.1), "frequency_hz": 6.0, "phase": 1.0,
+                "schedule": Schedule("random", low=0.5, high=1.0, period=0.5)},
+        stiffness_schedule=(Schedule("ramp", value=1.0, end_value=0.4, t_start=2.0, t_end=7.0),
+                            Schedule("random", low=0.5, high=1.5, period=0.7)),
+    )  # fmt: skip
     times = np.arange(1201) * 0.01  # past the task's end too
-    table = human.trajectory(times)
-    for field in ("stiffness", "damping", "intent", "effort"):
-        expected = np.stack([getattr(human.state(t), field) for t in times])
-        np.testing.assert_allclose(getattr(table, field), expected, rtol=1e-13, atol=1e-15, err_msg=field)
-    assert len(np.unique(table.stiffness[:, 1])) > 10  # the random schedule was exercised
+    for prof in (profile, matrix):
+        human = Human(prof, task, np.random.default_rng(5))
+        table = human.trajectory(times)
+        for field in ("stiffness", "damping", "intent", "effort", "stiffness_xy", "damping_xy", "tremor"):
+            expected = np.stack([getattr(human.state(t), field) for t in times])
+            np.testing.assert_allclose(getattr(table, field), expected, rtol=1e-13, atol=1e-15, err_msg=field)
+        assert len(np.unique(table.stiffness[:, 1])) > 10  # the random schedule was exercised
+    assert len(np.unique(table.stiffness_xy)) > 10 and np.ptp(table.tremor[:, 0]) > 0.3
+
+
+def test_a_person_with_every_feature_round_trips_through_json():
+    from rehab_env.human import EVERY_PERSON_FEATURE
+
+    prof = HumanProfile.from_dict(EVERY_PERSON_FEATURE)
+    again = HumanProfile.from_dict(json.loads(json.dumps(prof.to_dict())))
+    assert again == prof
+    assert np.asarray(again.stiffness).shape == (2, 2)  # the ellipse is kept as its matrix

@@ -27,11 +27,21 @@
   model (and a batch of arms can share one model in mujoco.rollout):
     hand_stiffness_*  affine gain -length:    force = -ctrl x,   ctrl = K_h (N/m)
     hand_damping_*    affine gain -velocity:  force = -ctrl x',  ctrl = B_h (N s/m)
-    hand_force_*      motor:                  force = ctrl,      ctrl = K_h x_h + f_effort (N)
-  implicitfast (or implicit) integrates the damping term implicitly: its velocity
-  derivative -B_h enters the implicit step, as a joint damping does. Under the explicit
-  Euler or RK4 integrators it is explicit (a joint damping would stay implicit), so
-  keep an implicit integrator for very large B_h dt / M_h. The hand grips the
+    hand_force_*      motor:                  force = ctrl,      ctrl = (K_h x_h + f)_* (N)
+  A full symmetric 2x2 stiffness K = [[a, b], [b, d]] (and damping B likewise) adds the
+  fixed tendon hand_xy (length x + y, coefficient 1 on each slide) with two actuators:
+    hand_stiffness_xy affine gain -length:    force = -ctrl (x + y) on both slides
+    hand_damping_xy   affine gain -velocity:  force = -ctrl (x' + y') on both slides
+  with controls k_x = a - b, k_y = d - b, k_xy = b, so the force on x is
+  -(a - b) x - b (x + y) = -a x - b y (and -b x - d y on y); the force controls carry the
+  vector K x_h + f. The axis controls may be negative where |b| > a: only the sum is K.
+  A diagonal person has k_xy = b_xy = 0 and feels exactly what it felt before the tendon.
+  implicitfast (or implicit) integrates the damping terms implicitly: their velocity
+  derivative (-B_h, the tendon's -b_xy J^T J included: MuJoCo's mjd_actuator_vel adds
+  every actuator whose gain or bias depends on velocity to qDeriv) enters the implicit
+  step, as a joint damping does. Under the explicit Euler or RK4 integrators it is
+  explicit (a joint damping would stay implicit), so keep an implicit integrator for very
+  large B_h dt / M_h. The hand grips the
   handle through a stiff connect equality (5 ms time constant).
   Solver warm start is disabled: the state is then exactly mjSTATE_FULLPHYSICS, so a
   saved state, mujoco.rollout and mj_step give the same numbers bit for bit (the
@@ -111,6 +121,13 @@
     </body>
   </worldbody>
 
+  <tendon>
+    <fixed name="hand_xy">
+      <joint joint="hand_x" coef="1"/>
+      <joint joint="hand_y" coef="1"/>
+    </fixed>
+  </tendon>
+
   <equality>
     <connect name="grip" site1="hand" site2="handle" solref="0.005 1"/>
   </equality>
@@ -124,6 +141,8 @@
     <general name="hand_damping_y" joint="hand_y" gaintype="affine" gainprm="0 0 -1"/>
     <motor name="hand_force_x" joint="hand_x"/>
     <motor name="hand_force_y" joint="hand_y"/>
+    <general name="hand_stiffness_xy" tendon="hand_xy" gaintype="affine" gainprm="0 -1 0"/>
+    <general name="hand_damping_xy" tendon="hand_xy" gaintype="affine" gainprm="0 0 -1"/>
   </actuator>
 
   <sensor>
