@@ -8,7 +8,7 @@ import os
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import gymnasium as gym
@@ -17,7 +17,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from controllers.config import check_number
+from controllers.config import check_number, reject_unknown_keys
 from controllers.identification import estimator_probe
 from controllers.observation import OBS_SIZE, build_observation
 from controllers.probe import ProbeConfig, probe_phases, probe_signal
@@ -42,6 +42,7 @@ from rehab_env.human import (
     PersonDistribution,
     PersonDynamics,
     PersonState,
+    gallery_person,
     profile_from_participation,
     work_fraction,
 )
@@ -50,6 +51,65 @@ from rehab_env.simulation import substeps
 
 Array = NDArray[np.float64]
 DEFAULT_PARTICIPATION = 1.0  # the paper's section 3.3 subject: high participation
+
+
+@dataclass(frozen=True)
+class Session:
+    """Repeated trials of one person: the person's adaptive state carries over between them.
+
+    With a session, :meth:`RehabArmEnv.reset` starts a new session (a new person: the
+    ``human`` option, the distribution's next draw or the default; the person's state at
+    its start values) on the first reset, on a seeded reset, on ``options={"human": ...}``
+    or ``{"new_session": True}``, and after ``trials`` trials; every other reset is the
+    session's next trial of the same person, starting from where the last trial left the
+    person (:meth:`next_trial`): the slack and the fatigue as they were, relaxed over
+    ``rest`` seconds without assistance by the person's own laws (slack toward 1 with its
+    time constant, fatigue by exp(-recovery rest)), and the learned command updated by the
+    person's trial-to-trial learning (:class:`~rehab_env.human.Learning`, Emken et al. 2007)
+    from the trial's mean tracking error along the task. ``info["trial"]`` and
+    ``info["session"]`` count them (from 0).
+
+    Attributes:
+        trials: trials per session (>= 1).
+        rest: rest between trials (s, >= 0).
+    """
+
+    trials: int = 30
+    rest: float = 0.0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.trials, bool) or not isinstance(self.trials, int) or self.trials < 1:
+            raise ValueError(f"session trials must be a positive integer, got {self.trials!r}")
+        check_number("session rest (s)", self.rest, minimum=0.0)
+
+    @classmethod
+    def get(cls, spec: Session | dict[str, Any] | int | None) -> Session | None:
+        """A session from its dict (``{"trials": 30, "rest": 0}``) or a number of trials."""
+        if spec is None or isinstance(spec, Session):
+            return spec
+        if isinstance(spec, dict):
+            reject_unknown_keys(cls, spec, "session")
+            return cls(**spec)
+        if isinstance(spec, int) and not isinstance(spec, bool):
+            return cls(trials=spec)
+        raise ValueError(f"session must be a dict, a number of trials or None, got {spec!r}")
+
+    def next_trial(self, profile: HumanProfile, final: Array) -> PersonState:
+        """The person's state at the start of the next trial, from the ``person_state`` row
+        ``final`` the last trial ended with (columns :class:`~rehab_env.hotpath.PersonVar`)."""
+        info = person_info(final)
+        duration = float(final[_DURATION])
+        mean_error = info["task_error_integral"] / duration if duration > 0 else 0.0
+        slack, fatigue = float(info["slack"]), float(info["fatigue"])
+        if self.rest > 0:
+            slack = 1.0 - (1.0 - slack) * math.exp(-self.rest / profile.slacking.time_constant)
+            fatigue *= math.exp(-profile.fatigue.recovery * self.rest)
+        command = profile.learning.next_command(
+            float(info["learned_command"]), mean_error, profile.fatigue.mvc
+        )
+        return PersonState(
+            slack=min(max(slack, 0.0), 1.0), fatigue=min(max(fatigue, 0.0), 1.0), learned_command=command
+        )
 
 
 class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
@@ -94,7 +154,7 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     | argument | default | description |
     |---|---|---|
     | task | "reach_ac" | preset name, dict or :class:`~controllers.trajectory.Task` |
-    | human | None | profile dict or :class:`~rehab_env.human.HumanProfile`; None: participation 1.0 |
+    | human | None | profile dict, a gallery name or a :class:`~rehab_env.human.HumanProfile`; None: p = 1 |
     | power_reward_weight | 10.0 | a1 of eq. 8 (1/W) |
     | error_cost_weight | 2.0 | a2 of eq. 8 (1/m) |
     | k_min | 10.0 | lowest robot stiffness (N/m) |
@@ -111,6 +171,7 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     | compensation_time_constant | 1.0 | deflection-compensation low-pass (s) |
     | passivity_filter | False | rate-bound and energy-tank filter on K_r (:mod:`controllers.passivity`) |
     | human_distribution | None | draw a person at each reset: a ``human.DISTRIBUTIONS`` key or a dict |
+    | session | None | repeated trials of one person: a :class:`Session`, its dict, or a number of trials |
     | render_mode | None | "rgb_array" or "human" |
     | width | 480 | render width (px) |
     | height | 480 | render height (px) |
@@ -158,7 +219,7 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def __init__(
         self,
         task: str | Task | dict[str, Any] = "reach_ac",
-        human: HumanProfile | dict[str, Any] | None = None,
+        human: HumanProfile | dict[str, Any] | str | None = None,
         power_reward_weight: float = 10.0,
         error_cost_weight: float = 2.0,
         k_min: float = 10.0,
@@ -175,6 +236,7 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         compensation_time_constant: float = 1.0,
         passivity_filter: bool = False,
         human_distribution: str | dict[str, Any] | None = None,
+        session: Session | dict[str, Any] | int | None = None,
         render_mode: str | None = None,
         width: int = 480,
         height: int = 480,
@@ -219,6 +281,8 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.human_distribution = (
             None if human_distribution is None else PersonDistribution.get(human_distribution)
         )
+        self.session = Session.get(session)
+        self.trial, self.session_index = -1, -1  # counters of the session's trials (0-based)
         self.chain_state = ChainState.zeros(1)  # the single env is a batch of one arm
         self._bound = self.compiled.bind(self.chain_state)
         d = self.plant.data
@@ -234,18 +298,32 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.scene_callback: Callable[[mujoco.MjvScene], None] | None = None
         self._viewer: Any = None
         self.human: Human | None = None
+        self.profile: HumanProfile = self.default_human
         self.elapsed_steps = 0
 
     # ------------------------------------------------------------------ API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        given, person_state = self.parse_reset_options(options)  # before anything changes
-        super().reset(seed=seed)
-        if given is not None:
-            profile = given
-        elif self.human_distribution is not None:
-            profile = self.human_distribution.sample(self.np_random)
+        given, person_state, new_session = self.parse_reset_options(options)  # before anything changes
+        if self.session is not None and not (
+            seed is not None or given is not None or new_session or self.trial < 0
+            or self.trial + 1 >= self.session.trials
+        ):  # fmt: skip
+            # the session's next trial: the same person, carrying the adaptive state
+            self.trial += 1
+            if person_state is None:
+                person_state = self.session.next_trial(self.profile, self._final_person_row())
+            profile = self.profile
+            super().reset(seed=seed)
         else:
-            profile = self.default_human
+            self.trial, self.session_index = 0, self.session_index + 1
+            super().reset(seed=seed)
+            if given is not None:
+                profile = given
+            elif self.human_distribution is not None:
+                profile = self.human_distribution.sample(self.np_random)
+            else:
+                profile = self.default_human
+        person_state = person_state or profile.initial_state()
         self.profile = profile
         self.human = Human(profile, self.task, self.np_random)
         # the probe's phases come from a child of the episode's seed (Generator.spawn), so the
@@ -267,18 +345,34 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         return self._observation(), self._info(0.0, 0.0)
 
     @staticmethod
-    def parse_reset_options(options: dict[str, Any] | None) -> tuple[HumanProfile | None, PersonState]:
+    def parse_reset_options(
+        options: dict[str, Any] | None,
+    ) -> tuple[HumanProfile | None, PersonState | None, bool]:
         """``reset``'s options, checked: (the person of ``options["human"]`` or None, the
-        starting :class:`~rehab_env.human.PersonState`); a bad option raises ``ValueError``."""
+        starting :class:`~rehab_env.human.PersonState` or None (the default, or in a session
+        the carried state), whether ``new_session`` asks for a new session); a bad option
+        raises ``ValueError``."""
         options = dict(options or {})
         profile = _profile(options.pop("human")) if "human" in options else None
-        state = options.pop("person_state", None) or {}
-        person_state = state if isinstance(state, PersonState) else PersonState.from_dict(state)
+        state = options.pop("person_state", None)
+        if state is None or isinstance(state, PersonState):
+            person_state = state
+        else:
+            person_state = PersonState.from_dict(state)
+        new_session = options.pop("new_session", False)
+        if not isinstance(new_session, bool):
+            raise ValueError(f"reset option new_session must be True or False, got {new_session!r}")
         if options:
             raise ValueError(
-                f"unknown reset option(s) {sorted(options)}; the options are 'human' and 'person_state'"
+                f"unknown reset option(s) {sorted(options)}; the options are 'human', 'person_state' "
+                "and 'new_session'"
             )
-        return profile, person_state
+        return profile, person_state, new_session
+
+    def _final_person_row(self) -> Array:
+        """The person's state row at the end of the episode just run (batch arms write theirs
+        back before resetting, :meth:`rehab_env.vector.BatchedRehabArm._reset_rows`)."""
+        return self.chain_state.person_state[0].copy()
 
     def step(self, action: NDArray[np.float32]):
         if self.human is None:
@@ -458,7 +552,10 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def _info(self, power: float, error: float) -> dict[str, Any]:
         """:func:`chain_infos` of this one arm (the batched env builds its infos the same way)."""
         sig = true_signals(self._sensordata, self.compiled.signal_columns, self.plant.spring_stiffness)
-        return arm_info(self.chain_state, 0, self._plan, self._person, sig, self.control_dt, power, error)
+        info = arm_info(self.chain_state, 0, self._plan, self._person, sig, self.control_dt, power, error)
+        if self.session is not None:
+            info["trial"], info["session"] = self.trial, self.session_index
+        return info
 
 
 def chain_observation(st: ChainState, plan: Array, dt: float, total_time: float) -> NDArray[np.float32]:
@@ -624,11 +721,15 @@ def _probe(estimator: str | dict[str, Any], amplitude: float | None) -> ProbeCon
     return ProbeConfig.from_dict({**probe.to_dict(), "amplitude": float(amplitude)})
 
 
-def _profile(human: HumanProfile | dict[str, Any] | None) -> HumanProfile:
+def _profile(human: HumanProfile | dict[str, Any] | str | None) -> HumanProfile:
+    """A person: a profile, its dict, a name of the gallery (:func:`rehab_env.human.gallery`),
+    or None (participation 1)."""
     if human is None:
         return profile_from_participation(DEFAULT_PARTICIPATION)
     if isinstance(human, HumanProfile):
         return human
+    if isinstance(human, str):
+        return gallery_person(human)
     return HumanProfile.from_dict(human)
 
 

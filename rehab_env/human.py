@@ -488,6 +488,35 @@ class Fatigue:
         return cls(**data)
 
 
+@dataclass(frozen=True)
+class Learning:
+    """Trial-to-trial learning of the voluntary command with forgetting (Emken, Benitez,
+    Sideris, Bobrow & Reinkensmeyer 2007, J. Neurophysiol. 97:3997): between the trials of a
+    session, ``u_{i+1} = retention u_i + gain e_i`` with u the learned command (N, along the
+    task direction) and e_i trial i's mean tracking error along the task (m; > 0 when the hand
+    lags the plan). ``retention`` f in [0, 1] (< 1 forgets: the slacking of a person whose
+    errors the robot removes), ``gain`` g (N/m, >= 0), ``initial`` u_0 (N, the command a
+    session starts from); the default (1, 0, 0) keeps u = 0."""
+
+    retention: float = 1.0
+    gain: float = 0.0
+    initial: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "retention", _number("learning retention", self.retention, 0.0, 1.0))
+        object.__setattr__(self, "gain", _number("learning gain (N/m)", self.gain, 0.0))
+        object.__setattr__(self, "initial", _number("learning initial (N)", self.initial))
+
+    def next_command(self, command: float, mean_error: float, limit: float) -> float:
+        """u of the next trial (N), kept within +-``limit`` (the maximum voluntary force)."""
+        return min(max(self.retention * command + self.gain * mean_error, -limit), limit)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Learning:
+        reject_unknown_keys(cls, _dict(data, "learning"), "learning")
+        return cls(**data)
+
+
 def _part(value: Any, cls: Any) -> Any:
     return value if isinstance(value, cls) else cls.from_dict(value)
 
@@ -513,6 +542,8 @@ class HumanProfile:
         tremor: involuntary sinusoidal force (:class:`Tremor`).
         spasticity, slacking, fatigue: the reactive behaviours (:class:`Spasticity`,
             :class:`Slacking`, :class:`Fatigue`); all off by default.
+        learning: trial-to-trial learning of the command across a session's trials
+            (:class:`Learning`; off by default).
         stiffness_schedule, damping_schedule: factor on K_h / B_h, one or per axis (>= 0).
         effort_schedule: factor on the effort (>= 0).
     """
@@ -534,6 +565,7 @@ class HumanProfile:
     spasticity: Spasticity = Spasticity()
     slacking: Slacking = Slacking()
     fatigue: Fatigue = Fatigue()
+    learning: Learning = Learning()
 
     if TYPE_CHECKING:
         # What the generated __init__ accepts: __post_init__ normalises scalars to (x, y) pairs,
@@ -558,6 +590,7 @@ class HumanProfile:
             spasticity: Spasticity | dict[str, Any] = ...,
             slacking: Slacking | dict[str, Any] = ...,
             fatigue: Fatigue | dict[str, Any] = ...,
+            learning: Learning | dict[str, Any] = ...,
         ) -> None: ...
 
     def __post_init__(self) -> None:
@@ -575,7 +608,7 @@ class HumanProfile:
             put(self, name, _schedules(getattr(self, name), name))
         put(self, "effort_schedule", _schedule(self.effort_schedule, "effort_schedule"))
         for name, cls in (("tremor", Tremor), ("spasticity", Spasticity), ("slacking", Slacking),
-                          ("fatigue", Fatigue)):  # fmt: skip
+                          ("fatigue", Fatigue), ("learning", Learning)):  # fmt: skip
             put(self, name, _part(getattr(self, name), cls))
         for axis, o in zip("xy", self.intent_offset, strict=True):
             _number(f"intent_offset[{axis}] (m)", o)
@@ -630,6 +663,11 @@ class HumanProfile:
         defaults = {f.name: f.default for f in fields(self)}
         return {k: v for k, v in d.items() if k not in LATER_FIELDS or getattr(self, k) != defaults[k]}
 
+    def initial_state(self) -> PersonState:
+        """The person's adaptive state at the start of an episode (or a session): motivated
+        (slack 1), rested (fatigue 0), the learned command at ``learning.initial``."""
+        return PersonState(learned_command=self.learning.initial)
+
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> HumanProfile:
         """Build from plain data; unknown keys (also inside the nested dicts) and bad values
@@ -647,7 +685,7 @@ class HumanProfile:
 
 #: Fields added with the reactive person (issue 12): ``to_dict`` leaves them out at their defaults.
 LATER_FIELDS = ("intent_offset_schedule", "effort_vector", "effort_vector_schedule", "tremor", "spasticity",
-                "slacking", "fatigue")  # fmt: skip
+                "slacking", "fatigue", "learning")  # fmt: skip
 
 
 def _schedule_dict(s: Schedule) -> dict[str, Any]:
@@ -882,7 +920,8 @@ class PersonDynamics:
 
     Args:
         profile: the person. direction: unit task direction d. dt: control period (s).
-        state: the carried :class:`PersonState` (or its dict); None: s = 1, phi = 0, u = 0.
+        state: the carried :class:`PersonState` (or its dict); None: the profile's
+            :meth:`HumanProfile.initial_state` (s = 1, phi = 0, u = ``learning.initial``).
     """
 
     def __init__(self, profile: HumanProfile, direction: ArrayLike, dt: float,
@@ -894,7 +933,10 @@ class PersonDynamics:
         self.fatigue_rate, self.mvc = fa.rate, fa.mvc
         self.fatigue_decay = math.exp(-fa.recovery * dt)
         self.fatigue_gain = -math.expm1(-fa.recovery * dt) / fa.recovery if fa.recovery > 0 else dt
-        start = state if isinstance(state, PersonState) else PersonState.from_dict(state or {})
+        if state is None:
+            start = profile.initial_state()
+        else:
+            start = state if isinstance(state, PersonState) else PersonState.from_dict(state)
         self.slack, self.fatigue, self.learned_command = start.slack, start.fatigue, start.learned_command
         self.force, self.active, self.extra_damping = np.zeros(2), np.zeros(2), 0.0
         # the participation integrals (ACCUMULATORS): J, J, J, J, N s, m s, s
@@ -1020,3 +1062,24 @@ DISTRIBUTIONS: dict[str, PersonDistribution] = {
     "ood_fast_fatigue": PersonDistribution(fatigue_probability=1.0, fatigue_end=(0.0, 0.2)),
     "ood_effort_drop": PersonDistribution(fatigue_probability=0.0, effort_drop_probability=1.0),
 }
+
+
+# ---------------------------------------------------------------- the gallery of people
+def gallery() -> dict[str, dict[str, Any]]:
+    """The named people of ``experiments/data/people_gallery.json``: name -> {"description",
+    "anchor" (the literature the profile rests on), "profile" (a :meth:`HumanProfile.from_dict`
+    dict)}. ``RehabArmEnv(human="spastic")`` and ``reset(options={"human": "spastic"})`` take
+    a name."""
+    import json
+    from importlib import resources
+
+    text = resources.files("experiments").joinpath("data", "people_gallery.json").read_text()
+    return dict(json.loads(text))
+
+
+def gallery_person(name: str) -> HumanProfile:
+    """The gallery's person ``name`` as a profile; an unknown name lists the known ones."""
+    people = gallery()
+    if name not in people:
+        raise ValueError(f"no person {name!r} in the gallery; the gallery's people are {sorted(people)}")
+    return HumanProfile.from_dict(people[name]["profile"])

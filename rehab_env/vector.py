@@ -313,6 +313,9 @@ class BatchedRehabArm(VecEnv):
         self._plants_synced = False
         obs = np.concatenate([p[0] for p in parts])
         infos = [info for p in parts for info in p[1]]
+        if e0.session is not None:  # the session counters, as the single env's info has them
+            for info, i in zip(infos, range(self.num_envs) if rows is None else rows, strict=True):
+                info["trial"], info["session"] = self.envs[i].trial, self.envs[i].session_index
         power, error = reward[:, 0].copy(), reward[:, 1].copy()
         terminated = (bad != 0) | ~np.all(np.isfinite(obs), axis=1) | ~np.isfinite(power + error)
         truncated = elapsed >= self.n_steps
@@ -414,6 +417,8 @@ class BatchedRehabArm(VecEnv):
             RehabArmEnv.parse_reset_options(self._options_list[i])
         for i in rows:
             e = self.envs[i]
+            if e.session is not None:  # the trial's end state, for the session's next trial
+                e.chain_state.person_state[0] = self.state.person_state[i]
             _, self.reset_infos[i] = e.reset(seed=self._seeds[i], options=self._options_list[i])
             if e._plan.shape != self._plan.shape:
                 raise RuntimeError(
