@@ -9,6 +9,7 @@ Modules:
     table3            constant against adaptive stiffness (Table 3, Fig. 13)
     paper_figures     Fig. 12 (participation) and Figs. 8-10 (variable impedance)
     sensitivity       where the adaptive law beats constant stiffness, over the person
+    sessions          30-trial sessions of adapting people (slacking, learning, fatigue)
     compare           learned against analytic policies on the held-out people
     heldout           the held-out people (experiments/data/heldout_humans.json)
     sweep             batch sweeps on a local pool or Ray

@@ -9,6 +9,7 @@ Subcommands:
     participation       Fig. 12 -> results/participation*
     variable_impedance  Figs. 8-10 -> results/variable_impedance*
     sensitivity         adaptive vs constant over the person -> results/sensitivity*
+    sessions            30-trial sessions: slacking, learning, fatigue -> results/sessions*
     train               train a SAC or PPO stiffness policy -> runs/<algo>_seed<seed>/
     evaluate            a trained run (rehab train or rl_zoo3) on the held-out people (printed)
     episode             one episode of a policy: plot (and video) -> results/episode/
@@ -134,6 +135,18 @@ def _sensitivity(args: argparse.Namespace) -> str:
     pivot = table.pivot_table(index=["behaviour", "human_stiffness"], columns="policy", values="mean_reward")
     return "mean reward (eq. 8 per step), mean over seeds; rows: behaviour, K_h (N/m)\n" + pivot.to_string(
         float_format=lambda v: f"{v:.4g}"
+    )
+
+
+def _sessions(args: argparse.Namespace) -> str:
+    from experiments import sessions
+    from experiments.io import console_table
+
+    summary = sessions.run(Path(args.out), seed=args.seed)
+    view = summary.rename(columns=lambda c: c.replace("mean_voluntary_effort", "effort"))
+    metrics = ["effort_first", "effort_last", "person_work_first", "person_work_last"]
+    return f"first and last {sessions.EDGE} trials (effort in N, work in J)\n" + console_table(
+        view, ["person", "policy"], metrics
     )
 
 
@@ -286,6 +299,7 @@ EXPERIMENTS: dict[str, Callable[[argparse.Namespace], str]] = {
     "participation": _participation,
     "variable_impedance": _variable_impedance,
     "sensitivity": _sensitivity,
+    "sessions": _sessions,
 }
 
 
@@ -359,6 +373,14 @@ COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], str], str, str]] = {
         "The adaptive law against constant stiffness over person behaviours and stiffnesses; writes "
         "sensitivity.csv and sensitivity_map.png.",
     ),
+    "sessions": (
+        _sessions,
+        "sessions of 30 trials: slacking, learning and fatigue under K_max, K_min and the law",
+        "Three gallery people who adapt across trials (slacker, learner, fatigues) each do a "
+        "session of 30 trials under constant K_max, constant K_min and the paper's law, their "
+        "adaptive state carried over; writes sessions.csv (per trial: effort in N, work in J, the "
+        "person's share of the work, reward), sessions_summary.csv and sessions.png.",
+    ),
     "train": (
         _train,
         "train a SAC or PPO stiffness policy (stable-baselines3)",
@@ -426,6 +448,7 @@ SEED_HELP = {
     "participation": "seed of the sensor noise (default: 0)",
     "variable_impedance": "seed of the sensor noise (default: 0)",
     "sensitivity": "first seed of each cell (default: 0)",
+    "sessions": "seed of each session's first trial (default: 0)",
     "compare": "unused: the held-out people are fixed data (default: 0)",
     "bench": "unused (default: 0)",
     "report": "unused (default: 0)",

@@ -51,6 +51,10 @@ METRICS = (
     "peak_force",
     "switching_rate",
     "min_energy_margin",
+    "person_work",
+    "robot_work",
+    "person_work_fraction",
+    "mean_voluntary_effort",
 )
 #: The references of the paired table and of :func:`verdict`.
 REFERENCES = ("adaptive (paper)", "oracle (privileged)")

@@ -10,9 +10,23 @@ import pandas as pd
 from controllers.policies import Policy
 from rehab_env.env import RehabArmEnv
 
+#: The person's participation, accumulated over the episode (``info`` keys; the last step's
+#: value is the episode's): active work and the robot's work on the hand (J), the person's
+#: share of the positive work, mean voluntary effort (N), and the slack, fatigue and learned
+#: command (N) now.
+PARTICIPATION = (
+    "person_work",
+    "robot_work",
+    "person_work_fraction",
+    "mean_voluntary_effort",
+    "slack",
+    "fatigue",
+    "learned_command",
+)
+
 
 def run_policy_episode(
-    env: RehabArmEnv, policy: Policy, seed: int, options: dict[str, Any] | None = None
+    env: RehabArmEnv, policy: Policy, seed: int | None, options: dict[str, Any] | None = None
 ) -> pd.DataFrame:
     """One episode; one row per environment step (SI units)."""
     obs, info = env.reset(seed=seed, options=options)
@@ -38,6 +52,8 @@ def _row(reward: float, info: dict[str, Any], env: RehabArmEnv) -> dict[str, flo
         "y_desired": env.plan[0][1],
         "energy_margin": info["energy_margin"],
     }
+    for key in PARTICIPATION:  # the person's contribution so far (rehab_env.env.person_info)
+        row[key] = float(info[key])
     for key in (
         "human_stiffness",
         "human_damping",
@@ -55,9 +71,11 @@ def _row(reward: float, info: dict[str, Any], env: RehabArmEnv) -> dict[str, flo
 def episode_metrics(df: pd.DataFrame, k_min: float, k_max: float) -> dict[str, float]:
     """Mean and max reward, tracking RMS (m), mean human power (W), peak force (N),
     fraction of time at each clamp and mean K_r (both axes averaged), stiffness switching
-    rate (steps per second whose K_r changed by > 1 N/m on either axis) and the lowest
+    rate (steps per second whose K_r changed by > 1 N/m on either axis), the lowest
     energy-tank level (J; negative: the stiffness changes injected more energy than the
-    admittance damping had dissipated)."""
+    admittance damping had dissipated), and the person's participation: active work and the
+    robot's work on the hand (J), the person's share of the positive work, mean voluntary
+    effort (N)."""
     k = df[["robot_stiffness_x", "robot_stiffness_y"]].to_numpy()
     dt = float(df.time.diff().median()) if len(df) > 1 else 1.0
     err = df[["tracking_error_x", "tracking_error_y"]].to_numpy()
@@ -77,4 +95,6 @@ def episode_metrics(df: pd.DataFrame, k_min: float, k_max: float) -> dict[str, f
         "switching_rate": float(switches.any(axis=1).sum() / (len(df) * dt)),
         "mean_robot_stiffness": float(k.mean()),
         "min_energy_margin": float(df.energy_margin.min()),
+        # participation: the episode's totals (the last step's running values)
+        **{key: float(df[key].iloc[-1]) for key in PARTICIPATION[:4]},
     }

@@ -175,6 +175,10 @@ METRICS = (
     "at_k_min",
     "at_k_max",
     "mean_robot_stiffness",
+    "person_work",
+    "robot_work",
+    "person_work_fraction",
+    "mean_voluntary_effort",
 )
 
 

@@ -163,3 +163,16 @@ def test_every_gallery_person_runs_every_policy_without_nan():
             assert not terminated, (policy, name)
             assert np.all(np.isfinite(obs)) and np.all(np.isfinite(rewards)), (policy, name)
             assert 0.0 <= info["person_work_fraction"] <= 1.0
+
+
+def test_the_slacker_slacks_under_a_stiff_robot_and_works_under_a_compliant_one(tmp_path):
+    """The classic result, measured: over a session the slacker's effort and learned command
+    fall at K_max and rise at K_min (Emken et al. 2007's forgetting under small errors)."""
+    from experiments import sessions
+
+    rows = {name: sessions.session("slacker", name, seed=0, trials=8) for name in sessions.POLICIES}
+    for name, sign in (("constant K_max = 400", -1), ("constant K_min = 10", 1)):
+        first, last = rows[name][0], rows[name][-1]
+        assert sign * (last["mean_voluntary_effort"] - first["mean_voluntary_effort"]) > 0.1, name
+        assert sign * (last["learned_command"] - first["learned_command"]) > 0.1, name
+    assert [r["trial"] for r in rows["adaptive"]] == list(range(8))
