@@ -18,6 +18,7 @@ Modules:
     train_benchmark   wall time of a training run and whether it beats the paper's law
     report            results/REPORT.md and README's generated tables
     report_training   README's blocks on training: the budget benchmark, the shipped models
+    report_people     README's blocks on the reacting person: sessions, reactive rows, gallery
     episodes          one policy episode as a tidy table, and its metrics
     episode           one episode of a policy as a plot, a table and a video (`rehab episode`)
     io                tables with metadata, figures, printed tables with units

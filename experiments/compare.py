@@ -3,8 +3,11 @@
 Policies: constant K over a grid (and the best constant on *training* people), the
 paper's adaptive law, the oracle (privileged), and the shipped SAC and PPO models (and a
 SAC model trained with the passivity filter on). Every policy runs on every held-out
-person (:mod:`experiments.heldout`) with the passivity filter off and on, in the default
-environment (10 Hz actions, the training setting). Writes ``compare_runs.csv`` (one row
+person (:mod:`experiments.heldout`) and on every person of the gallery
+(``experiments/data/people_gallery.json``: the reacting people, slacker, fatigues, learner,
+and the others; each a group ``gallery:<name>`` of 3 noise seeds, not pooled into
+``ood_all``) with the passivity filter off and on, in the default environment (10 Hz
+actions, the training setting). Writes ``compare_runs.csv`` (one row
 per policy, filter, person), ``compare.csv`` (mean, std, 95 % CI per policy, filter and
 group; eq. 8's power and error terms beside the reward), ``compare_paired.csv`` (every
 policy against the paper's law and the oracle, paired over the same people: mean
@@ -96,6 +99,23 @@ def best_constant(workers: int | None = None) -> float:
     return float(runs.groupby("policy").mean_reward.mean().idxmax().split("=")[1])
 
 
+#: The gallery's people (rehab_env.human.gallery), each a group of its own over
+#: GALLERY_SEEDS noise seeds: the reacting person (slacker, fatigues, ...) among the rows.
+REACTIVE_GROUP = "gallery"
+GALLERY_SEEDS = 3
+
+
+def gallery_people(seeds: int = GALLERY_SEEDS) -> list[tuple[dict, int]]:
+    """(person, seed) jobs of the gallery: group ``gallery:<name>``, ids ``<name>-<seed>``."""
+    from rehab_env.human import gallery
+
+    return [
+        ({"id": f"{name}-{s}", "group": f"{REACTIVE_GROUP}:{name}", "profile": entry["profile"]}, 1000 + s)
+        for name, entry in gallery().items()
+        for s in range(seeds)
+    ]
+
+
 def available_learned() -> list[str]:
     return [name for name, d in LEARNED.items() if (MODELS / d / MODEL_FILE).exists()]
 
@@ -105,7 +125,8 @@ def run(out: Path, workers: int | None = None, people: int | None = None) -> pd.
     names = [f"constant K={k:g}" for k in CONSTANT_GRID] + list(ANALYTIC)
     names += available_learned()
     heldout_people = heldout.load()[: people or None]
-    jobs = [(n, f, p, i) for n in names for f in (False, True) for i, p in enumerate(heldout_people)]
+    persons = [(p, i) for i, p in enumerate(heldout_people)] + gallery_people()
+    jobs = [(n, f, p, i) for n in names for f in (False, True) for p, i in persons]
     runs = pd.DataFrame(run_jobs(episode, jobs, "compare", workers))
     runs["best_constant_on_training"] = runs.policy == f"constant K={k_best:g}"
     summary = summarize(runs)
@@ -113,6 +134,7 @@ def run(out: Path, workers: int | None = None, people: int | None = None) -> pd.
         "constant_grid": CONSTANT_GRID,
         "best_constant": k_best,
         "people": len(heldout_people),
+        "gallery_seeds": GALLERY_SEEDS,
         "learned": available_learned(),
         "training_people": TRAINING_PEOPLE,
     }
@@ -127,8 +149,10 @@ def run(out: Path, workers: int | None = None, people: int | None = None) -> pd.
 
 
 def with_ood_all(runs: pd.DataFrame) -> pd.DataFrame:
-    """The runs plus every out-of-distribution run again as group 'ood_all'."""
-    return pd.concat([runs, runs[runs.group != "in_distribution"].assign(group="ood_all")], ignore_index=True)
+    """The runs plus every out-of-distribution run again as group 'ood_all' (the held-out
+    groups; the gallery's reactive people stay a group of their own)."""
+    ood = runs[(runs.group != "in_distribution") & ~runs.group.str.startswith(REACTIVE_GROUP)]
+    return pd.concat([runs, ood.assign(group="ood_all")], ignore_index=True)
 
 
 def summarize(runs: pd.DataFrame) -> pd.DataFrame:

@@ -8,6 +8,10 @@ model (DESIGN.md section 3: whether adaptive beats constant depends on it):
     leading    intent 0.5 s ahead of the plan
     lagging    intent 0.5 s behind the plan
     passive    intent at the start posture: the limb resists being moved
+    slacker    follower plus a 2 N push that slacks with the robot's assistance
+    fatigues   follower plus a 2 N push that tires with use (capacity drains, recovers slowly)
+    learner    half the plan's intent, learning a command from its errors: the cell is the
+               last trial of a 4-trial session under the policy
 
 For each cell: mean reward of constant K = 100, the adaptive law and the oracle, with
 eq. 8's power and error terms beside (``mean_reward_power``, ``mean_reward_error``); how
@@ -46,7 +50,15 @@ BEHAVIOURS: dict[str, dict[str, Any]] = {
     "leading": {"intent_lead": 0.5},
     "lagging": {"intent_lead": -0.5},
     "passive": {"intent_gain": 0.0},
+    # the person who reacts (rehab_env.human): effort that slacks when the robot assists,
+    # effort that tires with use, and a command learned over a session's trials
+    "slacker": {"effort": 2.0, "slacking": {"gain": 0.2, "time_constant": 1.0}},
+    "fatigues": {"effort": 2.0, "fatigue": {"rate": 0.5, "recovery": 0.02, "mvc": 4.0}},
+    "learner": {"intent_gain": 0.5, "learning": {"retention": 0.95, "gain": 100.0}},
 }
+#: Behaviours whose cell is the last trial of a session of this many trials under the policy
+#: (the person's adaptive state carried over, rehab_env.env.Session): what it learned there.
+SESSION_TRIALS = {"learner": 4}
 DAMPING_RATIO = 0.05  # B_h = 0.05 K_h
 
 
@@ -79,9 +91,13 @@ POLICIES = {"constant K=100": "constant:100", "adaptive": "adaptive", "oracle (p
 
 def run_cell(behaviour: str, k_h: float, name: str, seed: int) -> dict:
     """One episode of one cell (builds its own environment: safe in a worker process)."""
-    env = RehabArmEnv(action_rate=100.0)
+    trials = SESSION_TRIALS.get(behaviour, 1)
+    env = RehabArmEnv(action_rate=100.0, session=trials if trials > 1 else None)
     person = HumanProfile(stiffness=k_h, damping=DAMPING_RATIO * k_h, **BEHAVIOURS[behaviour]).to_dict()
-    df = run_policy_episode(env, make_policy(POLICIES[name], env), seed, {"human": person})
+    policy = make_policy(POLICIES[name], env)
+    df = run_policy_episode(env, policy, seed, {"human": person})
+    for _ in range(trials - 1):  # the session's next trials: the person carries its state
+        df = run_policy_episode(env, policy, None)
     est = df.estimated_stiffness_x.to_numpy()
     return {
         "behaviour": behaviour,

@@ -1,0 +1,177 @@
+"""README's generated blocks about the person who reacts: the sessions, the reactive rows of
+the sensitivity map and the gallery's people in the comparison.
+
+Each block is a measurement read from ``results/`` (``sessions_summary.csv``,
+``sensitivity_paired.csv``, ``compare_paired.csv``); :func:`people_blocks` is merged into
+:func:`experiments.report.readme_blocks`. Where the paper's ordering (the adaptive law ahead
+of constant stiffness) appears is said from the paired intervals, never assumed.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+REACTIVE = ("slacker", "fatigues", "learner")
+
+
+def _verdict(lo: float, hi: float) -> str:
+    """The paired interval's sign: the first policy ahead, behind, or undecided."""
+    if lo > 0:
+        return "ahead"
+    if hi < 0:
+        return "behind"
+    return "undecided"
+
+
+def sessions_markdown(summary: pd.DataFrame) -> str:
+    """First against last trials of each person's session under each policy."""
+    head = (
+        "| person | policy | effort, first → last (N) | active work, first → last (J) | "
+        "share of the work, first → last | learned command, first → last (N) | reward, first → last |\n"
+        "|---|---|---|---|---|---|---|"
+    )
+    rows = []
+    for r in summary.itertuples():
+        rows.append(
+            f"| {r.person} | {r.policy} | "
+            f"{r.mean_voluntary_effort_first:.2f} → {r.mean_voluntary_effort_last:.2f} | "
+            f"{r.person_work_first:.2f} → {r.person_work_last:.2f} | "
+            f"{r.person_work_fraction_first:.3f} → {r.person_work_fraction_last:.3f} | "
+            f"{r.learned_command_first:.2f} → {r.learned_command_last:.2f} | "
+            f"{r.mean_reward_first:.3f} → {r.mean_reward_last:.3f} |"
+        )
+    return "\n".join([head, *rows])
+
+
+def sessions_sentence(summary: pd.DataFrame) -> str:
+    """Whether the classic slacking result appears: effort falls at K_max, not at K_min."""
+    s = summary.set_index(["person", "policy"])
+    parts = []
+    for person in dict.fromkeys(summary.person):
+        changes = {
+            policy: float(s.loc[(person, policy), "mean_voluntary_effort_change"])
+            for policy in dict.fromkeys(summary[summary.person == person].policy)
+        }
+        words = ", ".join(
+            f"{'falls' if c < -0.05 else 'rises' if c > 0.05 else 'stays'} by {abs(c):.2f} N under {p}"
+            for p, c in changes.items()
+        )
+        parts.append(f"the {person}'s effort {words}")
+    return "Over the session (mean of the last trials against the first): " + "; ".join(parts) + "."
+
+
+def sensitivity_reactive_markdown(paired: pd.DataFrame) -> str:
+    """The adaptive law against constant K = 100 for the reacting behaviours, per K_h."""
+    p = paired[
+        paired.behaviour.isin(REACTIVE) & (paired.policy == "adaptive") & (paired.metric == "mean_reward")
+    ]
+    if p.empty:
+        return ""
+    stiffness = sorted(p.human_stiffness.unique())
+    head = "| behaviour | " + " | ".join(f"K_h = {k:g}" for k in stiffness) + " |\n"
+    head += "|---|" + "---|" * len(stiffness)
+    rows = []
+    for b in REACTIVE:
+        g = p[p.behaviour == b].set_index("human_stiffness")
+        if g.empty:
+            continue
+        cells = [
+            f"{g.loc[k, 'mean_diff']:+.3f} [{g.loc[k, 'ci_low']:+.3f}, {g.loc[k, 'ci_high']:+.3f}]"
+            for k in stiffness
+        ]
+        rows.append(f"| {b} | " + " | ".join(cells) + " |")
+    return "\n".join([head, *rows])
+
+
+def sensitivity_reactive_sentence(paired: pd.DataFrame) -> str:
+    p = paired[
+        paired.behaviour.isin(REACTIVE) & (paired.policy == "adaptive") & (paired.metric == "mean_reward")
+    ]
+    if p.empty:
+        return ""
+    counts = {"ahead": 0, "behind": 0, "undecided": 0}
+    for r in p.itertuples():
+        counts[_verdict(r.ci_low, r.ci_high)] += 1
+    return (
+        f"Over the {len(p)} cells of the reacting behaviours the paper's law is ahead of constant "
+        f"K = 100 (paired 95 % CI above zero) in {counts['ahead']}, behind in {counts['behind']} and "
+        f"undecided in {counts['undecided']}."
+    )
+
+
+def gallery_markdown(paired: pd.DataFrame) -> str:
+    """Per gallery person (3 noise seeds, filter off): the law against constant K = 100 and
+    the learned policies against the law, paired."""
+    p = paired[
+        paired.group.str.startswith("gallery:")
+        & ~paired.passivity_filter.astype(bool)
+        & (paired.metric == "mean_reward")
+        & (paired.baseline == "adaptive (paper)")
+    ]
+    if p.empty:
+        return ""
+    policies = [
+        x
+        for x in ("constant K=100", "constant K=10", "oracle (privileged)", "SAC", "PPO")
+        if x in set(p.policy)
+    ]
+    head = "| person | " + " | ".join(f"{x} − law" for x in policies) + " |\n|---|" + "---|" * len(policies)
+    rows = []
+    for group in dict.fromkeys(p.group):
+        g = p[p.group == group].set_index("policy")
+        cells = [
+            f"{g.loc[x, 'mean_diff']:+.3f} [{g.loc[x, 'ci_low']:+.3f}, {g.loc[x, 'ci_high']:+.3f}]"
+            if x in g.index
+            else "–"
+            for x in policies
+        ]
+        rows.append(f"| {group.split(':', 1)[1]} | " + " | ".join(cells) + " |")
+    return "\n".join([head, *rows])
+
+
+def gallery_sentence(paired: pd.DataFrame) -> str:
+    """Where the paper's ordering (law ahead of constant K = 100) appears among the gallery."""
+    p = paired[
+        paired.group.str.startswith("gallery:")
+        & ~paired.passivity_filter.astype(bool)
+        & (paired.metric == "mean_reward")
+        & (paired.baseline == "adaptive (paper)")
+        & (paired.policy == "constant K=100")
+    ]
+    if p.empty:
+        return ""
+    by = {"ahead": [], "behind": [], "undecided": []}
+    for r in p.itertuples():  # constant - law: the law is ahead when this is below zero
+        by[_verdict(-r.ci_high, -r.ci_low)].append(r.group.split(":", 1)[1])
+    return (
+        "The paper's ordering (its law ahead of constant K = 100, paired over 3 noise seeds) holds for "
+        + (", ".join(by["ahead"]) or "none")
+        + "; the law is behind for "
+        + (", ".join(by["behind"]) or "none")
+        + "; undecided for "
+        + (", ".join(by["undecided"]) or "none")
+        + "."
+    )
+
+
+def people_blocks(results: Path) -> dict[str, str]:
+    """The blocks whose inputs exist: sessions, sessions_reading, sensitivity_reactive(_reading),
+    gallery_compare(_reading)."""
+    out: dict[str, str] = {}
+    if (results / "sessions_summary.csv").exists():
+        summary = pd.read_csv(results / "sessions_summary.csv")
+        out["sessions"] = sessions_markdown(summary)
+        out["sessions_reading"] = sessions_sentence(summary)
+    if (results / "sensitivity_paired.csv").exists():
+        paired = pd.read_csv(results / "sensitivity_paired.csv")
+        if text := sensitivity_reactive_markdown(paired):
+            out["sensitivity_reactive"] = text
+            out["sensitivity_reactive_reading"] = sensitivity_reactive_sentence(paired)
+    if (results / "compare_paired.csv").exists():
+        paired = pd.read_csv(results / "compare_paired.csv")
+        if text := gallery_markdown(paired):
+            out["gallery_compare"] = text
+            out["gallery_compare_reading"] = gallery_sentence(paired)
+    return out
