@@ -79,6 +79,28 @@ def load_hyperparams(algo: str, path: Path | None = None, env_id: str = ENV_ID) 
     return dict(data[env_id])
 
 
+def scaled_to(algo: str, algo_kwargs: dict[str, Any], yaml_envs: int, n_envs: int) -> dict[str, Any]:
+    """The YAML's algorithm settings for ``n_envs`` arms instead of the YAML's ``yaml_envs``,
+    keeping what the batch size changes: PPO's rollout (``n_steps`` x arms) and SAC's
+    gradient steps per transition (``gradient_steps`` / (``train_freq`` x arms))."""
+    kw = dict(algo_kwargs)
+    if algo == "ppo":
+        rollout = int(kw.get("n_steps", 2048)) * yaml_envs
+        kw["n_steps"] = max(rollout // n_envs, 1)
+        kw["batch_size"] = min(int(kw.get("batch_size", 64)), kw["n_steps"] * n_envs)
+    else:
+        freq = kw.get("train_freq", 1)
+        if not isinstance(freq, int):
+            return kw  # (n, "episode") schedules: left as they are
+        ratio = int(kw.get("gradient_steps", 1)) / (freq * yaml_envs)  # gradient steps per transition
+        steps = ratio * n_envs
+        if steps >= 1:
+            kw["train_freq"], kw["gradient_steps"] = 1, int(round(steps))
+        else:
+            kw["train_freq"], kw["gradient_steps"] = int(round(1 / steps)), 1
+    return kw
+
+
 def config_from_hyperparams(
     algo: str,
     seed: int = 0,
@@ -87,7 +109,8 @@ def config_from_hyperparams(
     overrides: dict[str, Any] | None = None,
     path: Path | None = None,
 ) -> TrainConfig:
-    """Build a :class:`TrainConfig` from the YAML (rl_zoo3 semantics for ``normalize``)."""
+    """Build a :class:`TrainConfig` from the YAML (rl_zoo3 semantics for ``normalize``);
+    ``n_envs`` other than the YAML's scales the settings that depend on it (:func:`scaled_to`)."""
     hp = load_hyperparams(algo, path)
     normalize = hp.get("normalize", False)
     if isinstance(normalize, str):
@@ -99,11 +122,14 @@ def config_from_hyperparams(
     algo_kwargs = {k: v for k, v in hp.items() if k not in RUN_KEYS}
     if isinstance(algo_kwargs.get("policy_kwargs"), str):
         algo_kwargs["policy_kwargs"] = eval(algo_kwargs["policy_kwargs"])  # noqa: S307
+    yaml_envs = int(hp.get("n_envs", 1))
+    if n_envs is not None and n_envs != yaml_envs:  # keep what the YAML means at N arms
+        algo_kwargs = scaled_to(algo, algo_kwargs, yaml_envs, int(n_envs))
     return TrainConfig(
         algo=algo,
         seed=seed,
         n_timesteps=int(n_timesteps or hp.get("n_timesteps", 30000)),
-        n_envs=int(n_envs or hp.get("n_envs", 1)),
+        n_envs=yaml_envs if n_envs is None else int(n_envs),
         policy=hp.get("policy", "MlpPolicy"),
         normalize=normalize or None,
         env_kwargs=env_kwargs,

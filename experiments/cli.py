@@ -56,14 +56,16 @@ def _table2(args: argparse.Namespace) -> str:
     from experiments import table2
     from experiments.io import console_table
 
-    summary = table2.run(Path(args.out), seeds=args.seeds or 10, base_seed=args.seed)
+    summary = table2.run(Path(args.out), seeds=10 if args.seeds is None else args.seeds, base_seed=args.seed)
     return console_table(summary, ["scenario", "estimator", "source"], ["rms_error", "convergence_time"])
 
 
 def _identification(args: argparse.Namespace) -> str:
     from experiments import identification
 
-    summary = identification.run(Path(args.out), seeds=args.seeds or 3, base_seed=args.seed)
+    summary = identification.run(
+        Path(args.out), seeds=3 if args.seeds is None else args.seeds, base_seed=args.seed
+    )
     by = summary.groupby("estimator", sort=False)
     table = by.agg(
         cells=("meets_goal", "size"),
@@ -92,7 +94,9 @@ def _table3(args: argparse.Namespace) -> str:
     from experiments import table3
     from experiments.io import console_table
 
-    summary = table3.run(Path(args.out), seeds=args.people or 10, base_seed=args.seed)
+    summary = table3.run(
+        Path(args.out), seeds=10 if args.people is None else args.people, base_seed=args.seed
+    )
     metrics = ["mean_reward", "max_reward", "mean_reward_power", "mean_reward_error", "tracking_rms"]
     return console_table(summary, ["policy", "source"], metrics)
 
@@ -131,7 +135,9 @@ def _variable_impedance(args: argparse.Namespace) -> str:
 def _sensitivity(args: argparse.Namespace) -> str:
     from experiments import sensitivity
 
-    table = sensitivity.run(Path(args.out), seed=args.seed, seeds=args.seeds or sensitivity.SEEDS)
+    table = sensitivity.run(
+        Path(args.out), seed=args.seed, seeds=sensitivity.SEEDS if args.seeds is None else args.seeds
+    )
     pivot = table.pivot_table(index=["behaviour", "human_stiffness"], columns="policy", values="mean_reward")
     return "mean reward (eq. 8 per step), mean over seeds; rows: behaviour, K_h (N/m)\n" + pivot.to_string(
         float_format=lambda v: f"{v:.4g}"
@@ -168,7 +174,7 @@ def _bench(args: argparse.Namespace) -> str:
 
     from experiments import bench
 
-    table = bench.run(Path(args.out), repeats=args.repeats or 5)
+    table = bench.run(Path(args.out), repeats=5 if args.repeats is None else args.repeats)
     buffer = io.StringIO()
     with contextlib.redirect_stdout(buffer):
         bench.print_table(table)
@@ -224,7 +230,7 @@ def _evaluate(args: argparse.Namespace) -> str:
     from experiments import compare
     from experiments.io import UNITS
 
-    people = args.people or 20
+    people = 20 if args.people is None else args.people
     table = compare.evaluate_model(Path(args.model_dir), episodes=people)
     lines = [
         f"{args.model_dir} on {people} in-distribution held-out people "
@@ -319,6 +325,18 @@ def _reproduce(args: argparse.Namespace) -> str:
 
 
 # ---------------------------------------------------------------------- the parser
+
+
+def positive_int(text: str) -> int:
+    """argparse type of a count: a whole number >= 1 (a clear error otherwise)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number; give a count >= 1") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} is not a count; give a whole number >= 1")
+    return value
+
 
 #: name -> (function, one-line help, description)
 COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], str], str, str]] = {
@@ -463,16 +481,16 @@ def _add_counts(name: str, p: argparse.ArgumentParser) -> None:
             "identification": "seeds per cell (behaviour x K_h x robot x estimator; default: 3)",
             "sensitivity": "seeds per cell (behaviour x K_h x policy; default: 3)",
         }[name]
-        p.add_argument("--seeds", type=int, default=None, metavar="N", help=what)
+        p.add_argument("--seeds", type=positive_int, default=None, metavar="N", help=what)
     if name in ("table3", "compare"):
         what = {
             "table3": "people, one drawn per seed (default: 10)",
             "compare": "held-out people, the first N of the 30 (default: all)",
         }[name]
-        p.add_argument("--people", type=int, default=None, metavar="N", help=what)
+        p.add_argument("--people", type=positive_int, default=None, metavar="N", help=what)
     if name == "bench":
         p.add_argument(
-            "--repeats", type=int, default=None, metavar="N", help="repeats per figure (default: 5)"
+            "--repeats", type=positive_int, default=None, metavar="N", help="repeats per figure (default: 5)"
         )
 
 
@@ -500,14 +518,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     t.add_argument(
         "--timesteps",
-        type=int,
+        type=positive_int,
         default=None,
         metavar="N",
         help="environment steps in total, all arms together (default: the YAML's n_timesteps)",
     )
     t.add_argument(
         "--n-envs",
-        type=int,
+        type=positive_int,
         default=None,
         metavar="N",
         help="training arms stepped together (default: the YAML's n_envs)",
@@ -528,7 +546,9 @@ def build_parser() -> argparse.ArgumentParser:
         required=True,
         help="a run directory of `rehab train`, or an rl_zoo3 output folder (logs/<algo>/<env>_<n>)",
     )
-    ev.add_argument("--people", type=int, default=None, metavar="N", help="held-out people (default: 20)")
+    ev.add_argument(
+        "--people", type=positive_int, default=None, metavar="N", help="held-out people (default: 20)"
+    )
 
     ep = add("episode")
     ep.add_argument(
@@ -540,7 +560,9 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="PERSON",
         help=(
-            "the person: a held-out id (in_distribution-00 ... -29, ood_low_participation-00 ... -09, "
+            "the person: a gallery name (experiments/data/people_gallery.json: healthy, spastic, "
+            "slacker, ...), "
+            "a held-out id (in_distribution-00 ... -29, ood_low_participation-00 ... -09, "
             "ood_fast_fatigue-.., ood_effort_drop-..), its index 0-59 in "
             "experiments/data/heldout_humans.json, "
             "participation:P (P in [0, 1]), or a JSON file of a profile dict "
@@ -579,7 +601,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--address", default=None, help="Ray cluster address (ray.init(address=...))")
     sw.add_argument(
         "--workers",
-        type=int,
+        type=positive_int,
         default=None,
         metavar="N",
         help="local processes / Ray CPUs (default: all cores)",

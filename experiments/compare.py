@@ -249,7 +249,12 @@ def evaluate_model(model_dir: Path, episodes: int = 20) -> pd.DataFrame:
     (``logs/sac/rehab_env-RehabArm-v0_1``; :func:`agents.registry.find_run`); its final model
     runs in the environment it was trained in (its ``env_kwargs``), on each held-out person.
     """
-    people = [p for p in heldout.load() if p["group"] == "in_distribution"][:episodes]
+    pool = [p for p in heldout.load() if p["group"] == "in_distribution"]
+    if not 1 <= episodes <= len(pool):
+        raise ValueError(
+            f"evaluate takes 1 to {len(pool)} in-distribution held-out people, got {episodes}"
+        )
+    people = pool[:episodes]
     pol = parse_policy(f"model:{Path(model_dir).resolve()}").build(None)
     rows = []
     for i, person in enumerate(people):

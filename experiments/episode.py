@@ -111,6 +111,10 @@ def resolve_human(human: str | int | dict[str, Any] | HumanProfile | None) -> tu
         raise ValueError(f"human must be a name, a path or a dict, got {human!r}; use {_choices(names)}")
     if human in named:
         return human, HumanProfile.from_dict(named[human])
+    from rehab_env.human import gallery, gallery_person
+
+    if human.removeprefix("gallery:") in gallery():  # a gallery name, bare or as gallery:NAME
+        return human, gallery_person(human.removeprefix("gallery:"))
     kind, _, arg = human.partition(":")
     if kind == "participation" and arg:
         try:
@@ -130,7 +134,10 @@ def resolve_human(human: str | int | dict[str, Any] | HumanProfile | None) -> tu
                 f"human {human!r}: the file must hold one profile dict, got {type(data).__name__}"
             )
         return str(path), _from_dict(data)
-    raise ValueError(f"human {human!r} is unknown; use {_choices(names)}")
+    raise ValueError(
+        f"human {human!r} is unknown; use a gallery name ({', '.join(sorted(gallery()))}) "
+        f"or {_choices(names)}"
+    )
 
 
 def _from_dict(data: dict[str, Any]) -> HumanProfile:

@@ -6,7 +6,7 @@ trained policy beats the paper's law on the held-out people.
 
 For each N, trains from the YAML (as ``rehab train --n-envs N``: the arms are one
 :class:`rehab_env.vector.BatchedRehabArm`) into a temporary directory, the settings that
-depend on the number of arms scaled to keep what the YAML means (:func:`scaled_to`: PPO's
+depend on the number of arms scaled to keep what the YAML means (:func:`agents.config.scaled_to`: PPO's
 rollout length, SAC's gradient steps per transition) and those of ``--set`` on top, then
 evaluates the final model and the paper's adaptive law on the same in-distribution held-out
 people. Prints and writes (``--out``, CSV) per run: wall
@@ -64,28 +64,6 @@ def paired(model: np.ndarray, law: np.ndarray) -> dict[str, float]:
     }
 
 
-def scaled_to(algo: str, algo_kwargs: dict[str, Any], yaml_envs: int, n_envs: int) -> dict[str, Any]:
-    """The YAML's algorithm settings for ``n_envs`` arms instead of the YAML's ``yaml_envs``,
-    keeping what the batch size changes: PPO's rollout (``n_steps`` x arms) and SAC's
-    gradient steps per transition (``gradient_steps`` / (``train_freq`` x arms))."""
-    kw = dict(algo_kwargs)
-    if algo == "ppo":
-        rollout = int(kw.get("n_steps", 2048)) * yaml_envs
-        kw["n_steps"] = max(rollout // n_envs, 1)
-        kw["batch_size"] = min(int(kw.get("batch_size", 64)), kw["n_steps"] * n_envs)
-    else:
-        freq = kw.get("train_freq", 1)
-        if not isinstance(freq, int):
-            return kw  # (n, "episode") schedules: left as they are
-        ratio = int(kw.get("gradient_steps", 1)) / (freq * yaml_envs)  # gradient steps per transition
-        steps = ratio * n_envs
-        if steps >= 1:
-            kw["train_freq"], kw["gradient_steps"] = 1, int(round(steps))
-        else:
-            kw["train_freq"], kw["gradient_steps"] = int(round(1 / steps)), 1
-    return kw
-
-
 def parse_settings(items: list[str]) -> dict[str, Any]:
     """``KEY=VALUE`` pairs (values read as YAML: numbers, lists, strings)."""
     out = {}
@@ -107,12 +85,8 @@ def run_one(
     eval_freq: int | None = None,
 ) -> dict[str, Any]:
     """Train one run on ``n_envs`` batched arms, evaluate it, return its row."""
-    yaml = config_from_hyperparams(algo, seed=seed, n_timesteps=timesteps)
-    config = dataclasses.replace(
-        yaml,
-        n_envs=n_envs,
-        algo_kwargs={**scaled_to(algo, yaml.algo_kwargs, yaml.n_envs, n_envs), **settings},
-    )
+    config = config_from_hyperparams(algo, seed=seed, n_timesteps=timesteps, n_envs=n_envs)
+    config = dataclasses.replace(config, algo_kwargs={**config.algo_kwargs, **settings})
     if eval_freq is not None:
         config = dataclasses.replace(config, eval_freq=eval_freq)
     with tempfile.TemporaryDirectory() as tmp:

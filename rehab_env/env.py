@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib
 import math
+import numbers
 import os
 import sys
 import time
@@ -57,10 +58,11 @@ DEFAULT_PARTICIPATION = 1.0  # the paper's section 3.3 subject: high participati
 class Session:
     """Repeated trials of one person: the person's adaptive state carries over between them.
 
-    With a session, :meth:`RehabArmEnv.reset` starts a new session (a new person: the
-    ``human`` option, the distribution's next draw or the default; the person's state at
+    With a session, :meth:`RehabArmEnv.reset` starts a new session (the person's state at
     its start values) on the first reset, on a seeded reset, on ``options={"human": ...}``
-    or ``{"new_session": True}``, and after ``trials`` trials; every other reset is the
+    or ``{"new_session": True}``, and after ``trials`` trials. Its person: the ``human``
+    option, else the distribution's next draw, else, unseeded, the same person as the
+    session before, else (first or seeded reset) the env's default person. Every other reset is the
     session's next trial of the same person, starting from where the last trial left the
     person (:meth:`next_trial`): the slack and the fatigue as they were, relaxed over
     ``rest`` seconds without assistance by the person's own laws (slack toward 1 with its
@@ -78,8 +80,9 @@ class Session:
     rest: float = 0.0
 
     def __post_init__(self) -> None:
-        if isinstance(self.trials, bool) or not isinstance(self.trials, int) or self.trials < 1:
+        if isinstance(self.trials, bool) or not isinstance(self.trials, numbers.Integral) or self.trials < 1:
             raise ValueError(f"session trials must be a positive integer, got {self.trials!r}")
+        object.__setattr__(self, "trials", int(self.trials))
         check_number("session rest (s)", self.rest, minimum=0.0)
 
     @classmethod
@@ -90,8 +93,8 @@ class Session:
         if isinstance(spec, dict):
             reject_unknown_keys(cls, spec, "session")
             return cls(**spec)
-        if isinstance(spec, int) and not isinstance(spec, bool):
-            return cls(trials=spec)
+        if isinstance(spec, numbers.Integral) and not isinstance(spec, bool):
+            return cls(trials=int(spec))
         raise ValueError(f"session must be a dict, a number of trials or None, got {spec!r}")
 
     def next_trial(self, profile: HumanProfile, final: Array) -> PersonState:
@@ -315,12 +318,15 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             profile = self.profile
             super().reset(seed=seed)
         else:
+            continuing = self.session is not None and seed is None and self.trial >= 0
             self.trial, self.session_index = 0, self.session_index + 1
             super().reset(seed=seed)
             if given is not None:
                 profile = given
             elif self.human_distribution is not None:
                 profile = self.human_distribution.sample(self.np_random)
+            elif continuing:  # a session ended (or new_session): the same person, fresh
+                profile = self.profile
             else:
                 profile = self.default_human
         person_state = person_state or profile.initial_state()

@@ -323,6 +323,12 @@ class ImpedanceEllipse:
     anisotropy: float = 1.0
     orientation: float = 0.0
 
+    def __post_init__(self) -> None:  # the checks of from_dict, also for direct construction
+        put = object.__setattr__
+        put(self, "magnitude", _number("ellipse magnitude", self.magnitude, 0.0))
+        put(self, "anisotropy", _number("ellipse anisotropy (major / minor)", self.anisotropy, 1.0))
+        put(self, "orientation", _number("ellipse orientation (deg)", self.orientation))
+
     def matrix(self) -> Array:
         """K = R diag(major, minor) R^T, major = m sqrt(r), minor = m / sqrt(r)."""
         root = math.sqrt(self.anisotropy)
@@ -810,7 +816,19 @@ class Human:
         self._v = [s.realize(rng, horizon) for s in profile.effort_vector_schedule]
         self._t = profile.tremor.schedule.realize(rng, horizon)
         direction = task.end - task.start
-        self.direction = direction / max(float(np.linalg.norm(direction)), 1e-12)
+        length = float(np.linalg.norm(direction))
+        along = {
+            "effort (N along the task)": profile.effort != 0.0,
+            "slacking (assistance along the task)": profile.slacking.gain > 0.0,
+            "learning (error along the task)": profile.learning.gain > 0.0 or profile.learning.initial != 0.0,
+        }
+        if length < 1e-9 and any(along.values()):
+            used = [name for name, on in along.items() if on]
+            raise ValueError(
+                f"the task ends where it starts, so it has no direction for {', '.join(used)}; "
+                "give the person's force as effort_vector (x, y) N instead, or use a task that moves"
+            )
+        self.direction = direction / max(length, 1e-12)
 
     def state(self, t: float) -> HumanState:
         """Stiffness, damping, intended position, voluntary effort and tremor at ``t`` (s)."""

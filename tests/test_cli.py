@@ -60,3 +60,19 @@ def test_evaluate_intervals_of_non_negative_metrics_stay_non_negative():
     for metric in ("tracking_rms", "peak_force", "switching_rate"):
         low, mean, high = table.loc[metric, ["ci_low", "mean", "ci_high"]]
         assert 0.0 <= low <= mean <= high, metric
+
+
+COUNTS = [["table3", "--people", "-1"], ["table2", "--seeds", "0"], ["bench", "--repeats", "x"]]
+
+
+@pytest.mark.parametrize("argv", [*COUNTS, ["train", "--algo", "ppo", "--n-envs", "0"]])
+def test_counts_must_be_whole_numbers_of_at_least_one(argv, capsys):
+    with pytest.raises(SystemExit):
+        cli.main(argv)
+    err = capsys.readouterr().err
+    assert "give a whole number >= 1" in err or "give a count >= 1" in err
+
+
+def test_evaluate_refuses_more_people_than_the_held_out_set_has(capsys):
+    assert cli.main(["evaluate", "--model-dir", "agents/models/ppo", "--people", "50"]) == 2
+    assert "1 to 30" in capsys.readouterr().err

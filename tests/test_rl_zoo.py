@@ -5,7 +5,6 @@ rl_zoo3 runs in subprocesses only: importing it patches Gymnasium's TimeLimit fo
 process (rl_zoo3/gym_patches.py), which the other tests must not see.
 """
 
-import argparse
 import importlib.util
 import json
 import re
@@ -142,24 +141,13 @@ def test_actions_equal_rl_zoo3s_own_loading_path(zoo_run, tmp_path):
     np.testing.assert_allclose(best.act(obs), ref["best_model.zip"], rtol=1e-6, atol=1e-6)
 
 
-def _evaluate_people_flag() -> str:
-    """The evaluate subcommand's flag for the number of held-out people (--people, once --seeds)."""
-    from experiments.cli import build_parser
-
-    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
-    flags = {f for a in sub.choices["evaluate"]._actions for f in a.option_strings}
-    found = [f for f in ("--people", "--seeds") if f in flags]
-    assert found, f"rehab evaluate has neither --people nor --seeds: {sorted(flags)}"
-    return found[0]
-
-
 def test_rehab_evaluate_runs_the_rl_zoo3_folder(zoo_run, capsys):
     from experiments import cli, compare
 
     table = compare.evaluate_model(zoo_run, episodes=2)
     assert "mean_reward" in set(table.metric) and np.isfinite(table["mean"]).all()
 
-    assert cli.main(["evaluate", "--model-dir", str(zoo_run), _evaluate_people_flag(), "2"]) == 0
+    assert cli.main(["evaluate", "--model-dir", str(zoo_run), "--people", "2"]) == 0
     printed = capsys.readouterr().out
     line = next(x for x in printed.splitlines() if "mean_reward" in x)
     numbers = re.findall(r"[-+]?(?:nan|inf|\d+\.?\d*(?:[eE][-+]?\d+)?)", line.split("mean_reward", 1)[1])

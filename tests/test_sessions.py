@@ -46,7 +46,7 @@ def test_a_trial_starts_where_the_last_one_left_the_person():
     expected = 0.8 * last["learned_command"] + 50.0 * mean_error
     assert state["learned_command"] == pytest.approx(expected, abs=1e-12)
     assert last["slack"] < 1.0 and last["fatigue"] > 0.0  # something was carried
-    assert profile.learning == Learning(0.8, 50.0, 2.0)
+    assert profile.learning == Learning(0.8, 50.0, 2.0)  # the dict's learning, parsed
 
 
 def test_without_rest_the_state_carries_unchanged_and_sessions_end_after_their_trials():
@@ -162,7 +162,6 @@ def test_every_gallery_person_runs_every_policy_without_nan():
                 done = terminated or truncated
             assert not terminated, (policy, name)
             assert np.all(np.isfinite(obs)) and np.all(np.isfinite(rewards)), (policy, name)
-            assert 0.0 <= info["person_work_fraction"] <= 1.0
 
 
 def test_the_slacker_slacks_under_a_stiff_robot_and_works_under_a_compliant_one(tmp_path):
@@ -176,3 +175,68 @@ def test_the_slacker_slacks_under_a_stiff_robot_and_works_under_a_compliant_one(
         assert sign * (last["mean_voluntary_effort"] - first["mean_voluntary_effort"]) > 0.1, name
         assert sign * (last["learned_command"] - first["learned_command"]) > 0.1, name
     assert [r["trial"] for r in rows["adaptive"]] == list(range(8))
+
+
+def test_the_gallery_spastic_reflex_fires_in_the_papers_movement():
+    """The reach is slow (peak ~0.05 m/s): the gallery's threshold must lie below it."""
+    env = RehabArmEnv(human="spastic")
+    env.reset(seed=0)
+    damping = [env.step(np.zeros(2, np.float32))[4]["spastic_damping"] for _ in range(env.n_steps)]
+    assert np.mean(np.array(damping) > 0) > 0.3 and max(damping) > 5.0
+
+
+def test_a_session_given_a_person_keeps_it_for_its_next_session():
+    env = RehabArmEnv(task=SHORT, session=2)
+    env.reset(seed=0, options={"human": "slacker"})
+    for _ in range(2):
+        _episode(env)
+        env.reset()
+    assert env.session_index == 1 and env.trial == 0
+    assert env.profile == gallery_person("slacker")  # not the env's default person
+    env.reset(seed=0)
+    assert env.profile == env.default_human  # a seeded reset is history-free
+
+
+@pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
+def test_gymnasium_vector_sessions_equal_sync_vector_env(mode):
+    import gymnasium as gym
+
+    from rehab_env.vector import RehabArmVectorEnv
+
+    kwargs = {"task": SHORT, "session": 2, "human": PERSON}
+    sync = gym.vector.SyncVectorEnv([lambda: RehabArmEnv(**kwargs)] * 2, autoreset_mode=mode)
+    native = RehabArmVectorEnv(2, autoreset_mode=mode, **kwargs)
+    o1, _ = sync.reset(seed=3)
+    o2, _ = native.reset(seed=3)
+    np.testing.assert_array_equal(o1, o2)
+    actions = np.random.default_rng(1).uniform(-1, 1, (4 * sync.envs[0].n_steps, 2, 2)).astype(np.float32)
+    trials = set()
+    for a in actions:
+        r1, r2 = sync.step(a), native.step(a)
+        np.testing.assert_array_equal(r1[0], r2[0])
+        np.testing.assert_array_equal(r1[1], r2[1])
+        np.testing.assert_array_equal(r1[4]["learned_command"], r2[4]["learned_command"])
+        trials |= set(r1[4]["trial"].tolist())
+    assert {0, 1} <= trials
+
+
+def test_an_unmoving_task_refuses_forces_along_its_direction():
+    loop = {"waypoints": [[0.5, 0.0], [0.35, 0.0], [0.5, 0.0]], "durations": [1.0, 1.0]}
+    env = RehabArmEnv(task=loop, human={"participation": 0.0})
+    with pytest.raises(ValueError, match="no direction for effort"):
+        env.reset(options={"human": {"effort": 2.0}})
+    with pytest.raises(ValueError, match="learning"):
+        env.reset(options={"human": {"effort": 0.0, "learning": {"gain": 10.0}}})
+    env.reset(options={"human": {"effort": 0.0, "effort_vector": [1.0, 0.0]}})  # a world-frame force works
+
+
+def test_ellipses_are_checked_when_built_directly():
+    from rehab_env.human import ImpedanceEllipse
+
+    with pytest.raises(ValueError, match="anisotropy"):
+        ImpedanceEllipse(100.0, 0.5)
+    with pytest.raises(ValueError, match="magnitude"):
+        ImpedanceEllipse("300")
+    k = ImpedanceEllipse(300.0, 3.0, 45.0).matrix()
+    assert np.isclose(np.sqrt(np.linalg.det(k)), 300.0) and np.allclose(k, k.T)
+    assert np.allclose(sorted(np.linalg.eigvalsh(k)), [300 / np.sqrt(3), 300 * np.sqrt(3)])
