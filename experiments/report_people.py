@@ -58,7 +58,7 @@ def sessions_sentence(summary: pd.DataFrame) -> str:
             f"{'falls' if c < -0.05 else 'rises' if c > 0.05 else 'stays'} by {abs(c):.2f} N under {p}"
             for p, c in changes.items()
         )
-        parts.append(f"the {person}'s effort {words}")
+        parts.append(f"the {person} person's effort {words}")
     return "Over the session (mean of the last trials against the first): " + "; ".join(parts) + "."
 
 
@@ -142,7 +142,7 @@ def gallery_sentence(paired: pd.DataFrame) -> str:
     ]
     if p.empty:
         return ""
-    by = {"ahead": [], "behind": [], "undecided": []}
+    by: dict[str, list[str]] = {"ahead": [], "behind": [], "undecided": []}
     for r in p.itertuples():  # constant - law: the law is ahead when this is below zero
         by[_verdict(-r.ci_high, -r.ci_low)].append(r.group.split(":", 1)[1])
     return (
@@ -156,6 +156,20 @@ def gallery_sentence(paired: pd.DataFrame) -> str:
     )
 
 
+def sensitivity_counts_sentence(paired: pd.DataFrame) -> str:
+    """How many cells of the map the law wins, loses and leaves undecided against K = 100."""
+    p = paired[(paired.policy == "adaptive") & (paired.metric == "mean_reward")]
+    counts = {"ahead": 0, "behind": 0, "undecided": 0}
+    for r in p.itertuples():
+        counts[_verdict(r.ci_low, r.ci_high)] += 1
+    behaviours = len(set(p.behaviour))
+    return (
+        f"Over the {len(p)} cells ({behaviours} behaviours) the adaptive law is ahead of constant K = 100 "
+        f"with a paired 95 % CI above zero in {counts['ahead']}, behind in {counts['behind']} and "
+        f"undecided in {counts['undecided']}."
+    )
+
+
 def people_blocks(results: Path) -> dict[str, str]:
     """The blocks whose inputs exist: sessions, sessions_reading, sensitivity_reactive(_reading),
     gallery_compare(_reading)."""
@@ -166,12 +180,48 @@ def people_blocks(results: Path) -> dict[str, str]:
         out["sessions_reading"] = sessions_sentence(summary)
     if (results / "sensitivity_paired.csv").exists():
         paired = pd.read_csv(results / "sensitivity_paired.csv")
+        out["sensitivity_counts"] = sensitivity_counts_sentence(paired)
         if text := sensitivity_reactive_markdown(paired):
             out["sensitivity_reactive"] = text
             out["sensitivity_reactive_reading"] = sensitivity_reactive_sentence(paired)
+    sweep = results / "sweeps" / "participation"
+    if (sweep / "summary_paired.csv").exists():
+        out["sweep_reading"] = sweep_sentence(
+            pd.read_csv(sweep / "summary.csv"), pd.read_csv(sweep / "summary_paired.csv")
+        )
     if (results / "compare_paired.csv").exists():
         paired = pd.read_csv(results / "compare_paired.csv")
         if text := gallery_markdown(paired):
             out["gallery_compare"] = text
             out["gallery_compare_reading"] = gallery_sentence(paired)
     return out
+
+
+def sweep_sentence(summary: pd.DataFrame, paired: pd.DataFrame) -> str:
+    """The participation sweep: where each policy is ahead of the sweep's baseline (paired
+    over the seeds), and the order of the mean rewards at each end of the sweep."""
+    p = paired[paired.metric == "mean_reward"]
+    if p.empty:
+        return ""
+    baseline = str(p.baseline.iloc[0])
+    parts = []
+    for name in dict.fromkeys(p.policy):
+        by: dict[str, list[str]] = {"ahead": [], "behind": [], "undecided": []}
+        for r in p[p.policy == name].itertuples():
+            by[_verdict(r.ci_low, r.ci_high)].append(f"{r.participation:g}")
+        words = [f"{k} at p = {', '.join(v)}" for k, v in by.items() if v]
+        parts.append(f"{name} is " + "; ".join(words))
+    s = summary[summary.metric == "mean_reward"]
+    orders = []
+    for level in (s.participation.min(), s.participation.max()):
+        g = s[s.participation == level].sort_values("mean", ascending=False)
+        orders.append(
+            f"at p = {level:g}: " + " > ".join(f"{r.policy} ({r.mean:.3f})" for r in g.itertuples())
+        )
+    return (
+        f"Against {baseline}, paired over the seeds: "
+        + "; ".join(parts)
+        + ". Mean rewards in order, "
+        + "; ".join(orders)
+        + "."
+    )

@@ -98,4 +98,79 @@ def training_blocks(results: Path, models: Path = MODELS) -> dict[str, str]:
         out["budget_reading"] = budget_sentence(table)
     if any(models.glob("*/config.json")):
         out["shipped_models"] = shipped_markdown(models)
+    if (results / "compare.csv").exists() and (results / "compare_paired.csv").exists():
+        out["learned_reading"] = learned_sentence(
+            pd.read_csv(results / "compare.csv"), pd.read_csv(results / "compare_paired.csv")
+        )
     return out
+
+
+GROUPS = {
+    "in_distribution": "in distribution",
+    "ood_low_participation": "low participation",
+    "ood_fast_fatigue": "fast fatigue",
+    "ood_effort_drop": "a sudden drop of effort",
+    "ood_all": "pooled out of distribution",
+}
+
+
+def _word(lo: float, hi: float) -> str:
+    return "beats" if lo > 0 else "is behind" if hi < 0 else "does not beat (the interval spans zero)"
+
+
+def learned_sentence(
+    summary: pd.DataFrame, paired: pd.DataFrame, learned: tuple[str, ...] = ("SAC", "PPO")
+) -> str:
+    """The learned policies against the law and the oracle, paired (filter off), per group;
+    the passivity filter's effect; from compare.csv and compare_paired.csv."""
+    p = paired[~paired.passivity_filter.astype(bool) & (paired.metric == "mean_reward")]
+    parts = []
+    for name in learned:
+        q = p[p.policy == name]
+        if q.empty:
+            continue
+        clauses = []
+        for ref in ("adaptive (paper)", "oracle (privileged)"):
+            r = q[(q.baseline == ref) & (q.group == "in_distribution")]
+            if r.empty:
+                continue
+            r = r.iloc[0]
+            who = "the paper's law" if ref.startswith("adaptive") else "the oracle"
+            clauses.append(
+                f"{_word(r.ci_low, r.ci_high)} {who} in distribution ({r.mean_diff:+.3f} "
+                f"[{r.ci_low:+.3f}, {r.ci_high:+.3f}], ahead for {int(r.wins)} of {int(r.n)})"
+            )
+        ahead = [
+            GROUPS[g]
+            for g in GROUPS
+            if g != "in_distribution"
+            and not (r := q[(q.baseline == "adaptive (paper)") & (q.group == g)]).empty
+            and r.iloc[0].ci_low > 0
+        ]
+        clauses.append(
+            "out of distribution it beats the law (paired) for "
+            + (", ".join(ahead) if ahead else "none of the groups")
+        )
+        parts.append(f"{name} " + "; ".join(clauses))
+    s = summary[summary.group == "in_distribution"].set_index(["policy", "passivity_filter"])
+    extra = ""
+    law = "adaptive (paper)"
+    if (law, False) in s.index and (law, True) in s.index:
+        extra += (
+            f" The passivity filter moves the paper's law from {s.loc[(law, False), 'mean_reward']:.3f} to "
+            f"{s.loc[(law, True), 'mean_reward']:.3f} in distribution"
+        )
+        moves = [
+            f"{n} from {s.loc[(n, False), 'mean_reward']:.3f} to {s.loc[(n, True), 'mean_reward']:.3f}"
+            for n in learned
+            if (n, False) in s.index and (n, True) in s.index
+        ]
+        extra += (", " + ", ".join(moves) if moves else "") + "."
+    passive = "SAC (trained with filter)"
+    if (passive, False) in s.index:
+        r = s.loc[(passive, False)]
+        extra += (
+            f" The SAC trained with the filter on scores {r.mean_reward:.3f} without it at test time "
+            f"(lowest energy margin {r.min_energy_margin:.2f} J)."
+        )
+    return "; ".join(parts) + "." + extra
