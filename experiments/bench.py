@@ -240,7 +240,7 @@ def end_to_end(repeats: int) -> dict[str, float]:
     from stable_baselines3 import PPO, SAC
 
     for algo, cls in (("sac", SAC), ("ppo", PPO)):
-        cfg = config_from_hyperparams(algo)
+        cfg = config_from_hyperparams(algo, n_envs=1)  # the YAML scaled to one environment
         kwargs = dict(cfg.algo_kwargs)
         steps = 1500
         if algo == "sac":
