@@ -11,6 +11,7 @@ Modules:
     sensitivity       where the adaptive law beats constant stiffness, over the person
     sessions          30-trial sessions of adapting people (slacking, learning, fatigue)
     compare           learned against analytic policies on the held-out people
+    optimum           the optimum (CEM through the simulator, privileged) and every policy's regret
     heldout           the held-out people (experiments/data/heldout_humans.json)
     sweep             batch sweeps on a local pool or Ray
     sweep_bench       the sweeps' parallel efficiency
@@ -19,6 +20,7 @@ Modules:
     report            results/REPORT.md and README's generated tables
     report_training   README's blocks on training: the budget benchmark, the shipped models
     report_people     README's blocks on the reacting person: sessions, reactive rows, gallery
+    report_optimum    README's blocks on the optimum: regret per policy, the planner's cost
     episodes          one policy episode as a tidy table, and its metrics
     episode           one episode of a policy as a plot, a table and a video (`rehab episode`)
     io                tables with metadata, figures, printed tables with units

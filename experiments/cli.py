@@ -14,6 +14,7 @@ Subcommands:
     evaluate            a trained run (rehab train or rl_zoo3) on the held-out people (printed)
     episode             one episode of a policy: plot (and video) -> results/episode/
     compare             learned against analytic policies -> results/compare*
+    optimum             a privileged planner's optimum, every policy's regret -> results/optimum*
     sweep               a sweep spec on a local pool or Ray -> results/sweeps/<name>/
     bench               speed against raw MuJoCo and Reacher-v5 -> results/bench*
     report              results/REPORT.md and README's generated tables
@@ -168,6 +169,14 @@ def _compare(args: argparse.Namespace) -> str:
     )
 
 
+def _optimum(args: argparse.Namespace) -> str:
+    from experiments import optimum
+    from experiments.report_optimum import optimum_blocks
+
+    optimum.run(Path(args.out), people=args.people)
+    return optimum_blocks(Path(args.out)).get("optimum_reading", "")
+
+
 def _bench(args: argparse.Namespace) -> str:
     import contextlib
     import io
@@ -315,6 +324,7 @@ def _reproduce(args: argparse.Namespace) -> str:
     steps = dict(EXPERIMENTS)
     if available_learned():  # the shipped models in agents/models
         steps["compare"] = _compare
+    steps["optimum"] = _optimum  # after table3 and compare: their runs give the regret
     steps["report"] = _report
     for name, fn in steps.items():
         print(f"== {name}", flush=True)
@@ -435,6 +445,15 @@ COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], str], str, str]] = {
         "Runs every cell of a sweep spec on a local process pool or a Ray cluster, resuming what "
         "is done; writes one Parquet/CSV row per run and a summary into the sweep's directory.",
     ),
+    "optimum": (
+        _optimum,
+        "the optimum: a privileged planner over K_r schedules, and every policy's regret",
+        "Searches each person's stiffness schedule through the simulator (the cross-entropy method on "
+        "batched arms sharing the person and the noise; never worse than the constant grid, the law or "
+        "the oracle) for Table 3's people and the held-out people; writes optimum_runs.csv, "
+        "optimum_schedules.csv, regret.csv (optimum minus each policy's reward, eq. 8 per step), "
+        "regret_runs.csv and optimum.png. Run after table3 and compare.",
+    ),
     "bench": (
         _bench,
         "speed: RehabArm-v0 against raw MuJoCo and Reacher-v5",
@@ -468,6 +487,7 @@ SEED_HELP = {
     "sensitivity": "first seed of each cell (default: 0)",
     "sessions": "seed of each session's first trial (default: 0)",
     "compare": "unused: the held-out people are fixed data (default: 0)",
+    "optimum": "unused: the people and seeds are those of table3 and compare (default: 0)",
     "bench": "unused (default: 0)",
     "report": "unused (default: 0)",
     "reproduce": "base seed of every experiment (default: 0)",
@@ -482,10 +502,11 @@ def _add_counts(name: str, p: argparse.ArgumentParser) -> None:
             "sensitivity": "seeds per cell (behaviour x K_h x policy; default: 3)",
         }[name]
         p.add_argument("--seeds", type=positive_int, default=None, metavar="N", help=what)
-    if name in ("table3", "compare"):
+    if name in ("table3", "compare", "optimum"):
         what = {
             "table3": "people, one drawn per seed (default: 10)",
             "compare": "held-out people, the first N of the 30 (default: all)",
+            "optimum": "at most N people of each set (default: all: 10 of Table 3, 30 held out)",
         }[name]
         p.add_argument("--people", type=positive_int, default=None, metavar="N", help=what)
     if name == "bench":
@@ -615,7 +636,7 @@ def build_parser() -> argparse.ArgumentParser:
         "baseline, else constant:100 if the sweep ran it, else its first policy)",
     )
 
-    for name in [*EXPERIMENTS, "compare", "bench", "report", "reproduce"]:
+    for name in [*EXPERIMENTS, "compare", "optimum", "bench", "report", "reproduce"]:
         p = add(name)
         p.add_argument(
             "--out",

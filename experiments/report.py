@@ -638,6 +638,7 @@ def readme_blocks(results: Path) -> dict[str, str]:
         extra["sweep_bench"] = markdown_table(pd.read_csv(results / "sweep_bench.csv"), digits=2)
     if (results / "sweeps" / "participation" / "summary.csv").exists():
         extra["sweep"] = sweep_markdown(pd.read_csv(results / "sweeps" / "participation" / "summary.csv"))
+    from experiments.report_optimum import optimum_blocks
     from experiments.report_people import people_blocks
     from experiments.report_training import training_blocks
 
@@ -646,6 +647,7 @@ def readme_blocks(results: Path) -> dict[str, str]:
         | issue13_blocks(results)
         | training_blocks(results)
         | people_blocks(results)
+        | optimum_blocks(results)
         | {
             "table2": table2_markdown(t2),
             "scenarios": scenarios_markdown(scen),

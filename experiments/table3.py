@@ -390,8 +390,8 @@ def a2_ranking(sweep: pd.DataFrame) -> pd.DataFrame:
 
 
 # ------------------------------------------------------------------------- Pareto
-#: Hook: a table of the optimum planner's runs (policy, human_power, tracking_rms per person),
-#: drawn on the Table 3 panel when present in the results folder.
+#: The optimum planner's runs (:mod:`experiments.optimum`: set, person, human_power,
+#: tracking_rms, ...), drawn on each panel (its ``set``: table3, heldout) when present.
 OPTIMUM_RUNS = "optimum_runs.csv"
 
 
@@ -414,14 +414,16 @@ def write_pareto(results: Path) -> Path | None:
     if not path.exists():
         return None
     t3 = pd.read_csv(path).query("variant == @variant_name('SI', 1.0)")
-    if (results / OPTIMUM_RUNS).exists():
-        t3 = pd.concat([t3, pd.read_csv(results / OPTIMUM_RUNS).assign(policy="optimum")])
+    opt = pd.read_csv(results / OPTIMUM_RUNS) if (results / OPTIMUM_RUNS).exists() else None
+    if opt is not None:
+        t3 = pd.concat([t3, opt[opt.set == "table3"].assign(policy="optimum")])
     panels = {"Table 3's people (p = 1, K_r at 100 Hz)": t3}
     if (results / "compare_runs.csv").exists():
         held = pd.read_csv(results / "compare_runs.csv")
-        panels["held-out people (in distribution, 10 Hz, filter off)"] = held[
-            (held.group == "in_distribution") & ~held.passivity_filter.astype(bool)
-        ]
+        held = held[(held.group == "in_distribution") & ~held.passivity_filter.astype(bool)]
+        if opt is not None:
+            held = pd.concat([held, opt[opt.set == "heldout"].assign(policy="optimum")])
+        panels["held-out people (in distribution, 10 Hz, filter off)"] = held
     return save_figure(plot_pareto(panels), results / "pareto.png")
 
 

@@ -1,0 +1,171 @@
+"""README's generated blocks about the optimum: regret per policy, the planner's cost, what
+each of its choices buys (knots against the full rate among them).
+
+Read from ``results/optimum_runs.csv``, ``results/regret.csv`` and (when present)
+``results/optimum_ablation.csv`` (:mod:`experiments.optimum`); :func:`optimum_blocks` is
+merged into :func:`experiments.report.readme_blocks`. Every number is read from them.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+SET_LABELS = {"table3": "Table 3's people", "heldout": "held-out people"}
+#: Table rows: the same registry policy under each table's name gets one row.
+ALIASES = {"adaptive": "adaptive (paper)"}
+#: Row order of the regret table (others follow in their order in regret.csv).
+ORDER = (
+    "constant K=10", "constant K=30", "constant K=100", "constant K=200", "constant K=400",
+    "best constant (per person)", "adaptive (paper)", "adaptive (K_hat<=0 -> k_max)",
+    "adaptive (closed_loop)", "oracle (privileged)", "SAC", "PPO", "SAC (trained with filter)",
+)  # fmt: skip
+
+
+def _num(x: float, digits: int = 3) -> str:
+    if isinstance(x, float) and math.isnan(x):
+        return "–"
+    return f"{x:.{digits}f}" if x == 0 or abs(x) >= 10 ** (-digits) else f"{x:.1e}"
+
+
+def _cell(r: Any) -> str:
+    return f"{_num(r.mean_regret)} [{_num(r.mean_regret_ci_low)}, {_num(r.mean_regret_ci_high)}]"
+
+
+def regret_markdown(summary: pd.DataFrame) -> str:
+    """One row per policy: per set of people, mean regret [95 % CI], median, the ratio of
+    mean regrets to the paper's law's, and (learned policies, held-out people) the goal."""
+    summary = summary.assign(policy=summary.policy.replace(ALIASES))
+    sets = [s for s in SET_LABELS if s in set(summary.set)]
+    names = [n for n in ORDER if n in set(summary.policy)]
+    names += [n for n in dict.fromkeys(summary.policy) if n not in names]
+    head = ["policy"]
+    for s in sets:
+        head += [f"{SET_LABELS[s]}: mean regret [95 % CI]", "median", "/ law's"]
+    head.append("goal: ≤ 10 % of the law's (held-out)")
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for name in names:
+        cells = [name]
+        for s in sets:
+            hit = summary[(summary.set == s) & (summary.policy == name)]
+            r = hit.iloc[0] if len(hit) else None
+            cells += ["–"] * 3 if r is None else [_cell(r), _num(r.median_regret), _num(r.ratio_to_law, 2)]
+        goal = summary[(summary.set == "heldout") & (summary.policy == name) & summary.learned.astype(bool)]
+        cells.append("–" if goal.empty else ("met" if _true(goal.goal_met.iloc[0]) else "not met"))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _true(v: Any) -> bool:
+    return str(v).strip().lower() in ("true", "1", "1.0")
+
+
+def cost_sentence(runs: pd.DataFrame, planner: dict[str, Any]) -> str:
+    """The planner's settings and cost per person, per set, and the run's total."""
+    parts = []
+    for s in [s for s in SET_LABELS if s in set(runs.set)]:
+        g = runs[runs.set == s]
+        parts.append(
+            f"{SET_LABELS[s]} ({len(g)}, K_r at {g.action_rate.iloc[0]:g} Hz): {g.episodes.iloc[0]:.0f} "
+            f"episodes and a median {g.wall_s.median():.1f} s per person (max {g.wall_s.max():.1f} s)"
+        )
+    knots = planner["knots"]
+    shape = "linearly interpolated" if planner["shape"] == "linear" else "each held"
+    return (
+        f"The planner: the cross-entropy method, population {planner['population']} x "
+        f"{planner['iterations']} iterations over K_r at {knots} knots per axis ({shape}; elite "
+        f"fraction {planner['elite_fraction']:g}, first deviation {planner['sigma']:g}, credit "
+        f"'{planner['credit']}'), after the 5 constants, the law and the oracle (7 episodes) and "
+        f"one replay in a plain env. Cost: " + "; ".join(parts) + f"; {runs.wall_s.sum():.0f} s of "
+        f"planning in all (wall seconds inside the workers, summed over people)."
+    )
+
+
+def outcome_sentence(runs: pd.DataFrame, summary: pd.DataFrame) -> str:
+    """The optimum against the best constant, the law and the oracle, per set; the law's
+    regret; the learned policies' goal; people on whom a policy beat the planner."""
+    parts = []
+    for s in [s for s in SET_LABELS if s in set(runs.set)]:
+        g = runs[runs.set == s]
+        won = int((g.source == "cem").sum())
+        parts.append(
+            f"On {SET_LABELS[s]} the optimum's mean reward is {g.mean_reward.mean():.4f} against the "
+            f"per-person best constant's {g.best_constant_reward.mean():.4f}, the law's "
+            f"{g.law_reward.mean():.4f} and the oracle's {g.oracle_reward.mean():.4f}; the search beats "
+            f"every baseline for {won} of {len(g)} people"
+            + (" (for the others a baseline is the best schedule found)" if won < len(g) else "")
+        )
+    held = summary[summary.set == "heldout"].set_index("policy")
+    goal = [
+        f"{name} {_num(r.mean_regret, 4)} ({100 * r.ratio_to_law:.1f} % of the law's "
+        f"{_num(r.law_mean_regret, 4)}: {'met' if _true(r.goal_met) else 'not met'})"
+        for name, r in held[held.learned.astype(bool)].iterrows()
+    ]
+    text = ". ".join(parts) + "."
+    if goal:
+        text += " Learned policies on the held-out people, mean regret: " + ", ".join(goal)
+        refs = [n for n in ("best constant (per person)", "oracle (privileged)") if n in held.index]
+        text += "; for comparison " + " and ".join(f"{n} {_num(held.loc[n].mean_regret, 4)}" for n in refs)
+        text += "."
+    beat = summary[summary.beats_optimum > 0]
+    if len(beat):
+        who = ", ".join(f"{r.policy} ({r.beats_optimum} of {r.n_people}, {r.set})" for r in beat.itertuples())
+        text += f" A policy scored above the planner's optimum for: {who}; there the regret is negative."
+    else:
+        text += " No policy scored above the planner's optimum on any person."
+    if not summary.consistent.astype(bool).all():
+        text += " WARNING: the policy tables' law or oracle rewards differ from the planner's own runs "
+        text += "(stale tables): rerun `rehab table3`, `rehab compare` and the optimum."
+    return text
+
+
+def ablation_markdown(runs: pd.DataFrame) -> str:
+    """One row per planner variant and budget: episodes per person and, per set, the mean
+    gain over the per-person best constant (the optimum found minus the best constant)."""
+    sets = [s for s in SET_LABELS if s in set(runs.set)]
+    head = ["planner", "budget", "episodes per person"]
+    head += [
+        f"{SET_LABELS[s]} ({runs[runs.set == s].person.nunique()}): gain over best constant" for s in sets
+    ]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for (variant, budget), g in runs.groupby(["variant", "budget"], sort=False):
+        cells = [str(variant), str(budget), f"{g.episodes.iloc[0]:.0f}"]
+        cells += [_num(float(g[g.set == s].gain.mean()), 4) for s in sets]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def ablation_sentence(runs: pd.DataFrame) -> str:
+    """The gap between the knots and the full rate, and the default budget against 4x."""
+    parts = []
+    for s in [s for s in SET_LABELS if s in set(runs.set)]:
+        gain = runs[runs.set == s].groupby(["variant", "budget"]).gain.mean()
+        knots, full = gain.get(("default", "default"), math.nan), gain.get(("full rate", "default"), math.nan)
+        knots4, full4 = gain.get(("default", "4x"), math.nan), gain.get(("full rate", "4x"), math.nan)
+        parts.append(
+            f"on {SET_LABELS[s]} the full rate minus the knots is {full - knots:+.4f} at the default "
+            f"budget and {full4 - knots4:+.4f} at 4x, and 4x the budget adds {knots4 - knots:+.4f} to "
+            f"the knots' optimum"
+        )
+    return "Mean gains over the best constant: " + "; ".join(parts) + "."
+
+
+def optimum_blocks(results: Path) -> dict[str, str]:
+    """README blocks ``optimum_regret``, ``optimum_reading`` and ``optimum_ablation`` (those
+    whose tables exist)."""
+    out: dict[str, str] = {}
+    if not (results / "regret.csv").exists() or not (results / "optimum_runs.csv").exists():
+        return out
+    runs = pd.read_csv(results / "optimum_runs.csv")
+    summary = pd.read_csv(results / "regret.csv")
+    planner = json.loads((results / "optimum_runs.meta.json").read_text())["config"]["planner"]
+    out["optimum_regret"] = regret_markdown(summary)
+    out["optimum_reading"] = cost_sentence(runs, planner) + " " + outcome_sentence(runs, summary)
+    if (results / "optimum_ablation.csv").exists():
+        ablation = pd.read_csv(results / "optimum_ablation.csv")
+        out["optimum_ablation"] = ablation_markdown(ablation) + "\n\n" + ablation_sentence(ablation)
+    return out

@@ -1,0 +1,154 @@
+"""The optimum planner: its reward is a plain env's, it is never worse than what it starts
+from, it is seeded, and regret is optimum minus policy on the same episodes."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from experiments import compare, heldout, optimum, table3
+
+SMALL = {"population": 6, "iterations": 2}
+
+
+@pytest.fixture(scope="module")
+def person():
+    """A held-out person for whom the search beats every baseline (compare's seed: the index)."""
+    people = heldout.load()
+    return people[3]["profile"], 3
+
+
+@pytest.fixture(scope="module")
+def planned(person):
+    profile, seed = person
+    return optimum.plan(profile, seed, **SMALL)
+
+
+def test_the_planned_reward_is_a_replay_of_its_actions_in_a_plain_env(person, planned):
+    profile, seed = person
+    actions, reward, info = planned
+    assert info["source"] == "cem"  # the search's own schedule, not a baseline's
+    assert actions.shape == (100, 2) and np.all(np.abs(actions) <= 1)
+    assert optimum.replay(actions, profile, seed)["mean_reward"] == pytest.approx(reward, rel=0, abs=1e-12)
+
+
+def test_the_batch_scores_any_schedule_as_a_plain_env_does(person):
+    profile, seed = person
+    evaluate = optimum.Evaluator(profile, seed, 2)
+    seqs = np.random.default_rng(0).uniform(-1, 1, (3, evaluate.n_steps, 2))  # 3 > 2 arms: a padded chunk
+    scores = evaluate(seqs).mean(axis=1)
+    evaluate.close()
+    for s, score in zip(seqs, scores, strict=True):
+        assert optimum.replay(s, profile, seed)["mean_reward"] == pytest.approx(score, rel=0, abs=1e-12)
+
+
+def test_the_optimum_is_never_worse_than_its_baselines(person, planned):
+    _, reward, info = planned
+    assert set(info["rewards"]) == {f"constant:{k:g}" for k in optimum.CONSTANT_GRID} | {"adaptive", "oracle"}
+    assert reward >= max(info["rewards"].values())
+    assert info["history"] == sorted(info["history"])  # the best so far never falls
+    assert info["episodes"] == 7 + SMALL["population"] * SMALL["iterations"]
+
+
+@pytest.mark.parametrize("which", ["heldout", "table3"])
+def test_the_law_and_oracle_sequences_score_in_the_batch_what_they_scored_closed_loop(person, which):
+    """The first population's recorded sequences are the policies' own episodes (at 10 Hz and
+    at Table 3's 100 Hz)."""
+    profile, seed, env = (*person, {}) if which == "heldout" else (table3.person(0), 0, table3.ENV_KWARGS)
+    evaluate = optimum.Evaluator(profile, seed, 2, env)
+    for name in (optimum.LAW, optimum.ORACLE):
+        actions, metrics = optimum.policy_episode(name, profile, seed, env)
+        score = evaluate(actions[None]).mean()
+        assert score == pytest.approx(metrics["mean_reward"], rel=0, abs=1e-12), name
+    evaluate.close()
+
+
+def test_without_iterations_the_optimum_is_the_best_baseline(person):
+    profile, seed = person
+    actions, reward, info = optimum.plan(profile, seed, iterations=0)
+    assert reward == max(info["rewards"].values())
+    np.testing.assert_array_equal(actions, info["baseline_actions"][info["source"]])
+
+
+def test_the_planner_is_seeded(person, planned):
+    profile, seed = person
+    again = optimum.plan(profile, seed, **SMALL)
+    np.testing.assert_array_equal(again[0], planned[0])
+    assert again[1] == planned[1]
+    other = optimum.plan(profile, seed, rng_seed=1, **SMALL)
+    assert not np.array_equal(other[0], planned[0])
+
+
+def test_the_best_constant_is_a_direct_run_of_constant_stiffness(person, planned):
+    profile, seed = person
+    _, _, info = planned
+    who = {"id": "p", "group": "g", "profile": profile}
+    direct = compare.episode(f"constant K={info['best_constant']:g}", False, who, seed)
+    assert info["best_constant_reward"] == direct["mean_reward"]
+    assert info["best_constant_reward"] == max(
+        info["rewards"][f"constant:{k:g}"] for k in optimum.CONSTANT_GRID
+    )
+
+
+def test_the_basis_interpolates_and_projects_back():
+    for shape in ("linear", "constant"):
+        b = optimum.basis(100, 11, shape)
+        assert b.shape == (100, 11)
+        np.testing.assert_allclose(b.sum(axis=1), 1.0)  # a convex combination: stays in [-1, 1]
+        v = np.random.default_rng(1).uniform(-1, 1, (11, 2))
+        np.testing.assert_allclose(optimum.project(b @ v, b), v, atol=1e-12)
+    np.testing.assert_array_equal(optimum.basis(100, None, "constant"), np.eye(100))
+    with pytest.raises(ValueError, match="knots"):
+        optimum.basis(100, 101)
+
+
+def test_settings_name_the_bad_value():
+    with pytest.raises(ValueError, match="population"):
+        optimum.PlannerSettings(population=1)
+    with pytest.raises(ValueError, match="credit"):
+        optimum.PlannerSettings(credit="cost")
+
+
+def _tables(tmp_path, law_shift=0.0):
+    opt = pd.DataFrame(
+        {
+            "set": "heldout",
+            "person": ["a", "b"],
+            "mean_reward": [1.0, 2.0],
+            "best_constant": [10.0, 10.0],
+            "best_constant_reward": [0.9, 1.5],
+            "law_reward": [0.0, 1.0],
+            "oracle_reward": [0.5, 1.5],
+        }
+    )
+    policies = {
+        "adaptive (paper)": [0.0 + law_shift, 1.0],
+        "oracle (privileged)": [0.5, 1.5],
+        "SAC": [0.95, 1.95],
+        "PPO": [0.5, 1.0],
+        "constant K=10": [0.9, 1.5],
+    }
+    rows = [
+        {"policy": name, "person": p, "group": "in_distribution", "passivity_filter": False, "mean_reward": r}
+        for name, rewards in policies.items()
+        for p, r in zip("ab", rewards, strict=True)
+    ]
+    pd.DataFrame(rows).to_csv(tmp_path / "compare_runs.csv", index=False)
+    opt.to_csv(tmp_path / "optimum_runs.csv", index=False)
+
+
+def test_regret_is_optimum_minus_policy_and_the_goal_is_a_tenth_of_the_laws(tmp_path):
+    _tables(tmp_path)
+    summary = optimum.regret(tmp_path).set_index("policy")
+    runs = pd.read_csv(tmp_path / "regret_runs.csv")
+    sac = runs[runs.policy == "SAC"].regret.to_numpy()
+    np.testing.assert_allclose(sac, [0.05, 0.05])
+    assert summary.loc["adaptive (paper)", "mean_regret"] == pytest.approx(1.0)
+    assert summary.loc["SAC", "ratio_to_law"] == pytest.approx(0.05)
+    assert summary.loc["SAC", "goal_met"] and not summary.loc["PPO", "goal_met"]
+    assert summary.loc["best constant (per person)", "mean_regret"] == pytest.approx(0.3)
+    assert summary.consistent.all()
+
+
+def test_regret_refuses_to_call_other_episodes_consistent(tmp_path):
+    _tables(tmp_path, law_shift=1e-3)  # the policy table's law is not the planner's run of it
+    assert not optimum.regret(tmp_path).consistent.any()
