@@ -25,6 +25,34 @@ def _verdict(lo: float, hi: float) -> str:
     return "undecided"
 
 
+def _counts(p: pd.DataFrame) -> dict[str, int]:
+    """How many paired rows fall ahead, behind and undecided (:func:`_verdict`)."""
+    counts = {"ahead": 0, "behind": 0, "undecided": 0}
+    for r in p.itertuples():
+        counts[_verdict(r.ci_low, r.ci_high)] += 1
+    return counts
+
+
+def _cell(r: pd.Series) -> str:
+    """A paired row as ``+diff [+ci_low, +ci_high]``."""
+    return f"{r['mean_diff']:+.3f} [{r['ci_low']:+.3f}, {r['ci_high']:+.3f}]"
+
+
+def _law_on(paired: pd.DataFrame) -> pd.DataFrame:
+    """The paper's law against constant K = 100 (mean reward) in the sensitivity map."""
+    return paired[(paired.policy == "adaptive") & (paired.metric == "mean_reward")]
+
+
+def _gallery_vs_law(paired: pd.DataFrame) -> pd.DataFrame:
+    """Every policy against the paper's law on the gallery's people (mean reward, filter off)."""
+    return paired[
+        paired.group.str.startswith("gallery:")
+        & ~paired.passivity_filter.astype(bool)
+        & (paired.metric == "mean_reward")
+        & (paired.baseline == "adaptive (paper)")
+    ]
+
+
 def sessions_markdown(summary: pd.DataFrame) -> str:
     """First against last trials of each person's session under each policy."""
     head = (
@@ -64,9 +92,8 @@ def sessions_sentence(summary: pd.DataFrame) -> str:
 
 def sensitivity_reactive_markdown(paired: pd.DataFrame) -> str:
     """The adaptive law against constant K = 100 for the reacting behaviours, per K_h."""
-    p = paired[
-        paired.behaviour.isin(REACTIVE) & (paired.policy == "adaptive") & (paired.metric == "mean_reward")
-    ]
+    p = _law_on(paired)
+    p = p[p.behaviour.isin(REACTIVE)]
     if p.empty:
         return ""
     stiffness = sorted(p.human_stiffness.unique())
@@ -77,23 +104,16 @@ def sensitivity_reactive_markdown(paired: pd.DataFrame) -> str:
         g = p[p.behaviour == b].set_index("human_stiffness")
         if g.empty:
             continue
-        cells = [
-            f"{g.loc[k, 'mean_diff']:+.3f} [{g.loc[k, 'ci_low']:+.3f}, {g.loc[k, 'ci_high']:+.3f}]"
-            for k in stiffness
-        ]
-        rows.append(f"| {b} | " + " | ".join(cells) + " |")
+        rows.append(f"| {b} | " + " | ".join(_cell(g.loc[k]) for k in stiffness) + " |")
     return "\n".join([head, *rows])
 
 
 def sensitivity_reactive_sentence(paired: pd.DataFrame) -> str:
-    p = paired[
-        paired.behaviour.isin(REACTIVE) & (paired.policy == "adaptive") & (paired.metric == "mean_reward")
-    ]
+    p = _law_on(paired)
+    p = p[p.behaviour.isin(REACTIVE)]
     if p.empty:
         return ""
-    counts = {"ahead": 0, "behind": 0, "undecided": 0}
-    for r in p.itertuples():
-        counts[_verdict(r.ci_low, r.ci_high)] += 1
+    counts = _counts(p)
     return (
         f"Over the {len(p)} cells of the reacting behaviours the paper's law is ahead of constant "
         f"K = 100 (paired 95 % CI above zero) in {counts['ahead']}, behind in {counts['behind']} and "
@@ -104,12 +124,7 @@ def sensitivity_reactive_sentence(paired: pd.DataFrame) -> str:
 def gallery_markdown(paired: pd.DataFrame) -> str:
     """Per gallery person (3 noise seeds, filter off): the law against constant K = 100 and
     the learned policies against the law, paired."""
-    p = paired[
-        paired.group.str.startswith("gallery:")
-        & ~paired.passivity_filter.astype(bool)
-        & (paired.metric == "mean_reward")
-        & (paired.baseline == "adaptive (paper)")
-    ]
+    p = _gallery_vs_law(paired)
     if p.empty:
         return ""
     policies = [
@@ -121,25 +136,15 @@ def gallery_markdown(paired: pd.DataFrame) -> str:
     rows = []
     for group in dict.fromkeys(p.group):
         g = p[p.group == group].set_index("policy")
-        cells = [
-            f"{g.loc[x, 'mean_diff']:+.3f} [{g.loc[x, 'ci_low']:+.3f}, {g.loc[x, 'ci_high']:+.3f}]"
-            if x in g.index
-            else "–"
-            for x in policies
-        ]
+        cells = [_cell(g.loc[x]) if x in g.index else "–" for x in policies]
         rows.append(f"| {group.split(':', 1)[1]} | " + " | ".join(cells) + " |")
     return "\n".join([head, *rows])
 
 
 def gallery_sentence(paired: pd.DataFrame) -> str:
     """Where the paper's ordering (law ahead of constant K = 100) appears among the gallery."""
-    p = paired[
-        paired.group.str.startswith("gallery:")
-        & ~paired.passivity_filter.astype(bool)
-        & (paired.metric == "mean_reward")
-        & (paired.baseline == "adaptive (paper)")
-        & (paired.policy == "constant K=100")
-    ]
+    p = _gallery_vs_law(paired)
+    p = p[p.policy == "constant K=100"]
     if p.empty:
         return ""
     by: dict[str, list[str]] = {"ahead": [], "behind": [], "undecided": []}
@@ -158,10 +163,8 @@ def gallery_sentence(paired: pd.DataFrame) -> str:
 
 def sensitivity_counts_sentence(paired: pd.DataFrame) -> str:
     """How many cells of the map the law wins, loses and leaves undecided against K = 100."""
-    p = paired[(paired.policy == "adaptive") & (paired.metric == "mean_reward")]
-    counts = {"ahead": 0, "behind": 0, "undecided": 0}
-    for r in p.itertuples():
-        counts[_verdict(r.ci_low, r.ci_high)] += 1
+    p = _law_on(paired)
+    counts = _counts(p)
     behaviours = len(set(p.behaviour))
     return (
         f"Over the {len(p)} cells ({behaviours} behaviours) the adaptive law is ahead of constant K = 100 "
