@@ -1,0 +1,665 @@
+"""RL-grade statistics over a training sweep, after rliable (Agarwal et al., NeurIPS 2021).
+
+A training sweep gives, per configuration (``config_label``: algorithm and settings), a
+few runs (seeds), each evaluated on the held-out people. rliable's layout is a score
+matrix of **runs x tasks**; here a task is a held-out person, so a configuration's matrix
+has one row per run (sorted by seed) and one column per person (sorted by id).
+
+**The score.** ``normalized="law"`` (the default): ``mean_reward - law_mean_reward``, the
+run's eq. 8 episode-mean reward minus the paper's adaptive law's on the same person and
+episode seed, so 0 is the paper's law and a positive score beats it (units: eq. 8 reward
+per step). ``normalized="raw"``: ``mean_reward`` itself. Several rows of one (run, person)
+are averaged first.
+
+**The aggregates** (point estimates from rliable ``metrics``), each with a 95 % percentile
+stratified-bootstrap interval (:func:`stratified_bootstrap`: runs resampled with replacement
+within each person, the people kept): interquartile mean (IQM: the 25 % trimmed mean of all
+runs x people), mean, median of the per-person means, and the optimality gap at ``gamma``,
+rliable's ``gamma - mean(min(score, gamma))`` = ``mean(max(gamma - score, 0))``. With the
+default ``gamma = 0`` on the law scale the gap is **how far short of the paper's law a run
+falls on a person, on average, counting runs ahead of the law as 0** (0 = never behind the
+law; lower is better). The probability of improvement P(X > Y) is rliable's: per person, the
+Mann-Whitney probability that a run of X scores above a run of Y (ties count a half),
+averaged over the people, with a stratified bootstrap interval that resamples X's and Y's
+runs independently; it says nothing about how large the improvement is. Performance profiles
+are rliable's score distributions (the fraction of runs x people with score > tau, with
+bands), learning curves the IQM over runs of each run's mean evaluation reward at each
+timestep.
+
+**Why not rliable.library.** This is a compatibility decision, not a re-design: the
+intervals are those of rliable's ``library.get_interval_estimates`` /
+``create_performance_profile`` (``StratifiedBootstrap`` with ``task_bootstrap=False``,
+``StratifiedIndependentBootstrap`` for pairs, the ``percentile`` method), written out here
+because ``rliable.library`` cannot be imported with this project's pins. rliable 1.2.0 (its
+last release, 2024-08) builds its bootstraps on ``arch.bootstrap`` and pins ``arch<8``; arch
+7.2 fails to import under pandas 3 (it calls pandas' ``deprecate_kwarg`` without
+``new_arg_name``), and arch >= 8 breaks rliable's ``StratifiedBootstrap``, which passes
+``random_state=`` as a keyword that arch >= 8 takes for data ("random_state must be an
+instance of ndarray..."). The project stays on pandas 3, so only ``rliable.metrics`` (every
+point estimate) and ``rliable.plot_utils`` (the figures) are used; they need only numpy,
+scipy, matplotlib and seaborn. The bootstrap statistics are vectorised over the resamples
+(:func:`batch_aggregates`, :func:`batch_probability_of_improvement`, :func:`batch_profile`,
+:func:`batch_iqm_per_column`); the tests check each against rliable's metric resample by
+resample. (rliable's own probability of improvement calls ``scipy.stats.mannwhitneyu`` per
+person and would take minutes per pair inside 2000 resamples.)
+
+**Seeds.** Every bootstrap draws from its own ``numpy.random.Generator``, seeded from the
+caller's ``seed`` and the configuration's name (:func:`stream_seed`), so one configuration's
+interval does not depend on which other configurations ran, and numpy's global state is
+neither read nor changed. The same inputs and seed give identical tables.
+"""
+
+from __future__ import annotations
+
+import zlib
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, Literal
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+from scipy import stats  # noqa: E402
+
+from experiments.io import atomic_write_text, save_figure, write_table  # noqa: E402
+
+Normalized = Literal["law", "raw"]
+#: The aggregate metrics of :func:`aggregates`, in order, with their printed names.
+METRICS = {"iqm": "IQM", "mean": "Mean", "median": "Median", "optimality_gap": "Optimality gap"}
+#: Columns :func:`score_matrices` needs, per score.
+REQUIRED = {
+    "law": ("run_id", "config_label", "seed", "person", "mean_reward", "law_mean_reward"),
+    "raw": ("run_id", "config_label", "seed", "person", "mean_reward"),
+}
+CONFIDENCE = 0.95
+#: Score cells resampled per batch in :func:`stratified_bootstrap` (bounds its memory).
+BATCH_CELLS = 2**16
+
+
+def _rliable() -> tuple[Any, Any]:
+    """rliable's ``metrics`` and ``plot_utils``, imported on first use (not ``library``: see
+    the module docstring)."""
+    try:
+        from rliable import metrics, plot_utils
+    except ImportError as e:
+        raise ImportError(
+            "experiments.rl_stats needs rliable: pip install -c constraints.txt -e '.[rl]'"
+        ) from e
+    return metrics, plot_utils
+
+
+def stream_seed(seed: int, *keys: str) -> int:
+    """A 32-bit seed for one bootstrap, from the caller's ``seed`` and names (``keys``), so
+    one configuration's interval does not depend on which other configurations ran."""
+    tags = [zlib.crc32(k.encode()) for k in keys]
+    return int(np.random.SeedSequence([seed, *tags]).generate_state(1)[0])
+
+
+# --- the stratified bootstrap ------------------------------------------------------------------
+
+
+def stratified_resample(scores: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` stratified-bootstrap resamples of a runs x tasks matrix, stacked: n x runs x tasks.
+
+    Column j of every resample is ``runs`` draws with replacement from ``scores[:, j]``: the
+    runs are resampled within each task, independently across tasks, and the tasks are kept
+    (never pooled or resampled). This is rliable's ``StratifiedBootstrap`` with
+    ``task_bootstrap=False`` (one uniform run index per cell), drawn from ``rng``."""
+    scores = np.asarray(scores, dtype=float)
+    if scores.ndim != 2 or 0 in scores.shape:
+        raise ValueError(f"scores must be a non-empty runs x tasks matrix; got shape {scores.shape}")
+    runs, tasks = scores.shape
+    idx = rng.integers(0, runs, size=(n, runs, tasks))
+    return scores[idx, np.arange(tasks)]
+
+
+def stratified_bootstrap(
+    statistic: Callable[..., Any],
+    matrices: Sequence[np.ndarray],
+    reps: int,
+    seed: int,
+    confidence: float = CONFIDENCE,
+) -> np.ndarray:
+    """The percentile bootstrap interval (2 x ...: low, high) of ``statistic``.
+
+    Each of ``matrices`` (runs x tasks; several for a statistic of several configurations,
+    such as the probability of improvement) is resampled ``reps`` times with
+    :func:`stratified_resample`, independently of the others (rliable's
+    ``StratifiedIndependentBootstrap``), from ``numpy.random.default_rng(seed)``.
+    ``statistic`` is vectorised: it takes one batch of resamples per matrix (each b x runs x
+    tasks) and returns the b values (b x ...). The interval is the ``(1 - confidence) / 2``
+    and ``(1 + confidence) / 2`` percentiles of the ``reps`` values (numpy's linear
+    interpolation), as arch's ``percentile`` method gives rliable. The resamples are drawn in
+    batches of about :data:`BATCH_CELLS` cells; the same inputs and seed give the same
+    interval."""
+    if reps < 1:
+        raise ValueError(f"reps={reps}: the bootstrap needs at least one resample")
+    rng = np.random.default_rng(seed)
+    batch = max(1, BATCH_CELLS // sum(int(np.size(m)) for m in matrices))
+    values = []
+    for start in range(0, reps, batch):
+        b = min(batch, reps - start)
+        values.append(np.asarray(statistic(*(stratified_resample(m, b, rng) for m in matrices)), float))
+    alpha = (1.0 - confidence) / 2
+    return np.percentile(np.concatenate(values), [100 * alpha, 100 * (1 - alpha)], axis=0)
+
+
+# --- the statistics, vectorised over a batch of resamples (b x runs x tasks) ---------------------
+
+
+def batch_aggregates(s: np.ndarray, gamma: float) -> np.ndarray:
+    """b x 4: rliable's IQM, mean, median and optimality gap of each of the b matrices."""
+    flat = s.reshape(len(s), -1)
+    task_means = s.mean(axis=1)  # rliable: mean over runs per task, then over tasks
+    return np.stack(
+        [
+            stats.trim_mean(flat, proportiontocut=0.25, axis=1),
+            task_means.mean(axis=1),
+            np.median(task_means, axis=1),
+            gamma - np.minimum(flat, gamma).mean(axis=1),
+        ],
+        axis=1,
+    )
+
+
+def batch_probability_of_improvement(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """b: rliable's probability of improvement of each pair of matrices x[i] (runs_x x tasks),
+    y[i] (runs_y x tasks): per task P(X > Y) + P(X = Y) / 2 over all run pairs (the
+    Mann-Whitney U over runs_x * runs_y), averaged over the tasks."""
+    xs, ys = x[:, :, None, :], y[:, None, :, :]  # b x runs_x x runs_y x tasks
+    per_task = (xs > ys).mean(axis=(1, 2)) + 0.5 * (xs == ys).mean(axis=(1, 2))
+    return per_task.mean(axis=1)
+
+
+def batch_profile(s: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """b x len(tau): the fraction of runs x tasks scores above each ``tau`` (rliable's score
+    distribution), per matrix."""
+    flat = s.reshape(len(s), -1)
+    return (flat[:, :, None] > np.asarray(tau, dtype=float)).mean(axis=1)
+
+
+def batch_iqm_per_column(s: np.ndarray) -> np.ndarray:
+    """b x columns: the IQM over the runs (rows) of each column, per matrix."""
+    return stats.trim_mean(s, proportiontocut=0.25, axis=1)
+
+
+# --- score matrices ---------------------------------------------------------------------------
+
+
+def score_label(normalized: Normalized) -> str:
+    """The score's name with its unit, for axes and sentences."""
+    return {
+        "law": "advantage over the paper's law, eq. 8 reward per step",
+        "raw": "eq. 8 reward per step",
+    }[normalized]
+
+
+def _check_columns(df: pd.DataFrame, needed: Sequence[str], what: str) -> None:
+    missing = [c for c in needed if c not in df.columns]
+    if missing:
+        raise ValueError(f"{what} lacks columns {missing}; it has {list(df.columns)}")
+
+
+def scores(final_df: pd.DataFrame, normalized: Normalized = "law") -> pd.Series:
+    """Each row's score: ``mean_reward - law_mean_reward`` (``"law"``) or ``mean_reward``."""
+    if normalized not in REQUIRED:
+        raise ValueError(f"normalized={normalized!r} is not a score; use one of {list(REQUIRED)}")
+    _check_columns(final_df, REQUIRED[normalized], "final_df")
+    s = final_df["mean_reward"].astype(float)
+    return s - final_df["law_mean_reward"].astype(float) if normalized == "law" else s
+
+
+def configs(df: pd.DataFrame) -> list[str]:
+    """The configuration labels of ``df``, in order of first appearance."""
+    return [str(c) for c in pd.unique(df["config_label"])]
+
+
+def score_matrices(final_df: pd.DataFrame, normalized: Normalized = "law") -> dict[str, np.ndarray]:
+    """Per configuration, rliable's runs x people matrix of scores (runs by seed, people by id).
+
+    Every run needs a score for every person met in ``final_df`` (rliable's estimators
+    compare configurations person by person); a missing one raises, naming it."""
+    df = final_df.assign(score=scores(final_df, normalized))
+    wide = df.groupby(["config_label", "seed", "run_id", "person"])["score"].mean().unstack("person")
+    out = {}
+    for label in configs(df):
+        m = wide.loc[label]
+        holes = m.isna()
+        if holes.any().any():
+            run = holes.any(axis=1).idxmax()
+            raise ValueError(
+                f"config {label!r}: run {run[1]!r} (seed {run[0]}) has no score for people "
+                f"{list(m.columns[holes.loc[run]])}; every run needs every held-out person (rliable's "
+                "runs x people matrix): rerun it or drop those rows"
+            )
+        out[label] = m.to_numpy(dtype=float)
+    return out
+
+
+# --- aggregates and probability of improvement --------------------------------------------------
+
+
+def _aggregate_func(gamma: float) -> Callable[[np.ndarray], np.ndarray]:
+    """rliable's four aggregates of one runs x tasks matrix (the point estimates)."""
+    metrics, _ = _rliable()
+    return lambda s: np.array(
+        [
+            metrics.aggregate_iqm(s),
+            metrics.aggregate_mean(s),
+            metrics.aggregate_median(s),
+            metrics.aggregate_optimality_gap(s, gamma=gamma),
+        ]
+    )
+
+
+def _per_config(final_df: pd.DataFrame, label: str) -> dict[str, Any]:
+    """The configuration's settings (``algo``, ``passivity_filter`` where one value) and its
+    training wall time per run (s)."""
+    rows = final_df[final_df["config_label"] == label]
+    out: dict[str, Any] = {}
+    for col in ("algo", "passivity_filter"):
+        if col in rows and rows[col].nunique() == 1:
+            out[col] = rows[col].iloc[0]
+    wall = rows.groupby("run_id")["wall_s"].first() if "wall_s" in rows else pd.Series(dtype=float)
+    out["wall_s_mean"] = float(wall.mean()) if len(wall) else float("nan")
+    out["wall_s_total"] = float(wall.sum()) if len(wall) else float("nan")
+    return out
+
+
+def aggregates(
+    final_df: pd.DataFrame,
+    reps: int = 2000,
+    seed: int = 0,
+    normalized: Normalized = "law",
+    gamma: float = 0.0,
+) -> pd.DataFrame:
+    """One row per configuration: ``config``, its settings, ``score``, ``gamma``, ``n_seeds``
+    (runs), ``n_people``, ``iqm``, ``mean``, ``median``, ``optimality_gap`` each with
+    ``_ci_low``/``_ci_high`` (95 % stratified bootstrap, ``reps`` resamples, seeded), and the
+    training wall time per run (``wall_s_mean``) and in all (``wall_s_total``), s."""
+    func = _aggregate_func(gamma)
+    rows = []
+    for label, m in score_matrices(final_df, normalized).items():
+        point = func(m)
+        ci = stratified_bootstrap(
+            lambda s: batch_aggregates(s, gamma), [m], reps, stream_seed(seed, "aggregates", label)
+        )
+        row: dict[str, Any] = {"config": label, **_per_config(final_df, label)}
+        row |= {"score": normalized, "gamma": gamma, "n_seeds": m.shape[0], "n_people": m.shape[1]}
+        for i, name in enumerate(METRICS):
+            row |= {name: point[i], f"{name}_ci_low": ci[0, i], f"{name}_ci_high": ci[1, i]}
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def ranked(matrices: dict[str, np.ndarray]) -> list[str]:
+    """Configurations by IQM point estimate, highest first (ties in input order)."""
+    metrics, _ = _rliable()
+    iqm = {c: float(metrics.aggregate_iqm(m)) for c, m in matrices.items()}
+    return sorted(iqm, key=lambda c: -iqm[c])
+
+
+def probability_of_improvement(
+    final_df: pd.DataFrame,
+    pairs: Sequence[tuple[str, str]] | None = None,
+    reps: int = 2000,
+    seed: int = 0,
+    normalized: Normalized = "law",
+) -> pd.DataFrame:
+    """P(X > Y) for each pair (x, y): rliable's probability of improvement with its 95 %
+    stratified bootstrap interval, X's and Y's runs resampled independently (``reps``
+    resamples, seeded; :func:`batch_probability_of_improvement` on the resamples).
+
+    ``pairs=None`` takes every pair once, X the configuration with the higher IQM. Columns:
+    ``x``, ``y``, ``probability``, ``ci_low``, ``ci_high``, ``ci_excludes_half``,
+    ``n_people``, ``n_runs_x``, ``n_runs_y``. P(Y > X) is 1 - P(X > Y)."""
+    metrics, _ = _rliable()
+    mats = score_matrices(final_df, normalized)
+    if pairs is None:
+        order = ranked(mats)
+        pairs = [(a, b) for i, a in enumerate(order) for b in order[i + 1 :]]
+    rows = []
+    for x, y in pairs:
+        for c in (x, y):
+            if c not in mats:
+                raise ValueError(
+                    f"pair ({x!r}, {y!r}): no configuration {c!r}; the configurations are {list(mats)}"
+                )
+        point = float(metrics.probability_of_improvement(mats[x], mats[y]))
+        lo, hi = stratified_bootstrap(
+            batch_probability_of_improvement, [mats[x], mats[y]], reps, stream_seed(seed, "poi", x, y)
+        )
+        lo, hi = float(lo), float(hi)
+        rows.append(
+            {
+                "x": x,
+                "y": y,
+                "probability": point,
+                "ci_low": lo,
+                "ci_high": hi,
+                "ci_excludes_half": bool(lo > 0.5 or hi < 0.5),
+                "n_people": mats[x].shape[1],
+                "n_runs_x": mats[x].shape[0],
+                "n_runs_y": mats[y].shape[0],
+            }
+        )
+    cols = [
+        "x",
+        "y",
+        "probability",
+        "ci_low",
+        "ci_high",
+        "ci_excludes_half",
+        "n_people",
+        "n_runs_x",
+        "n_runs_y",
+    ]
+    return pd.DataFrame(rows, columns=cols)
+
+
+# --- performance profiles and learning curves ---------------------------------------------------
+
+
+def default_taus(matrices: dict[str, np.ndarray], n: int = 101) -> np.ndarray:
+    """``n`` thresholds across the range of every score, where the profiles fall from 1 to 0."""
+    allv = np.concatenate([m.ravel() for m in matrices.values()])
+    return np.linspace(float(allv.min()), float(allv.max()), n)
+
+
+def performance_profile(
+    final_df: pd.DataFrame,
+    taus: Sequence[float] | np.ndarray | None = None,
+    reps: int = 2000,
+    seed: int = 0,
+    normalized: Normalized = "law",
+) -> pd.DataFrame:
+    """rliable's score distributions: per configuration and threshold ``tau``, the fraction
+    of runs x people with score > tau and its 95 % stratified-bootstrap band (the bootstrap
+    of :func:`aggregates`; both are non-increasing in tau). Columns ``tau``, ``config``,
+    ``fraction``, ``ci_low``, ``ci_high``."""
+    mats = score_matrices(final_df, normalized)
+    tau = np.asarray(default_taus(mats) if taus is None else taus, dtype=float)
+    parts = []
+    for label, m in mats.items():
+        ci = stratified_bootstrap(
+            lambda s: batch_profile(s, tau), [m], reps, stream_seed(seed, "profile", label)
+        )
+        parts.append(
+            pd.DataFrame(
+                {
+                    "tau": tau,
+                    "config": label,
+                    "fraction": batch_profile(m[None], tau)[0],
+                    "ci_low": ci[0],
+                    "ci_high": ci[1],
+                }
+            )
+        )
+    return pd.concat(parts, ignore_index=True)
+
+
+def curve_matrices(curves_df: pd.DataFrame) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Per configuration, (timesteps, runs x timesteps matrix): each run's mean evaluation
+    reward over its evaluation episodes, at the timesteps every run of it reached.
+
+    Evaluation episodes are averaged within the run: they are drawn per run seed, so the
+    k-th episode of two runs is not the same task."""
+    _check_columns(curves_df, ("run_id", "config_label", "seed", "timesteps", "eval_reward"), "curves_df")
+    per_run = curves_df.groupby(["config_label", "seed", "run_id", "timesteps"])["eval_reward"].mean()
+    wide = per_run.unstack("timesteps")
+    out = {}
+    for label in configs(curves_df):
+        m = wide.loc[label].dropna(axis=1)
+        if m.shape[1] == 0:
+            raise ValueError(f"config {label!r}: its runs share no evaluation timestep; check curves_df")
+        out[label] = (m.columns.to_numpy(dtype=float), m.to_numpy(dtype=float))
+    return out
+
+
+def learning_curves(curves_df: pd.DataFrame, reps: int = 2000, seed: int = 0) -> pd.DataFrame:
+    """IQM over runs of the evaluation reward at each timestep, with its 95 % bootstrap band
+    over runs (rliable, as for its sample-efficiency curves). Columns ``config``,
+    ``timesteps``, ``iqm``, ``ci_low``, ``ci_high``, ``n_runs``.
+
+    The band is pointwise: each timestep's runs are resampled on their own (the timesteps
+    are the columns of :func:`stratified_resample`), as rliable's ``StratifiedBootstrap``
+    does with its runs x 1 task x timesteps array."""
+    metrics, _ = _rliable()
+    parts = []
+    for label, (steps, m) in curve_matrices(curves_df).items():
+        point = np.array([metrics.aggregate_iqm(m[:, t]) for t in range(m.shape[1])])
+        ci = stratified_bootstrap(batch_iqm_per_column, [m], reps, stream_seed(seed, "curves", label))
+        parts.append(
+            pd.DataFrame(
+                {
+                    "config": label,
+                    "timesteps": steps.astype(int),
+                    "iqm": point,
+                    "ci_low": ci[0],
+                    "ci_high": ci[1],
+                    "n_runs": m.shape[0],
+                }
+            )
+        )
+    cols = ["config", "timesteps", "iqm", "ci_low", "ci_high", "n_runs"]
+    return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=cols)
+
+
+# --- figures (they only read the tables) ---------------------------------------------------------
+
+
+def plot_aggregates(agg: pd.DataFrame) -> Any:
+    """rliable's interval plot of IQM, mean, median and optimality gap per configuration."""
+    _, plot_utils = _rliable()
+    point = {r.config: np.array([getattr(r, m) for m in METRICS]) for r in agg.itertuples()}
+    ci = {
+        r.config: np.array(
+            [[getattr(r, f"{m}_ci_low") for m in METRICS], [getattr(r, f"{m}_ci_high") for m in METRICS]]
+        )
+        for r in agg.itertuples()
+    }
+    fig, _ = plot_utils.plot_interval_estimates(
+        point,
+        ci,
+        metric_names=list(METRICS.values()),
+        algorithms=list(point),
+        xlabel=score_label(agg.score.iloc[0]),
+        xlabel_y_coordinate=-0.25,
+        max_ticks=3,
+        subfigure_width=4.2,
+        row_height=0.6,
+    )
+    return fig
+
+
+def _separator(labels: Sequence[str]) -> str:
+    return next((s for s in (";", "|", " vs ", "\t") if not any(s in c for c in labels)), "\x1f")
+
+
+def plot_probability_of_improvement(poi: pd.DataFrame) -> Any:
+    """rliable's plot of P(X > Y) with its interval, one bar per pair."""
+    _, plot_utils = _rliable()
+    sep = _separator([*poi.x, *poi.y])
+    keys = [f"{x}{sep}{y}" for x, y in zip(poi.x, poi.y, strict=True)]
+    point = dict(zip(keys, poi.probability, strict=True))
+    ci = {k: np.array([lo, hi]) for k, lo, hi in zip(keys, poi.ci_low, poi.ci_high, strict=True)}
+    ax = plot_utils.plot_probability_of_improvement(
+        point,
+        ci,
+        pair_separator=sep,
+        figsize=(4.5, 0.6 * len(keys) + 1.5),
+        xticks=[0.0, 0.25, 0.5, 0.75, 1.0],
+    )
+    ax.axvline(0.5, color="k", lw=0.8, ls="--")
+    return ax.figure
+
+
+def plot_performance_profile(profile: pd.DataFrame, xlabel: str = score_label("law")) -> Any:
+    """rliable's performance profiles with their 95 % bands."""
+    _, plot_utils = _rliable()
+    labels = configs(profile.rename(columns={"config": "config_label"}))
+    tau = profile[profile.config == labels[0]].tau.to_numpy()
+    by = {c: profile[profile.config == c] for c in labels}
+    ax = plot_utils.plot_performance_profiles(
+        {c: g.fraction.to_numpy() for c, g in by.items()},
+        tau,
+        performance_profile_cis={c: (g.ci_low.to_numpy(), g.ci_high.to_numpy()) for c, g in by.items()},
+        figsize=(7, 4.5),
+        xlabel=f"score tau: {xlabel}",
+        ylabel="fraction of runs x people with score > tau",
+        labelsize="medium",
+        ticklabelsize="medium",
+        legend=True,
+        legendsize="small",
+    )
+    return ax.figure
+
+
+def plot_learning_curves(curves: pd.DataFrame) -> Any:
+    """rliable's sample-efficiency curves: IQM evaluation reward against timesteps, with bands."""
+    import matplotlib.pyplot as plt
+    import seaborn as sns
+
+    _, plot_utils = _rliable()
+    labels = configs(curves.rename(columns={"config": "config_label"}))
+    colors = dict(zip(labels, sns.color_palette("colorblind", n_colors=len(labels)), strict=True))
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for c in labels:
+        g = curves[curves.config == c]
+        plot_utils.plot_sample_efficiency_curve(
+            g.timesteps.to_numpy(),
+            {c: g.iqm.to_numpy()},
+            {c: np.array([g.ci_low, g.ci_high])},
+            ax=ax,
+            colors=colors,
+            xlabel="timesteps",
+            ylabel="evaluation reward (IQM over runs)",
+            labelsize="medium",
+            ticklabelsize="medium",
+        )
+    ax.legend(fontsize="small")
+    return fig
+
+
+# --- the summary ----------------------------------------------------------------------------------
+
+
+def _fmt(m: float, lo: float, hi: float) -> str:
+    return f"{m:.3g} [{lo:.3g}, {hi:.3g}]"
+
+
+def _pair(poi: pd.DataFrame, x: str, y: str) -> tuple[float, float, float]:
+    """P(x > y) and its interval from ``poi``, from the (y, x) row's complement if need be."""
+    row = poi[(poi.x == x) & (poi.y == y)]
+    if len(row):
+        return float(row.probability.iloc[0]), float(row.ci_low.iloc[0]), float(row.ci_high.iloc[0])
+    row = poi[(poi.x == y) & (poi.y == x)]
+    if not len(row):
+        raise ValueError(f"the probability-of-improvement table has no pair ({x!r}, {y!r}); compute it first")
+    return 1 - float(row.probability.iloc[0]), 1 - float(row.ci_high.iloc[0]), 1 - float(row.ci_low.iloc[0])
+
+
+def _cost(r: Any) -> str:
+    if np.isnan(r.wall_s_mean):
+        return f"{r.config}: training time not recorded"
+    return f"{r.config}: {r.wall_s_mean:.0f} s per run ({r.n_seeds} runs, {r.wall_s_total:.0f} s in all)"
+
+
+def _against_law(r: Any) -> str:
+    if r.score != "law":
+        return ""
+    side = "ahead of" if r.iqm_ci_low > 0 else "behind" if r.iqm_ci_high < 0 else "not separated from"
+    return f", {side} the paper's law"
+
+
+def summary_text(agg: pd.DataFrame, poi: pd.DataFrame) -> str:
+    """Sentences read from the tables alone: the configuration with the highest IQM, the
+    probability that it improves on the second with its interval, and the training cost.
+    "Better" is said only where the interval of P(improvement) excludes 0.5."""
+    by = agg.sort_values("iqm", ascending=False, kind="stable")
+    best = by.iloc[0]
+    lines = [
+        f"Highest IQM: {best.config}, {_fmt(best.iqm, best.iqm_ci_low, best.iqm_ci_high)} "
+        f"({score_label(best.score)}; {best.n_seeds} seeds x {best.n_people} people; 95 % stratified "
+        f"bootstrap){_against_law(best)}; optimality gap "
+        f"{_fmt(best.optimality_gap, best.optimality_gap_ci_low, best.optimality_gap_ci_high)}."
+    ]
+    if len(by) > 1:
+        second = by.iloc[1]
+        p, lo, hi = _pair(poi, best.config, second.config)
+        verdict = (
+            f"{best.config} is better than {second.config}"
+            if lo > 0.5
+            else f"{second.config} is better than {best.config}"
+            if hi < 0.5
+            else "the interval contains 0.5: these runs do not separate them"
+        )
+        lines.append(f"P({best.config} > {second.config}) = {_fmt(p, lo, hi)}: {verdict}.")
+        lines.append(f"Training cost: {_cost(best)}; {_cost(second)}.")
+    else:
+        lines.append(f"Training cost: {_cost(best)}.")
+    return "\n".join(lines)
+
+
+def _load(out: Path, final_df: pd.DataFrame | None, curves_df: pd.DataFrame | None) -> tuple[Any, Any]:
+    if final_df is None or curves_df is None:
+        from experiments.train_sweep import load_runs  # type: ignore[import-not-found,unused-ignore]
+
+        loaded_final, loaded_curves = load_runs(out)
+        final_df = loaded_final if final_df is None else final_df
+        curves_df = loaded_curves if curves_df is None else curves_df
+    return final_df, curves_df
+
+
+def summarize_training(
+    out: Path,
+    final_df: pd.DataFrame | None = None,
+    curves_df: pd.DataFrame | None = None,
+    *,
+    reps: int = 2000,
+    seed: int = 0,
+    normalized: Normalized = "law",
+    gamma: float = 0.0,
+) -> dict[str, Any]:
+    """Write the sweep's statistics into ``out``: ``aggregates.csv``,
+    ``probability_of_improvement.csv``, ``performance_profile.csv``, ``learning_curves.csv``
+    (each with its ``.meta.json``), their figures (``*.png``) and ``summary.txt``.
+
+    The tables come from ``experiments.train_sweep.load_runs(out)`` where not given. Every
+    interval uses ``reps`` stratified-bootstrap resamples, seeded from ``seed``.
+    Returns ``{"paths": {name: Path}, "text": summary_text(...)}``."""
+    out = Path(out)
+    final_df, curves_df = _load(out, final_df, curves_df)
+    config = {
+        "reps": reps,
+        "seed": seed,
+        "normalized": normalized,
+        "gamma": gamma,
+        "confidence": CONFIDENCE,
+        "bootstrap": "stratified bootstrap over runs within each person (Agarwal et al. 2021), "
+        "percentile, numpy Generator",
+        "source": str(out),
+    }
+    tables = {
+        "aggregates": aggregates(final_df, reps, seed, normalized, gamma),
+        "probability_of_improvement": probability_of_improvement(final_df, None, reps, seed, normalized),
+        "performance_profile": performance_profile(final_df, None, reps, seed, normalized),
+        "learning_curves": learning_curves(curves_df, reps, seed),
+    }
+    paths = {name: write_table(t, out / f"{name}.csv", config) for name, t in tables.items()}
+    plots: dict[str, Callable[[pd.DataFrame], Any]] = {
+        "aggregates": plot_aggregates,
+        "probability_of_improvement": plot_probability_of_improvement,
+        "performance_profile": lambda t: plot_performance_profile(t, score_label(normalized)),
+        "learning_curves": plot_learning_curves,
+    }
+    for name, plot in plots.items():
+        if len(tables[name]):  # one configuration has no pairs; a sweep may have no curves
+            paths[f"{name}_png"] = save_figure(plot(tables[name]), out / f"{name}.png")
+    text = summary_text(tables["aggregates"], tables["probability_of_improvement"])
+    paths["summary"] = out / "summary.txt"
+    atomic_write_text(paths["summary"], text + "\n")
+    return {"paths": paths, "text": text}
