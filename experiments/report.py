@@ -10,15 +10,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from experiments.stats import interval, number, paired_cell, paired_said, side
+
+#: The share of the time at K_min that counts as "sits at K_min" in the readings.
+AT_K_MIN = 0.99
+
 
 def _fmt(value: object, digits: int) -> str:
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "–"
-        if value != 0 and (abs(value) >= 1e5 or abs(value) < 10 ** (-digits)):
-            return f"{value:.2e}"
-        return f"{value:.{digits}f}"
-    return str(value)
+    return number(value, digits) if isinstance(value, float) else str(value)
 
 
 def markdown_table(
@@ -109,37 +108,75 @@ def table3_markdown(summary: pd.DataFrame) -> str:
     )
 
 
+def _law_vs_constant(paired: pd.DataFrame, variant: str = "SI, p = 1") -> Any:
+    """The paired row 'adaptive minus constant K = 100' (mean reward) of one Table 3 variant."""
+    q = paired[(paired.variant == variant) & (paired.metric == "mean_reward")]
+    return q[(q.policy == "adaptive") & (q.baseline == "constant K=100")].iloc[0]
+
+
+#: How a paired interval of the law minus constant K = 100 reads against the paper's direction.
+TABLE3_VERDICT = {
+    "ahead": "the simulation confirms the paper's direction",
+    "behind": "constant stiffness is ahead",
+    "undecided": "the simulation cannot tell them apart",
+}
+
+
 def _sentence_table3(summary: pd.DataFrame, paired: pd.DataFrame | None = None) -> str:
     sim = summary[summary.source == "simulation"].set_index("policy")
     paper = summary[summary.source != "simulation"].set_index("policy")  # the paper's rows
     c, a = sim.loc["constant K=100"], sim.loc["adaptive"]
     verdict = "no paired table (run `rehab table3`)"
     if paired is not None:
-        q = paired[(paired.variant == "SI, p = 1") & (paired.metric == "mean_reward")]
-        r = q[(q.policy == "adaptive") & (q.baseline == "constant K=100")].iloc[0]
+        r = _law_vs_constant(paired)
         verdict = (
-            f"paired over the same {int(r.n)} people the law minus constant K = 100 is {_said(r)}, so "
-            + (
-                "the simulation confirms the paper's direction"
-                if r.ci_low > 0
-                else "constant stiffness is ahead"
-                if r.ci_high < 0
-                else "the simulation cannot tell them apart"
-            )
+            f"paired over the same {int(r.n)} people the law minus constant K = 100 is {paired_said(r)}, so "
+            + TABLE3_VERDICT[side(r.ci_low, r.ci_high)]
         )
     o = sim.loc["oracle (privileged)"]
-    return (
+    text = (
         f"In simulation the adaptive law's mean reward is {a.mean_reward:.4f} against "
         f"{c.mean_reward:.4f} for constant K = 100 N/m (paper: {paper.loc['adaptive', 'mean_reward']:.4f} "
         f"against {paper.loc['constant K=100', 'mean_reward']:.4f}); {verdict}. "
         f"The oracle, eq. 15 from the true impedance, sits at K_min {o.at_k_min:.0%} of the time "
-        f"and scores {o.mean_reward:.4f}: with a realistic arm the formula itself asks for the "
-        f"softest robot (DESIGN.md section 2). The adaptive law reaches other stiffnesses only "
-        f"through estimation errors (mean K_r {a.mean_robot_stiffness:.0f} N/m)."
-    ) + _sentence_table3_closed_loop(sim)
+        f"and scores {o.mean_reward:.4f}"
+    )
+    if o.at_k_min < AT_K_MIN:
+        text += ": for these people eq. 15 does not always ask for the softest robot."
+    else:
+        text += (
+            ": for these people eq. 15 itself asks for the softest robot (DESIGN.md section 2 predicts it)."
+        )
+        if a.at_k_min < AT_K_MIN:
+            text += (
+                f" The adaptive law, fed the online estimate, sits there only {a.at_k_min:.0%} of the time "
+                f"(mean K_r {a.mean_robot_stiffness:.0f} N/m): what moves it off K_min is the estimate."
+            )
+    return text + _sentence_table3_closed_loop(sim)
+
+
+def table3_headline(summary: pd.DataFrame, paired: pd.DataFrame) -> str:
+    """README's one line on Table 3: whether the paper's advantage of its law is reproduced,
+    with the two mean rewards, the paired difference and the paper's."""
+    sim = summary[summary.source == "simulation"].set_index("policy")
+    paper = summary[summary.source != "simulation"].set_index("policy")
+    r = _law_vs_constant(paired)
+    held = side(r.ci_low, r.ci_high) == "ahead" and (
+        paper.loc["adaptive", "mean_reward"] > paper.loc["constant K=100", "mean_reward"]
+    )
+    return (
+        ("reproduced" if held else "not reproduced")
+        + f": constant K = 100 N/m scores {sim.loc['constant K=100', 'mean_reward']:.3f} against the law's "
+        f"{sim.loc['adaptive', 'mean_reward']:.3f} (paper: {paper.loc['constant K=100', 'mean_reward']:.2g} "
+        f"against {paper.loc['adaptive', 'mean_reward']:.2g}); paired over the same {int(r.n)} people the "
+        f"law minus constant is {interval(r.mean_diff, r.ci_low, r.ci_high, sign=True)}, the law ahead for "
+        f"{int(r.wins)} of {int(r.n)}"
+    )
 
 
 def _sentence_table3_closed_loop(sim: pd.DataFrame) -> str:
+    """The law fed by the closed-loop estimator in Table 3; it "does what eq. 15 asks" when its
+    time at K_min is within 0.1 of the oracle's."""
     if "adaptive (closed_loop)" not in sim.index:
         return ""
     cl, o, a = sim.loc["adaptive (closed_loop)"], sim.loc["oracle (privileged)"], sim.loc["adaptive"]
@@ -166,14 +203,9 @@ def write_report(results: Path) -> Path:
     sens = pd.read_csv(results / "sensitivity.csv")
     stab = pd.read_csv(results / "admittance_stability.csv")
     part = pd.read_csv(results / "participation.csv")
-    from experiments.sensitivity import advantage, k_min_threshold
-    from rehab_env.env import RehabArmEnv
+    from experiments.sensitivity import advantage
 
-    env = RehabArmEnv()  # the defaults the experiments ran with
-    threshold = k_min_threshold(
-        env.power_reward_weight, env.error_cost_weight, env.admittance_damping, env.k_min
-    )
-
+    eq15 = env_defaults()  # the defaults the experiments ran with
     adv = advantage(sens).reset_index()
     adv.columns = [str(c) for c in adv.columns]
     scen = t2[(t2.source == "simulation") & (t2.scenario != "paper")]
@@ -211,22 +243,23 @@ def write_report(results: Path) -> Path:
         "",
         "![Fig. 12](participation_fig12.png)",
         "",
-        _sentence_participation(part),
+        _sentence_participation(part, eq15["k_min"]),
         "",
         *_identification_section(results),
         "## Figs. 8-10: variable impedance (section 3.2)",
         "",
         *_variable_check_section(results),
-        "The paper's check, the steady-state joint error against 0.06 (the eq. 17 run at the paper's "
+        f"The paper's check, the steady-state joint error against {vi.paper_error_bound.max():g} (the eq. 17 "
+        "run at the paper's "
         "B_r; `wrong_stiffness_max_abs_error_rad`: the worst of the runs commanding a wrong stiffness):",
         "",
         markdown_table(vi, digits=4),
         "",
         "![Figs. 8-10](variable_impedance_fig8_10.png)",
         "",
-        _sentence_variable(vi.steady_state_max_abs_error_rad.max(), float(vi.paper_error_bound.iloc[0])),
+        _sentence_variable(vi),
         "",
-        "## Sensitivity: where the adaptive law beats constant K = 100",
+        "## Sensitivity: the adaptive law against constant K = 100",
         "",
         "Mean reward of the adaptive law minus that of constant K = 100 N/m, per behaviour model and "
         "person stiffness K_h (N/m):",
@@ -240,7 +273,7 @@ def write_report(results: Path) -> Path:
         "",
         "![sensitivity](sensitivity_map.png)",
         "",
-        _sentence_sensitivity(sens, threshold),
+        _sentence_sensitivity(sens, t3, eq15),
         "",
         "## Robot admittance defaults",
         "",
@@ -293,9 +326,9 @@ def _variable_check_section(results: Path) -> list[str]:
         return []
     b = issue13_blocks(results)
     return [
-        "The check that can fail: the normalised RMS error of the deviation predicted by the commanded "
-        "impedance against the simulated one, per admittance and commanded stiffness (rows) and the "
-        "stiffness assumed by the prediction (columns):",
+        "The check of the commanded impedance: the normalised RMS error of the deviation predicted by "
+        "the commanded impedance against the simulated one, per admittance and commanded stiffness "
+        "(rows) and the stiffness assumed by the prediction (columns):",
         "",
         b["variable_check"],
         "",
@@ -324,7 +357,7 @@ def _identification_section(results: Path) -> list[str]:
         "",
         probe_choice_markdown(pd.read_csv(results / "closed_loop_probe_choice.csv")),
         "",
-        probe_choice_sentence(pd.read_csv(results / "closed_loop_probe_choice.csv")),
+        probe_choice_sentence(pd.read_csv(results / "closed_loop_probe_choice.csv"), _probe_seeds(results)),
         "",
     ]
 
@@ -332,14 +365,21 @@ def _identification_section(results: Path) -> list[str]:
 def _sentence_table2(t2: pd.DataFrame) -> str:
     sim = t2[(t2.scenario == "paper") & (t2.source == "simulation")].set_index("estimator")
     order = sim.loc[["LS", "RLS", "FFRLS"], "rms_error"].sort_values()
-    ranking = (
-        "The paper's ranking (FFRLS best) is reproduced."
-        if order.index[0] == "FFRLS"
-        else f"The paper's ranking is not reproduced for a constant stiffness: {order.index[0]} is best, "
-        "as expected when the parameter does not change."
-    )
     paper_rows = t2[(t2.scenario == "paper") & (t2.source != "simulation")].set_index("estimator")
-    paper_rms = paper_rows.rms_error.loc[["FFRLS", "RLS", "LS"]]
+    paper_rms = paper_rows.rms_error.loc[["FFRLS", "RLS", "LS"]].sort_values()
+    paper_order = " < ".join(paper_rms.index)
+    best = str(order.index[0])
+    if list(order.index) == list(paper_rms.index):
+        ranking = f"The paper's ranking ({paper_order}) is reproduced."
+    elif best == paper_rms.index[0]:
+        ranking = (
+            f"{best} is best, as in the paper, but the paper's ranking ({paper_order}) is not reproduced."
+        )
+    else:
+        ranking = (
+            f"The paper's ranking ({paper_order}) is not reproduced for a constant stiffness: {best} is best"
+            + (", as expected when the parameter does not change." if best in ("LS", "RLS") else ".")
+        )
     changing = []
     for scen in ("step", "ramp"):
         g = t2[(t2.scenario == scen) & (t2.source == "simulation")].set_index("estimator").tracking_rms
@@ -359,7 +399,9 @@ def _sentence_table2(t2: pd.DataFrame) -> str:
     )
 
 
-def _sentence_participation(part: pd.DataFrame) -> str:
+def _sentence_participation(part: pd.DataFrame, k_min: float = 10.0) -> str:
+    """Fig. 12 per estimator: the mean K_r of high and low participation, whether that is the
+    paper's direction, the K_r after 3 s and the sign and error of the x-estimate of K_h."""
     if "estimator" not in part:
         part = part.assign(estimator="FFRLS")
     sentences = []
@@ -374,6 +416,8 @@ def _sentence_participation(part: pd.DataFrame) -> str:
         )
         late = rows[rows.time >= 3.0].groupby("participation")
         k_late = (late.robot_stiffness_x.mean() + late.robot_stiffness_y.mean()) / 2
+        early = rows[rows.time < 3.0].groupby("participation")
+        k_early = (early.robot_stiffness_x.mean() + early.robot_stiffness_y.mean()) / 2
         direction = (
             "higher participation gets the softer robot, Fig. 12's direction"
             if k["high"] < k["low"]
@@ -381,8 +425,9 @@ def _sentence_participation(part: pd.DataFrame) -> str:
         )
         after = (
             f"after 3 s both sit within 1 N/m of K_min ({k_late['high']:.1f} and {k_late['low']:.1f} N/m), "
-            "so the difference is the start-up, while K_hat is still below eq. 15's threshold"
-            if max(abs(k_late["high"] - 10.0), abs(k_late["low"] - 10.0)) < 1.0
+            f"so the difference is made in the first 3 s (mean K_r {k_early['high']:.0f} and "
+            f"{k_early['low']:.0f} N/m)"
+            if max(abs(k_late["high"] - k_min), abs(k_late["low"] - k_min)) < 1.0
             else f"after 3 s {k_late['high']:.0f} and {k_late['low']:.0f} N/m"
         )
         sentences.append(
@@ -394,33 +439,86 @@ def _sentence_participation(part: pd.DataFrame) -> str:
     return " ".join(sentences)
 
 
-def _sentence_sensitivity(sens: pd.DataFrame, threshold: float) -> str:
-    from experiments.sensitivity import advantage_ci
+#: DESIGN.md section 2: eq. 15 in SI units exceeds 10 N/m "only for K_h below about 1.4-5 N/m".
+DESIGN_K_MIN_BAND = (1.4, 5.0)
 
-    ci = advantage_ci(sens)
-    better = int((ci.ci_low > 0).sum())
-    worse = int((ci.ci_high < 0).sum())
-    oracle = sens[sens.policy == "oracle (privileged)"]
-    above = oracle[oracle.human_stiffness > threshold].at_k_min.mean()
-    below = oracle[oracle.human_stiffness < threshold].at_k_min.mean()
+
+def env_defaults() -> dict[str, float]:
+    """The env's defaults the experiments ran with: eq. 15's constants (B_h = ratio K_h), its
+    closed-form threshold for K_min in SI and mm (:func:`experiments.sensitivity.k_min_threshold`)
+    and the control steps per action ``n_ctrl``."""
+    from experiments.sensitivity import DAMPING_RATIO, k_min_threshold
+    from rehab_env.env import RehabArmEnv
+
+    env = RehabArmEnv()
+    c = {
+        "a1": float(env.power_reward_weight),
+        "a2": float(env.error_cost_weight),
+        "b_r": float(env.admittance_damping),
+        "k_min": float(env.k_min),
+        "ratio": float(DAMPING_RATIO),
+        "n_ctrl": float(env.n_ctrl),
+    }
+    c["threshold"] = k_min_threshold(c["a1"], c["a2"], c["b_r"], c["k_min"])
+    c["threshold_mm"] = k_min_threshold(c["a1"], c["a2"], c["b_r"], c["k_min"], length_scale=1000.0)
+    env.close()
+    return c
+
+
+def kmin_sentence(table3: pd.DataFrame, sens: pd.DataFrame, eq15: dict[str, float]) -> str:
+    """DESIGN.md section 2's prediction (eq. 15 in SI units asks for K_min above a few N/m)
+    against the oracle's time at K_min in Table 3 and in every sensitivity cell: "confirmed"
+    only when the closed-form threshold lies in DESIGN's band, the oracle sits at K_min in
+    Table 3 and in every cell above the threshold, and in none below it."""
+    t = eq15["threshold"]
+    cells = (
+        sens[sens.policy == "oracle (privileged)"]
+        .groupby(["behaviour", "human_stiffness"])
+        .at_k_min.mean()
+        .reset_index()
+    )
+    above, below = cells[cells.human_stiffness > t], cells[cells.human_stiffness < t]
+    n_above, n_below = int((above.at_k_min >= AT_K_MIN).sum()), int((below.at_k_min >= AT_K_MIN).sum())
+    sim = table3[table3.source == "simulation"].set_index("policy")
+    o3 = float(sim.loc["oracle (privileged)", "at_k_min"])
+    lo, hi = DESIGN_K_MIN_BAND
+    holds = lo <= t <= hi and o3 >= AT_K_MIN and n_above == len(above) and n_below == 0
     return (
-        f"Over {len(ci)} cells the adaptive law beats constant K = 100 with a 95 % CI above zero in "
-        f"{better}, loses in {worse}, and is indistinguishable in {len(ci) - better - worse}. "
-        f"DESIGN.md section 2 predicts that eq. 15 reaches K_min for any K_h above a few N/m: confirmed. "
-        f"The closed-form threshold is {threshold:.2f} N/m; the oracle sits at K_min {above:.0%} of the time "
-        f"for K_h above it and {below:.0%} below it."
+        f"DESIGN.md section 2 predicts that eq. 15 in SI units asks for K_min for any K_h above a few N/m "
+        f"(about {lo:g}-{hi:g} N/m). With a1 = {eq15['a1']:g}, a2 = {eq15['a2']:g}, "
+        f"B_r = {eq15['b_r']:g} N s/m and B_h = {eq15['ratio']:g} K_h it exceeds "
+        f"K_min = {eq15['k_min']:g} N/m only for K_h < {t:.2f} N/m (closed form). The oracle, fed the "
+        f"true impedance, sits at K_min {o3:.0%} of the time in Table 3, "
+        f"in {n_above} of {len(above)} sensitivity cells with K_h above the threshold and in {n_below} of "
+        f"{len(below)} below it: " + ("confirmed." if holds else "not confirmed.")
     )
 
 
-def _sentence_variable(worst: float, bound: float) -> str:
-    """The paper's bound (kept beside the check; it does not discriminate)."""
-    if worst <= bound:
-        return (
-            f"The steady-state joint tracking error stays below {worst:.4f} rad (paper: {bound:g}), so "
-            "the simulation meets the paper's bound; so do the runs that command a wrong stiffness, "
-            "so the bound is no check of the stiffness (the check above is)."
+def _sentence_sensitivity(sens: pd.DataFrame, table3: pd.DataFrame, eq15: dict[str, float]) -> str:
+    from experiments.report_people import sensitivity_counts_sentence
+    from experiments.sensitivity import paired
+
+    return sensitivity_counts_sentence(paired(sens)) + " " + kmin_sentence(table3, sens, eq15)
+
+
+def _sentence_variable(vi: pd.DataFrame) -> str:
+    """The paper's bound on the eq. 17 run and on the runs commanding a wrong stiffness
+    (``variable_impedance.csv``): whether it is met, and whether it tells them apart."""
+    worst = float(vi.steady_state_max_abs_error_rad.max())
+    wrong = float(vi.wrong_stiffness_max_abs_error_rad.max())
+    bound = float(vi.paper_error_bound.iloc[0])
+    if worst > bound:
+        return f"The steady-state joint error reaches {worst:.4f} rad, above the paper's {bound:g}."
+    text = (
+        f"The steady-state joint tracking error stays at or below {worst:.4f} rad (paper: {bound:g}), so "
+        "the simulation meets the paper's bound"
+    )
+    if wrong <= bound:
+        return text + (
+            f"; so do the runs that command a wrong stiffness (at most {wrong:.4f} rad), so the bound is "
+            "no check of the stiffness."
         )
-    return f"The steady-state joint error reaches {worst:.4f} rad, above the paper's {bound:g}."
+    return text + f"; a run commanding a wrong stiffness exceeds it ({wrong:.4f} rad)."
 
 
 def identification_markdown(summary: pd.DataFrame) -> str:
@@ -445,13 +543,16 @@ def identification_markdown(summary: pd.DataFrame) -> str:
 
 def identification_sentence(summary: pd.DataFrame) -> str:
     """The goal check of closed_loop, its misses with the measured reason, the probe's cost."""
+    from experiments.identification import GOAL_B, GOAL_K
+
     c = summary[summary.estimator == "closed_loop"]
     ok = c.meets_goal.astype(bool)
     paper = summary[summary.estimator == "FFRLS"]
-    paper_ok = int(((paper.k_err_counted <= 0.2) & (paper.b_err_counted <= 0.3)).sum())
+    paper_ok = int(((paper.k_err_counted <= GOAL_K) & (paper.b_err_counted <= GOAL_B)).sum())
     text = (
-        f"`closed_loop` is within 20 % of K_h (median over t >= 3 s and seeds, on each axis whose "
-        f"K_h is at least 30 N/m) and within 30 % of B_h in {int(ok.sum())} of {len(c)} cells (the "
+        f"`closed_loop` is within {GOAL_K * 100:.0f} % of K_h (median over t >= 3 s and seeds, on each "
+        f"axis whose K_h is at least 30 N/m) and within {GOAL_B * 100:.0f} % of B_h in {int(ok.sum())} of "
+        f"{len(c)} cells (the "
         f"median cell: {c.k_err_counted.median():.1%} for K_h, {c.b_err_counted.median():.1%} for "
         f"B_h; over t >= 6 s, once its prior has faded, {c.k_err_median_late.median():.1%} for K_h "
         f"pooled over both axes); the paper's FFRLS in "
@@ -470,11 +571,15 @@ def identification_sentence(summary: pd.DataFrame) -> str:
                     "2 s memory"
                 )
             if r.robot == "adaptive":
-                const = cells.k_err_counted.get((r.behaviour, r.k_h, "10"), np.nan)
-                why.append(
-                    f"the law moves K_r while the estimate converges; the same person at a constant "
-                    f"K_r = 10 N/m: {const:.0%}"
-                )
+                key = (r.behaviour, r.k_h, "10")
+                const = float(cells.k_err_counted.get(key, np.nan))
+                if key in cells.index and bool(cells.meets_goal.get(key)):  # identified at a constant K_r
+                    why.append(
+                        f"the law moves K_r while the estimate converges; the same person at a constant "
+                        f"K_r = 10 N/m: {const:.0%}"
+                    )
+                elif not math.isnan(const):
+                    why.append(f"the same person at a constant K_r = 10 N/m: {const:.0%}, missed too")
             why.append(f"over t >= 6 s, once the prior has faded: {r.k_err_median_late:.0%}")
             why.append(f"tracking {r.tracking_rms_mm:.0f} mm")
             return f"{r.behaviour}, K_h = {r.k_h:g} N/m, K_r = {r.robot}: {r.k_err_counted:.0%} " + (
@@ -488,8 +593,8 @@ def identification_sentence(summary: pd.DataFrame) -> str:
         f" The probe's price, paired on the same person, seed and constant K_r against the same "
         f"chain without it: {cost.probe_tracking_cost_mm.median():.2f} mm more tracking RMS and "
         f"{cost.probe_reward_cost.median():+.3f} of eq. 8's mean reward (median over cells; range "
-        f"{cost.probe_reward_cost.min():+.3f} to {cost.probe_reward_cost.max():+.3f}): the person's "
-        "damping absorbs the probe's power."
+        f"{cost.probe_reward_cost.min():+.3f} to {cost.probe_reward_cost.max():+.3f})"
+        + (": the probe lowers the reward in every cell." if (cost.probe_reward_cost < 0).all() else ".")
     )
     return text
 
@@ -508,13 +613,23 @@ def identification_headline(summary: pd.DataFrame) -> str:
     )
 
 
-def probe_choice_sentence(table: pd.DataFrame) -> str:
-    """Why the probe is 2 mm at 0.8-2 Hz with a mass column, read from the choice table."""
+def _probe_seeds(results: Path) -> tuple[int, ...]:
+    """The seeds of the probe-choice table, from its ``.meta.json``."""
+    import json
+
+    config = json.loads((results / "closed_loop_probe_choice.meta.json").read_text())["config"]
+    return tuple(range(int(config["offset"]), int(config["offset"]) + int(config["seeds"])))
+
+
+def probe_choice_sentence(table: pd.DataFrame, seeds: Sequence[int] = (100, 101)) -> str:
+    """Why the probe is 2 mm at 0.8-2 Hz with a mass column, read from the choice table; each
+    comparison word (lowers, trades, the model's bias) is printed only where the rows show it."""
     t = table.set_index("variant")
     import re
 
     probes = [v for v in t.index if re.fullmatch(r"[\d.]+ mm, [\d.]+-[\d.]+ Hz", v)]
     rows = [v for v in probes if v.startswith("2 mm, ")]
+    amplitudes = [v for v in probes if v.endswith(", 0.8-2 Hz")]
     default = "2 mm, 0.8-2 Hz"
     d = t.loc[default]
     best_worst = t.loc[probes].k_err_worst_cell.idxmin()
@@ -525,25 +640,37 @@ def probe_choice_sentence(table: pd.DataFrame) -> str:
     weak, strong = t.loc["2 mm, prior P(0) x 10"], t.loc["2 mm, prior P(0) x 0.1"]
     mem1, mem4 = t.loc["2 mm, memory 1 s"], t.loc["2 mm, memory 4 s"]
     truth = t.loc["2 mm, prior mean M = 1.5 kg (the truth)"]
+    model_bias = abs(quiet_nomass.k_bias_follower_300) >= 0.8 * abs(nomass.k_bias_follower_300)
+    trades = weak.k_err_median < d.k_err_median and weak.k_err_worst_cell > d.k_err_worst_cell
     return (
-        f"Of the amplitudes and bands tried ({len(rows)} bands at 2 mm, four amplitudes), "
+        f"Of the amplitudes and bands tried ({len(rows)} bands at 2 mm, {len(amplitudes)} amplitudes), "
         f"{best_worst} has the smallest worst-cell error ({t.loc[best_worst].k_err_worst_cell:.0%}; the "
         f"default {default}: median {d.k_err_median:.1%}, worst cell {d.k_err_worst_cell:.0%}). "
-        f"Doubling the amplitude to 4 mm lowers the median error to {big.k_err_median:.1%} but costs "
-        f"{big.mean_reward - d.mean_reward:+.3f} more mean reward and "
-        f"{big.tracking_rms_mm - d.tracking_rms_mm:.1f} mm more tracking RMS, and its worst cell is "
+        f"Doubling the amplitude to 4 mm {'lowers' if big.k_err_median < d.k_err_median else 'raises'} the "
+        f"median error to {big.k_err_median:.1%}, changes the mean reward by "
+        f"{big.mean_reward - d.mean_reward:+.3f} and the tracking RMS by "
+        f"{big.tracking_rms_mm - d.tracking_rms_mm:+.1f} mm, and its worst cell is "
         f"{big.k_err_worst_cell:.0%}; a band at 1.6-2.6 Hz, near the arm's 2.7 Hz link mode, tracks at "
         f"{high.tracking_rms_mm:.0f} mm RMS. Without the mass column K_hat is biased by "
         f"{nomass.k_bias_follower_300:+.0f} N/m for a follower of 300 N/m, and by "
-        f"{quiet_nomass.k_bias_follower_300:+.0f} N/m with the sensor noise off: the bias is the "
-        f"model's (M w^2 at the probe's frequencies), not the noise's. The prior trades the early "
-        f"pull toward zero against start-up transients: ten times weaker, median {weak.k_err_median:.1%} "
-        f"(t >= 6 s: {weak.k_err_median_late:.1%}) but worst cell {weak.k_err_worst_cell:.0%}; ten times "
+        f"{quiet_nomass.k_bias_follower_300:+.0f} N/m with the sensor noise off"
+        + (
+            ": the bias is the model's (M w^2 at the probe's frequencies), not the noise's. "
+            if model_bias
+            else ": most of the bias is the noise's. "
+        )
+        + (
+            "The prior trades the early pull toward zero against start-up transients: "
+            if trades
+            else "The prior: "
+        )
+        + f"ten times weaker, median {weak.k_err_median:.1%} (t >= 6 s: {weak.k_err_median_late:.1%}), "
+        f"worst cell {weak.k_err_worst_cell:.0%}; ten times "
         f"stronger, median {strong.k_err_median:.1%}; unscaled (1e4 I), median {unscaled.k_err_median:.1%}, "
         f"worst cell {unscaled.k_err_worst_cell:.0%}. A memory of 1 s gives {mem1.k_err_median:.1%} "
         f"(worst {mem1.k_err_worst_cell:.0%}), 4 s {mem4.k_err_median:.1%}. A prior mean of 1.5 kg on the "
         f"mass, the simulated people's own mass and so not used, would give {truth.k_err_median:.1%}. These "
-        "rows run on seeds of their own (100, 101), not the grid's."
+        f"rows run on seeds of their own ({', '.join(str(x) for x in seeds)}), not the grid's."
     )
 
 
@@ -579,6 +706,7 @@ def readme_blocks(results: Path) -> dict[str, str]:
     """The README's generated tables, by marker name, rendered from the CSVs."""
     from experiments.sensitivity import advantage
 
+    defaults = env_defaults()
     t2 = pd.read_csv(results / "table2.csv")
     scen = t2[(t2.source == "simulation") & (t2.scenario != "paper")]
     sens = pd.read_csv(results / "sensitivity.csv")
@@ -603,37 +731,29 @@ def readme_blocks(results: Path) -> dict[str, str]:
         extra["bench"] = bench_markdown(bench)
         extra["bench_batched"] = bench_batched_markdown(bench)
         extra["bench_reading"] = bench_sentence(bench)
-        b = bench.iloc[0]
-        ratio = b.batched64_rollout_over_raw
-        extra["bench_batched_reading"] = (
-            f"the committed run gives {ratio:.2f} (median of paired repeats, which ranged "
-            f"{b.batched64_rollout_over_raw_min:.2f}-{b.batched64_rollout_over_raw_max:.2f}): the goal is "
-            + ("met in this run." if ratio >= 0.8 else "not met in this run.")
-        )
-        r = bench.iloc[0]
-        sac, ppo = r.sac_train_steps_per_s_single_env, r.ppo_train_steps_per_s_single_env
-        extra["bench_e2e"] = (
-            f"{r.table3_two_policies_one_seed_s:.2f} s wall (goal ≤ 2 s); SB3 training runs at "
-            f"{sac:.0f} (SAC) and {ppo:.0f} (PPO) steps/s on one environment and "
-            f"{r.ppo_train_steps_per_s_batched16:.0f} steps/s (PPO) on 16 batched arms."
-        )
+        extra["bench_batched_reading"] = bench_batched_sentence(bench)
+        extra["bench_e2e"] = bench_e2e_sentence(bench)
     if (results / "bench_breakdown.csv").exists():
+        breakdown = pd.read_csv(results / "bench_breakdown.csv")
         extra["bench_breakdown"] = markdown_table(
-            pd.read_csv(results / "bench_breakdown.csv"),
-            digits=3,
-            headers=["piece", "µs per control step", "fraction of env.step"],
+            breakdown, digits=3, headers=["piece", "µs per control step", "fraction of env.step"]
         )
+        extra |= bench_breakdown_blocks(breakdown, int(defaults["n_ctrl"]))
     if (results / "closed_loop_identification_summary.csv").exists():
         ident = pd.read_csv(results / "closed_loop_identification_summary.csv")
         extra["identification"] = identification_markdown(ident)
         extra["identification_reading"] = identification_sentence(ident)
         choice = pd.read_csv(results / "closed_loop_probe_choice.csv")
         extra["probe_choice"] = probe_choice_markdown(choice)
-        extra["probe_choice_reading"] = probe_choice_sentence(choice)
+        extra["probe_choice_reading"] = probe_choice_sentence(choice, _probe_seeds(results))
         extra["identification_headline"] = identification_headline(ident)
-    t3_sim = pd.read_csv(results / "table3.csv").query("source == 'simulation'").set_index("policy")
+    t3 = pd.read_csv(results / "table3.csv")
+    t3_sim = t3.query("source == 'simulation'").set_index("policy")
     extra["table3_closed_loop"] = _sentence_table3_closed_loop(t3_sim).strip()
-    extra["participation_reading"] = _sentence_participation(pd.read_csv(results / "participation.csv"))
+    extra["participation_reading"] = _sentence_participation(
+        pd.read_csv(results / "participation.csv"), defaults["k_min"]
+    )
+    extra["kmin_reading"] = kmin_sentence(t3, sens, defaults)
     if (results / "sweep_bench.csv").exists():
         extra["sweep_bench"] = markdown_table(pd.read_csv(results / "sweep_bench.csv"), digits=2)
     if (results / "sweeps" / "participation" / "summary.csv").exists():
@@ -703,9 +823,60 @@ def bench_sentence(bench: pd.DataFrame) -> str:
     """The single-environment goal (>= 0.6 of raw physics), read from bench.csv."""
     ratio = bench.set_index("environment").env_over_raw
     parts = [f"{name} keeps {value:.2f} of raw physics" for name, value in ratio.items()]
-    ours = [v for k, v in ratio.items() if k.startswith("RehabArm-v0")]
-    verdict = "met" if min(ours) >= 0.6 else "not met"
-    return "In the committed run " + "; ".join(parts) + f": the goal is {verdict} for every RehabArm-v0 row."
+    short = [k for k, v in ratio.items() if k.startswith("RehabArm-v0") and v < BENCH_GOALS["env_over_raw"]]
+    verdict = "met for every RehabArm-v0 row" if not short else "not met for " + ", ".join(short)
+    return "In the committed run " + "; ".join(parts) + f": the goal is {verdict}."
+
+
+#: The goals of `rehab bench` (README, "Performance"): a single environment keeps this share of
+#: raw physics; 64 batched arms this share of the two-thread rollout limit; Table 3 with two
+#: policies and one seed within this many seconds.
+BENCH_GOALS = {"env_over_raw": 0.6, "batched64_rollout_over_raw": 0.8, "table3_two_policies_one_seed_s": 2.0}
+
+
+def bench_batched_sentence(bench: pd.DataFrame) -> str:
+    """64 batched arms against the two-thread raw limit, and whether that meets the goal."""
+    b = bench.iloc[0]
+    ratio = b.batched64_rollout_over_raw
+    return (
+        f"the committed run gives {ratio:.2f} (median of paired repeats, which ranged "
+        f"{b.batched64_rollout_over_raw_min:.2f}-{b.batched64_rollout_over_raw_max:.2f}): the goal is "
+        + (
+            "met in this run."
+            if ratio >= BENCH_GOALS["batched64_rollout_over_raw"]
+            else "not met in this run."
+        )
+    )
+
+
+def bench_e2e_sentence(bench: pd.DataFrame) -> str:
+    """Table 3 with two policies and one seed against its goal; SB3's training speed."""
+    r = bench.iloc[0]
+    goal = BENCH_GOALS["table3_two_policies_one_seed_s"]
+    return (
+        f"{r.table3_two_policies_one_seed_s:.2f} s wall (goal ≤ {goal:g} s: "
+        f"{'met' if r.table3_two_policies_one_seed_s <= goal else 'not met'}); SB3 training runs at "
+        f"{r.sac_train_steps_per_s_single_env:.0f} (SAC) and {r.ppo_train_steps_per_s_single_env:.0f} (PPO) "
+        f"steps/s on one environment and {r.ppo_train_steps_per_s_batched16:.0f} steps/s (PPO) on 16 "
+        "batched arms."
+    )
+
+
+def bench_breakdown_blocks(breakdown: pd.DataFrame, n_ctrl: int) -> dict[str, str]:
+    """README's readings of the breakdown: how much faster the compiled environment is than
+    the numpy chain (``bench_speedup``) and what is left of ``env.step`` (``bench_left``)."""
+    b = breakdown.set_index("piece").fraction_of_env_step
+    us = breakdown.set_index("piece").us_per_control_step
+    physics = next(p for p in b.index if p.startswith("physics:"))
+    numpy_chain = next(p for p in b.index if p.startswith("numpy reference chain"))
+    rest = next(p for p in b.index if p.startswith("rest:"))
+    return {
+        "bench_speedup": f"the compiled environment is {b[numpy_chain]:.1f}× faster end to end",
+        "bench_left": (
+            f"What is left is MuJoCo itself ({b[physics]:.0%} of `env.step`) and "
+            f"{us[rest] * n_ctrl:.0f} µs of Python per action of {n_ctrl} control steps"
+        ),
+    }
 
 
 def bench_markdown(bench: pd.DataFrame) -> str:
@@ -784,19 +955,24 @@ def compare_closed_loop_sentence(runs: pd.DataFrame) -> str:
     same held-out people (filter off, in distribution): mean difference, 95 % CI, wins."""
     from experiments.stats import mean_ci
 
-    r = runs[(~runs.passivity_filter) & (runs.group == "in_distribution")]
+    r = runs[(~runs.passivity_filter.astype(bool)) & (runs.group == "in_distribution")]
     wide = r.pivot(index="person", columns="policy", values="mean_reward")
     cl = wide["adaptive (closed_loop)"]
     parts = []
-    for other in ("adaptive (paper)", "oracle (privileged)"):
+    others = ("adaptive (paper)", "oracle (privileged)")
+    for other in others:
         d = cl - wide[other]
         m, lo, hi = mean_ci(d.to_numpy())
         parts.append(
-            f"{m:+.3f} [{lo:+.3f}, {hi:+.3f}] against {other} (ahead for {int((d > 0).sum())} of {len(d)})"
+            f"{interval(m, lo, hi, sign=True)} against {other} (ahead for {int((d > 0).sum())} of {len(d)})"
         )
+    at_min = r.groupby("policy").at_k_min.mean()
     return (
         f"Paired over the {len(wide)} in-distribution held-out people (filter off), the law fed by "
-        f"`closed_loop` differs in mean reward by " + " and by ".join(parts) + "."
+        f"`closed_loop` differs in mean reward by " + " and by ".join(parts) + ". It sits at K_min "
+        f"{at_min['adaptive (closed_loop)']:.0%} of the time ("
+        + ", ".join(f"{o} {at_min[o]:.0%}" for o in others)
+        + ")."
     )
 
 
@@ -844,16 +1020,6 @@ def _learned_section(results: Path) -> list[str]:
 
 
 # --------------------------------------------------------------- paired statistics (issue 13)
-def _paired_cell(r: Any, digits: int = 3) -> str:
-    """'Δ [low, high], wins/n, p = ...' of one paired row (:func:`experiments.stats.paired`)."""
-    if r is None or pd.isna(r.mean_diff):
-        return "–"
-    ci = "" if pd.isna(r.ci_low) else f" [{_fmt(float(r.ci_low), digits)}, {_fmt(float(r.ci_high), digits)}]"
-    p = "" if pd.isna(r.wilcoxon_p) else f", p = {r.wilcoxon_p:.2g}"
-    ties = f" ({int(r.ties)} ties)" if r.ties else ""
-    return f"{_fmt(float(r.mean_diff), digits)}{ci}, {int(r.wins)}/{int(r.n)}{ties}{p}"
-
-
 def paired_wide(
     paired: pd.DataFrame, column: str, baseline: str, metric: str = "mean_reward", digits: int = 3
 ) -> str:
@@ -866,7 +1032,7 @@ def paired_wide(
         row = {"policy": name}
         for c in cols:
             hit = p[(p.policy == name) & (p[column] == c)]
-            row[str(c)] = _paired_cell(hit.iloc[0] if len(hit) else None, digits)
+            row[str(c)] = paired_cell(hit.iloc[0] if len(hit) else None, digits)
         rows.append(row)
     headers = ["policy", *[f"{column} = {c:g}" if isinstance(c, float) else str(c) for c in cols]]
     return markdown_table(pd.DataFrame(rows), headers=headers)
@@ -908,26 +1074,71 @@ def table3_a2_markdown(ranking: pd.DataFrame) -> str:
     return markdown_table(pd.DataFrame(rows))
 
 
-def table3_decides_sentence(variants: pd.DataFrame, paired: pd.DataFrame, ranking: pd.DataFrame) -> str:
+def table3_decides_sentence(
+    variants: pd.DataFrame,
+    paired: pd.DataFrame,
+    ranking: pd.DataFrame,
+    paper_constant: float,
+    eq15: dict[str, float] | None = None,
+) -> str:
     """What decides Table 3, every number read from the variants, their paired table and the
-    a2 sweep."""
+    a2 sweep; ``paper_constant`` is the paper's mean reward of constant K = 100 (its Table 3
+    row). The closing verdict names only the causes the numbers show."""
+    si = variants[variants.variant == "SI, p = 1"].set_index("policy")
+    eq15 = eq15 or env_defaults()
     return " ".join(
         [
-            _decides_si(variants[variants.variant == "SI, p = 1"].set_index("policy")),
-            _decides_paired(paired),
-            _decides_mm(variants[variants.reading == "mm"].set_index(["participation", "policy"])),
-            _decides_a2(ranking),
-            "So Table 3 is decided by the person's power under the stiffness each policy commands, and by "
-            "the reading of eq. 8 that sets how much tracking counts, not by the identification.",
+            _decides_si(si),
+            _decides_paired(paired, si),
+            _decides_mm(
+                variants[variants.reading == "mm"].set_index(["participation", "policy"]),
+                eq15,
+                paper_constant,
+            ),
+            _decides_a2(ranking, eq15["a2"]),
+            _decides_verdict(si, paired, ranking),
         ]
+    )
+
+
+def _power_orders(si: pd.DataFrame) -> bool:
+    """Whether the order of the policies by mean reward is their order by the person's power."""
+    return list(si.mean_reward.sort_values(ascending=False).index) == list(
+        si.human_power.sort_values(ascending=False).index
+    )
+
+
+def _decides_verdict(si: pd.DataFrame, paired: pd.DataFrame, ranking: pd.DataFrame) -> str:
+    """The closing sentence: power decides if it orders the policies, the reading of eq. 8 if
+    a2 reorders them, and identification does not if the law on the closed-loop estimator
+    stands against constant K = 100 where the law on FFRLS does."""
+    causes = []
+    if _power_orders(si):
+        causes.append("the person's power under the stiffness each policy commands")
+    if bool(ranking.ranking_changed.astype(bool).any()):
+        causes.append("the reading of eq. 8 that sets how much tracking counts")
+    q = paired[(paired.variant == "SI, p = 1") & (paired.metric == "mean_reward")]
+    q = q[q.baseline == "constant K=100"].set_index("policy")
+    ident = None
+    if {"adaptive", "adaptive (closed_loop)"} <= set(q.index):
+        a, cl = q.loc["adaptive"], q.loc["adaptive (closed_loop)"]
+        ident = side(a.ci_low, a.ci_high) != side(cl.ci_low, cl.ci_high)
+    text = "So Table 3 is decided by " + ", and by ".join(causes) if causes else "So Table 3's order"
+    if ident is None:
+        return text + "."
+    if not causes:
+        return text + (" changes" if ident else " does not change") + " with working identification."
+    return text + (
+        ", and working identification changes the law's standing against constant K = 100."
+        if ident
+        else ", not by the identification: with working identification the law stands where it stood "
+        "against constant K = 100."
     )
 
 
 def _decides_si(si: pd.DataFrame) -> str:
     share = (si.mean_reward_error / si.mean_reward_power).abs()
-    same = list(si.mean_reward.sort_values(ascending=False).index) == list(
-        si.human_power.sort_values(ascending=False).index
-    )
+    same = _power_orders(si)
     consts = si[si.index.str.startswith("constant K=")].copy()
     consts["k"] = [float(n.split("=")[1]) for n in consts.index]
     consts = consts.sort_values("k")
@@ -935,62 +1146,68 @@ def _decides_si(si: pd.DataFrame) -> str:
     grid = ", ".join(f"K = {r.k:g}: {r.mean_reward:.3f}" for r in consts.itertuples())
     return (
         f"In SI units (the paper's protocol, p = 1) the error term is {share.min():.2%} to "
-        f"{share.max():.2%} of the power term (K = 100: {share['constant K=100']:.2%}), so eq. 8 ranks "
-        "the policies by the person's power alone: the order by mean reward "
-        + ("is" if same else "is nearly")
-        + " the order by the person's mean power F.V. Over the constant grid the reward "
+        f"{share.max():.2%} of the power term (K = 100: {share['constant K=100']:.2%}), and the order by "
+        "mean reward "
+        + (
+            "is the order by the person's mean power F.V: eq. 8 ranks the policies by the person's "
+            "power alone."
+            if same
+            else "is not the order by the person's mean power F.V."
+        )
+        + " Over the constant grid the reward "
         + ("rises monotonically with K" if rising else "does not rise monotonically with K")
         + f" ({grid}), so the best constant is K = {consts.mean_reward.idxmax().split('=')[1]} N/m, "
         f"while eq. 15 (the oracle) sits at K_min {si.loc['oracle (privileged)', 'at_k_min']:.0%} of "
         "the time."
+    )  # fmt: skip
+
+
+def _overlap(a: Any, b: Any) -> bool:
+    """Whether two rows' unpaired 95 % intervals of the mean reward overlap."""
+    return bool(
+        a.mean_reward_ci_low <= b.mean_reward_ci_high and b.mean_reward_ci_low <= a.mean_reward_ci_high
     )
 
 
-def _said(r: Any) -> str:
-    return (
-        f"{r.mean_diff:+.3f} [{r.ci_low:+.3f}, {r.ci_high:+.3f}] (ahead for {int(r.wins)} of {int(r.n)}, "
-        f"Wilcoxon p = {r.wilcoxon_p:.2g})"
+def _decides_paired(paired: pd.DataFrame, si: pd.DataFrame) -> str:
+    one, low = _law_vs_constant(paired, "SI, p = 1"), _law_vs_constant(paired, "SI, p = 0.8")
+    s1, s08 = side(one.ci_low, one.ci_high), side(low.ci_low, low.ci_high)
+    text = (
+        f"Paired over the same {int(one.n)} people, the law minus constant K = 100 is {paired_said(one)} at "
+        f"p = 1 and {paired_said(low)} at p = 0.8"
     )
+    clauses = []
+    if {s1, s08} == {"ahead", "behind"}:
+        clauses.append("which of the two wins depends on the person's participation")
+    if s1 != "undecided" and _overlap(si.loc["adaptive"], si.loc["constant K=100"]):
+        clauses.append("at p = 1 their overlapping unpaired intervals hide a consistent difference")
+    return text + (": " + ", and ".join(clauses) if clauses else "") + "."
 
 
-def _decides_paired(paired: pd.DataFrame) -> str:
-    q = paired[(paired.policy == "adaptive") & (paired.baseline == "constant K=100")]
-    q = q[q.metric == "mean_reward"].set_index("variant")
-    one, low = q.loc["SI, p = 1"], q.loc["SI, p = 0.8"]
-    return (
-        f"Paired over the same {int(one.n)} people, the law minus constant K = 100 is {_said(one)} at "
-        f"p = 1 and {_said(low)} at p = 0.8: which of the two wins depends on the person, and "
-        "overlapping unpaired intervals hide a consistent difference."
-    )
-
-
-def _decides_mm(mm: pd.DataFrame) -> str:
-    from experiments.sensitivity import k_min_threshold
-    from rehab_env.env import RehabArmEnv
-
-    env = RehabArmEnv()
-    args = (env.power_reward_weight, env.error_cost_weight, env.admittance_damping, env.k_min)
-    t_si, t_mm = k_min_threshold(*args), k_min_threshold(*args, length_scale=1000.0)
+def _decides_mm(mm: pd.DataFrame, eq15: dict[str, float], paper_constant: float) -> str:
     o1, o08 = mm.loc[(1.0, "oracle (privileged)")], mm.loc[(0.8, "oracle (privileged)")]
     k100 = mm.loc[(1.0, "constant K=100")]
-    scale = mm.loc[1.0].mean_reward.abs() / 0.0152  # the paper's constant K = 100 scores 0.0152
+    scale = mm.loc[1.0].mean_reward.abs() / paper_constant
     fig12 = o08.mean_robot_stiffness > o1.mean_robot_stiffness
+    leaves = min(o1.at_k_min, o08.at_k_min) < AT_K_MIN
     return (
         "Read in millimetres (eq. 8 and eq. 15 with lengths in mm), eq. 15's threshold for K_min moves "
-        f"from {t_si:.2f} to {t_mm:.0f} N/m and the oracle leaves K_min: mean K_r "
+        f"from {eq15['threshold']:.2f} to {eq15['threshold_mm']:.0f} N/m and the oracle "
+        + ("leaves K_min part of the time" if leaves else "still sits at K_min")
+        + f" (at K_min {o1.at_k_min:.0%} of the time at p = 1 and {o08.at_k_min:.0%} at p = 0.8): mean K_r "
         f"{o1.mean_robot_stiffness:.0f} N/m at p = 1 and {o08.mean_robot_stiffness:.0f} N/m at p = 0.8 ("
         + (
             "lower participation gets the stiffer robot, Fig. 12's direction"
             if fig12
             else "not Fig. 12's direction"
         )
-        + f"); the reward scale becomes {scale.min():.0f} to {scale.max():.0f} times the paper's 0.0152 at "
-        f"p = 1 (constant K = 100: power term {k100.mean_reward_power:.1f}, error term "
+        + f"); the reward scale becomes {scale.min():.0f} to {scale.max():.0f} times the paper's "
+        f"{paper_constant:g} at p = 1 (constant K = 100: power term {k100.mean_reward_power:.1f}, error term "
         f"{k100.mean_reward_error:.1f}, sum {k100.mean_reward:.1f})."
     )
 
 
-def _decides_a2(ranking: pd.DataFrame) -> str:
+def _decides_a2(ranking: pd.DataFrame, a2_paper: float) -> str:
     a2s = sorted(set(ranking.a2))
     changes = sorted(set(ranking[ranking.ranking_changed].a2))
     spans = [f"{a2s[a2s.index(a) - 1]:.4g} and {a:.4g}" for a in changes]
@@ -1002,10 +1219,15 @@ def _decides_a2(ranking: pd.DataFrame) -> str:
         else:
             runs.append([b, a, a])
     where = "; ".join(f"{b} for a2 = {lo:.4g}" + (f" to {hi:.4g}" if hi != lo else "") for b, lo, hi in runs)
+    tried = f"(1/m, {len(a2s)} values from {a2s[0]:g} to {a2s[-1]:g})"
     return (
-        "Raising a2 from the paper's 2 changes the ranking between a2 = "
-        + (", ".join(spans) if spans else "none of the values tried")
-        + f" (1/m, {len(a2s)} values from {a2s[0]:g} to {a2s[-1]:g}); the best policy is {where}."
+        f"Raising a2 from the paper's {a2_paper:g} "
+        + (
+            f"changes the ranking between a2 = {', '.join(spans)} {tried}"
+            if spans
+            else f"changes no ranking {tried}"
+        )
+        + f"; the best policy is {where}."
     )
 
 
@@ -1057,14 +1279,22 @@ def variable_check_sentence(check: pd.DataFrame) -> str:
             + slip
         )
     runs = check.drop_duplicates(["admittance", "simulated_stiffness"])
+    met = runs.within_paper_bound.astype(bool)
+    bound = (
+        f"(largest {runs.steady_state_max_abs_error_rad.max():.4f} rad against "
+        f"{runs.paper_error_bound.max():g})"
+    )
     return (
         "The handle's deviation from X_d predicted by integrating the commanded admittance "
         "M_r dx'' + B_r dx' + K(t) dx = F with the measured force, against the simulated one "
         "(normalised RMS error over t >= 2 s): "
         + "; ".join(parts)
-        + ". The paper's joint-error bound is met "
-        f"by {int(runs.within_paper_bound.sum())} of {len(runs)} runs, whatever stiffness they command "
-        f"(largest {runs.steady_state_max_abs_error_rad.max():.4f} rad against 0.06): it cannot fail."
+        + f". The paper's joint-error bound is met by {int(met.sum())} of {len(runs)} runs "
+        + (
+            f"{bound}, whatever stiffness they command: it cannot tell a wrong stiffness from the right one."
+            if met.all()
+            else f"{bound}."
+        )
     )
 
 
@@ -1096,7 +1326,7 @@ def compare_paired_markdown(paired: pd.DataFrame) -> str:
         for group, label in (("in_distribution", "in distribution"), ("ood_all", "out of distribution")):
             for ref in ("adaptive (paper)", "oracle (privileged)"):
                 hit = p[(p.policy == name) & (p.group == group) & (p.baseline == ref)]
-                row[f"vs {ref}, {label}"] = _paired_cell(hit.iloc[0] if len(hit) else None)
+                row[f"vs {ref}, {label}"] = paired_cell(hit.iloc[0] if len(hit) else None)
         rows.append(row)
     return markdown_table(pd.DataFrame(rows))
 
@@ -1112,7 +1342,10 @@ def issue13_blocks(results: Path) -> dict[str, str]:
         out["table3_paired_law"] = paired_wide(paired, "variant", "adaptive")
         out["table3_variants"] = table3_variants_markdown(variants)
         out["table3_a2"] = table3_a2_markdown(ranking)
-        out["table3_decides"] = table3_decides_sentence(variants, paired, ranking)
+        t3 = pd.read_csv(results / "table3.csv")
+        paper = t3[(t3.source != "simulation") & (t3.policy == "constant K=100")].mean_reward.iloc[0]
+        out["table3_decides"] = table3_decides_sentence(variants, paired, ranking, float(paper))
+        out["table3_headline"] = table3_headline(t3, paired)
     if (results / "variable_impedance_check.csv").exists():
         check = pd.read_csv(results / "variable_impedance_check.csv")
         out["variable_check"] = variable_check_markdown(check)

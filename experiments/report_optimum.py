@@ -15,6 +15,8 @@ from typing import Any
 
 import pandas as pd
 
+from experiments.stats import interval, number
+
 SET_LABELS = {"table3": "Table 3's people", "heldout": "held-out people"}
 #: Table rows: the same registry policy under each table's name gets one row.
 ALIASES = {"adaptive": "adaptive (paper)"}
@@ -27,13 +29,11 @@ ORDER = (
 
 
 def _num(x: float, digits: int = 3) -> str:
-    if isinstance(x, float) and math.isnan(x):
-        return "–"
-    return f"{x:.{digits}f}" if x == 0 or abs(x) >= 10 ** (-digits) else f"{x:.1e}"
+    return number(float(x), digits)
 
 
 def _cell(r: Any) -> str:
-    return f"{_num(r.mean_regret)} [{_num(r.mean_regret_ci_low)}, {_num(r.mean_regret_ci_high)}]"
+    return interval(float(r.mean_regret), float(r.mean_regret_ci_low), float(r.mean_regret_ci_high))
 
 
 def regret_markdown(summary: pd.DataFrame) -> str:
@@ -64,8 +64,12 @@ def _true(v: Any) -> bool:
     return str(v).strip().lower() in ("true", "1", "1.0")
 
 
-def cost_sentence(runs: pd.DataFrame, planner: dict[str, Any]) -> str:
-    """The planner's settings and cost per person, per set, and the run's total."""
+def cost_sentence(runs: pd.DataFrame, planner: dict[str, Any], config: dict[str, Any] | None = None) -> str:
+    """The planner's settings and cost per person, per set, and the run's total; ``config``
+    (the run's ``.meta.json`` config) names the constant grid and the baselines run first."""
+    config = config or {"constant_grid": [10, 30, 100, 200, 400], "baselines": ["adaptive", "oracle"]}
+    first = len(config["constant_grid"]) + len(config["baselines"])
+    names = [{"adaptive": "the law", "oracle": "the oracle"}.get(b, b) for b in config["baselines"]]
     parts = []
     for s in [s for s in SET_LABELS if s in set(runs.set)]:
         g = runs[runs.set == s]
@@ -79,8 +83,10 @@ def cost_sentence(runs: pd.DataFrame, planner: dict[str, Any]) -> str:
         f"The planner: the cross-entropy method, population {planner['population']} x "
         f"{planner['iterations']} iterations over K_r at {knots} knots per axis ({shape}; elite "
         f"fraction {planner['elite_fraction']:g}, first deviation {planner['sigma']:g}, credit "
-        f"'{planner['credit']}'), after the 5 constants, the law and the oracle (7 episodes) and "
-        f"one replay in a plain env. Cost: " + "; ".join(parts) + f"; {runs.wall_s.sum():.0f} s of "
+        f"'{planner['credit']}'), after the {len(config['constant_grid'])} constants, "
+        f"{' and '.join(names)} ({first} episodes) and one replay in a plain env. Cost: "
+        + "; ".join(parts)
+        + f"; {runs.wall_s.sum():.0f} s of "
         f"planning in all (wall seconds inside the workers, summed over people)."
     )
 
@@ -162,9 +168,11 @@ def optimum_blocks(results: Path) -> dict[str, str]:
         return out
     runs = pd.read_csv(results / "optimum_runs.csv")
     summary = pd.read_csv(results / "regret.csv")
-    planner = json.loads((results / "optimum_runs.meta.json").read_text())["config"]["planner"]
+    config = json.loads((results / "optimum_runs.meta.json").read_text())["config"]
     out["optimum_regret"] = regret_markdown(summary)
-    out["optimum_reading"] = cost_sentence(runs, planner) + " " + outcome_sentence(runs, summary)
+    out["optimum_reading"] = (
+        cost_sentence(runs, config["planner"], config) + " " + outcome_sentence(runs, summary)
+    )
     if (results / "optimum_ablation.csv").exists():
         ablation = pd.read_csv(results / "optimum_ablation.csv")
         out["optimum_ablation"] = ablation_markdown(ablation) + "\n\n" + ablation_sentence(ablation)

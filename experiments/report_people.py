@@ -13,29 +13,22 @@ from pathlib import Path
 
 import pandas as pd
 
+from experiments.stats import SIDES, interval, side
+
 REACTIVE = ("slacker", "fatigues", "learner")
 
 
-def _verdict(lo: float, hi: float) -> str:
-    """The paired interval's sign: the first policy ahead, behind, or undecided."""
-    if lo > 0:
-        return "ahead"
-    if hi < 0:
-        return "behind"
-    return "undecided"
-
-
 def _counts(p: pd.DataFrame) -> dict[str, int]:
-    """How many paired rows fall ahead, behind and undecided (:func:`_verdict`)."""
-    counts = {"ahead": 0, "behind": 0, "undecided": 0}
+    """How many paired rows fall ahead, behind and undecided (:func:`experiments.stats.side`)."""
+    counts = dict.fromkeys(SIDES, 0)
     for r in p.itertuples():
-        counts[_verdict(r.ci_low, r.ci_high)] += 1
+        counts[side(r.ci_low, r.ci_high)] += 1
     return counts
 
 
 def _cell(r: pd.Series) -> str:
     """A paired row as ``+diff [+ci_low, +ci_high]``."""
-    return f"{r['mean_diff']:+.3f} [{r['ci_low']:+.3f}, {r['ci_high']:+.3f}]"
+    return interval(float(r["mean_diff"]), float(r["ci_low"]), float(r["ci_high"]), sign=True)
 
 
 def _law_on(paired: pd.DataFrame) -> pd.DataFrame:
@@ -147,11 +140,13 @@ def gallery_sentence(paired: pd.DataFrame) -> str:
     p = p[p.policy == "constant K=100"]
     if p.empty:
         return ""
-    by: dict[str, list[str]] = {"ahead": [], "behind": [], "undecided": []}
+    by: dict[str, list[str]] = {k: [] for k in SIDES}
     for r in p.itertuples():  # constant - law: the law is ahead when this is below zero
-        by[_verdict(-r.ci_high, -r.ci_low)].append(r.group.split(":", 1)[1])
+        by[side(-r.ci_high, -r.ci_low)].append(r.group.split(":", 1)[1])
+    seeds = "/".join(str(n) for n in sorted(set(p.n.astype(int))))
     return (
-        "The paper's ordering (its law ahead of constant K = 100, paired over 3 noise seeds) holds for "
+        f"The paper's ordering (its law ahead of constant K = 100, paired over {seeds} noise seeds) "
+        "holds for "
         + (", ".join(by["ahead"]) or "none")
         + "; the law is behind for "
         + (", ".join(by["behind"]) or "none")
@@ -209,9 +204,9 @@ def sweep_sentence(summary: pd.DataFrame, paired: pd.DataFrame) -> str:
     baseline = str(p.baseline.iloc[0])
     parts = []
     for name in dict.fromkeys(p.policy):
-        by: dict[str, list[str]] = {"ahead": [], "behind": [], "undecided": []}
+        by: dict[str, list[str]] = {k: [] for k in SIDES}
         for r in p[p.policy == name].itertuples():
-            by[_verdict(r.ci_low, r.ci_high)].append(f"{r.participation:g}")
+            by[side(r.ci_low, r.ci_high)].append(f"{r.participation:g}")
         words = [f"{k} at p = {', '.join(v)}" for k, v in by.items() if v]
         parts.append(f"{name} is " + "; ".join(words))
     s = summary[summary.metric == "mean_reward"]

@@ -10,17 +10,22 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
+
+from experiments.stats import interval, side
 
 MODELS = Path(__file__).resolve().parents[1] / "agents" / "models"
 #: The wall-time goals of the issue on training speed (s): beat the paper's law within them.
 GOALS = {"ppo": 30.0, "sac": 90.0}
 
 
-def _interval(m: float, lo: float, hi: float, digits: int = 3, sign: bool = False) -> str:
-    f = f"{{:{'+' if sign else ''}.{digits}f}}"
-    return f"{f.format(m)} [{f.format(lo)}, {f.format(hi)}]"
+def beats_law(r: Any) -> bool:
+    """A benchmark row beats the paper's law when the paired interval of the difference is
+    above zero and the two unpaired intervals do not overlap (the rule of
+    :mod:`experiments.train_benchmark`), read again from the row's numbers."""
+    return side(r.paired_ci_low, r.paired_ci_high) == "ahead" and bool(r.reward_ci_low > r.law_ci_high)
 
 
 def budget_markdown(table: pd.DataFrame) -> str:
@@ -33,10 +38,10 @@ def budget_markdown(table: pd.DataFrame) -> str:
     rows = [
         f"| {r.algo.upper()} | {r.n_envs} | {r.seed} | {r.timesteps} | {r.wall_s:.1f} | "
         f"{r.env_s:.1f} / {r.eval_s:.1f} / {r.learning_s:.1f} | {r.steps_per_s:.0f} | "
-        f"{_interval(r.reward, r.reward_ci_low, r.reward_ci_high)} | "
-        f"{_interval(r.law_reward, r.law_ci_low, r.law_ci_high)} | "
-        f"{_interval(r.paired_difference, r.paired_ci_low, r.paired_ci_high, sign=True)} | "
-        f"{r.wins} of {r.people} | {r.wilcoxon_p:.2g} | {'yes' if r.beats_law else 'no'} |"
+        f"{interval(r.reward, r.reward_ci_low, r.reward_ci_high)} | "
+        f"{interval(r.law_reward, r.law_ci_low, r.law_ci_high)} | "
+        f"{interval(r.paired_difference, r.paired_ci_low, r.paired_ci_high, sign=True)} | "
+        f"{r.wins} of {r.people} | {r.wilcoxon_p:.2g} | {'yes' if beats_law(r) else 'no'} |"
         for r in table.itertuples()
     ]
     return "\n".join([head, *rows])
@@ -49,20 +54,21 @@ def budget_sentence(table: pd.DataFrame) -> str:
         runs = table[table.algo == algo]
         if runs.empty:
             continue
-        ok = runs[runs.beats_law.astype(bool) & (runs.wall_s <= goal)]
+        beats = runs.apply(beats_law, axis=1).astype(bool)
+        ok = runs[beats & (runs.wall_s <= goal)]
         name = algo.upper()
         if ok.empty:
             best = runs.loc[runs.wall_s.idxmin()]
             parts.append(
                 f"{name} does not beat the paper's law within {goal:.0f} s in these runs (fastest run: "
                 f"{best.wall_s:.1f} s on {best.n_envs} arms, "
-                f"{'beating' if best.beats_law else 'not beating'} it)"
+                f"{'beating' if beats_law(best) else 'not beating'} it)"
             )
         else:
             fast = ok.loc[ok.wall_s.idxmin()]
             parts.append(
                 f"{name} beats the paper's law (paired difference "
-                f"{fast.paired_difference:+.3f} [{fast.paired_ci_low:+.3f}, {fast.paired_ci_high:+.3f}], "
+                f"{interval(fast.paired_difference, fast.paired_ci_low, fast.paired_ci_high, sign=True)}, "
                 f"ahead for {fast.wins} of {fast.people}) in {fast.wall_s:.1f} s of wall time on "
                 f"{fast.n_envs} arms, within the {goal:.0f} s goal; {len(ok)} of {len(runs)} runs meet it"
             )
@@ -89,7 +95,8 @@ def shipped_markdown(models: Path = MODELS) -> str:
 
 
 def training_blocks(results: Path, models: Path = MODELS) -> dict[str, str]:
-    """The blocks ``budget``, ``budget_reading`` and ``shipped_models`` (when their inputs exist)."""
+    """The blocks ``budget``, ``budget_reading``, ``shipped_models``, ``learned_reading`` and
+    ``learned_plainly`` (when their inputs exist)."""
     out: dict[str, str] = {}
     tables = [pd.read_csv(p) for p in sorted(results.glob("train_benchmark_*.csv"))]
     if tables:
@@ -99,9 +106,9 @@ def training_blocks(results: Path, models: Path = MODELS) -> dict[str, str]:
     if any(models.glob("*/config.json")):
         out["shipped_models"] = shipped_markdown(models)
     if (results / "compare.csv").exists() and (results / "compare_paired.csv").exists():
-        out["learned_reading"] = learned_sentence(
-            pd.read_csv(results / "compare.csv"), pd.read_csv(results / "compare_paired.csv")
-        )
+        paired = pd.read_csv(results / "compare_paired.csv")
+        out["learned_reading"] = learned_sentence(pd.read_csv(results / "compare.csv"), paired)
+        out["learned_plainly"] = learned_plainly(paired)
     return out
 
 
@@ -114,8 +121,14 @@ GROUPS = {
 }
 
 
+#: A learned policy against a reference, by the side of zero its paired interval lies on.
+WORDS = {"ahead": "beats", "behind": "is behind", "undecided": "does not beat (the interval spans zero)"}
+#: The references a learned policy is read against, and how the sentences name them.
+REFERENCES = {"adaptive (paper)": "the paper's law", "oracle (privileged)": "the oracle"}
+
+
 def _word(lo: float, hi: float) -> str:
-    return "beats" if lo > 0 else "is behind" if hi < 0 else "does not beat (the interval spans zero)"
+    return WORDS[side(lo, hi)]
 
 
 def learned_sentence(
@@ -135,17 +148,17 @@ def learned_sentence(
             if r.empty:
                 continue
             r = r.iloc[0]
-            who = "the paper's law" if ref.startswith("adaptive") else "the oracle"
             clauses.append(
-                f"{_word(r.ci_low, r.ci_high)} {who} in distribution ({r.mean_diff:+.3f} "
-                f"[{r.ci_low:+.3f}, {r.ci_high:+.3f}], ahead for {int(r.wins)} of {int(r.n)})"
+                f"{_word(r.ci_low, r.ci_high)} {REFERENCES[ref]} in distribution "
+                f"({interval(r.mean_diff, r.ci_low, r.ci_high, sign=True)}, "
+                f"ahead for {int(r.wins)} of {int(r.n)})"
             )
         ahead = [
             GROUPS[g]
             for g in GROUPS
             if g != "in_distribution"
             and not (r := q[(q.baseline == "adaptive (paper)") & (q.group == g)]).empty
-            and r.iloc[0].ci_low > 0
+            and side(r.iloc[0].ci_low, r.iloc[0].ci_high) == "ahead"
         ]
         clauses.append(
             "out of distribution it beats the law (paired) for "
@@ -174,3 +187,42 @@ def learned_sentence(
             f"(lowest energy margin {r.min_energy_margin:.2f} J)."
         )
     return "; ".join(parts) + "." + extra
+
+
+#: The groups of the plain summary, and how it names them.
+PLAIN_GROUPS = {"in_distribution": "in distribution", "ood_all": "pooled out of distribution"}
+
+
+def learned_plainly(paired: pd.DataFrame, learned: tuple[str, ...] = ("SAC", "PPO")) -> str:
+    """Where each learned policy beats the paper's law and the oracle (paired over the held-out
+    people, filter off, in distribution and pooled out of distribution), and where its mean
+    difference and its count of people disagree (a few people carry the mean)."""
+    p = paired[~paired.passivity_filter.astype(bool) & (paired.metric == "mean_reward")]
+    p = p[p.policy.isin(learned) & p.group.isin(list(PLAIN_GROUPS)) & p.baseline.isin(list(REFERENCES))]
+    sentences, carried = [], []
+    for name in [n for n in learned if n in set(p.policy)]:
+        clauses = []
+        for ref, who in REFERENCES.items():
+            by: dict[str, list[str]] = {}
+            for r in p[(p.policy == name) & (p.baseline == ref)].itertuples():
+                label = PLAIN_GROUPS[str(r.group)]
+                by.setdefault(side(r.ci_low, r.ci_high), []).append(
+                    f"{label} (ahead for {int(r.wins)} of {int(r.n)})"
+                )
+                if (r.mean_diff > 0 and r.wins < r.losses) or (r.mean_diff < 0 and r.wins > r.losses):
+                    carried.append(
+                        f"{name} against {who} {label} (mean {r.mean_diff:+.3f}, ahead for {int(r.wins)} "
+                        f"of {int(r.n)}, Wilcoxon p = {r.wilcoxon_p:.2g})"
+                    )
+            clauses += [f"{WORDS[k]} {who} {' and '.join(v)}" for k, v in by.items()]
+        sentences.append(f"{name} " + "; ".join(clauses))
+    if not sentences:
+        return ""
+    text = "Paired over the same held-out people (filter off): " + ". ".join(sentences) + "."
+    if carried:
+        text += (
+            " The sign of the mean difference and the count of people disagree for "
+            + "; ".join(carried)
+            + ": a few people carry the mean."
+        )
+    return text

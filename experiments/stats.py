@@ -5,6 +5,10 @@ section 10): the per-unit differences, their mean with a 95 % Student-t interval
 units each policy wins, and a Wilcoxon signed-rank test (scipy). :func:`paired` compares
 two aligned arrays; :func:`paired_table` does it over a tidy long table, one row per
 (group, policy, metric) against a baseline policy.
+
+The reports read and print these rows through one set of helpers: :func:`side` (which side
+of zero a paired interval lies on, the source of every verdict word), :func:`number`,
+:func:`interval`, :func:`paired_cell` and :func:`paired_said`.
 """
 
 from __future__ import annotations
@@ -129,3 +133,59 @@ def bootstrap_ci(x: ArrayLike, seed: int = 0, resamples: int = 9999) -> tuple[fl
         res = stats.bootstrap((x,), np.mean, n_resamples=resamples, method="percentile", random_state=seed)
         low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
     return m, low, high
+
+
+# ----------------------------------------------------------- words and cells of the reports
+#: The three readings of a paired 95 % interval (:func:`side`).
+SIDES = ("ahead", "behind", "undecided")
+
+
+def side(ci_low: float, ci_high: float) -> str:
+    """Which side of zero a paired difference's 95 % interval lies on: ``"ahead"`` (the whole
+    interval above zero: the first policy wins), ``"behind"`` (below zero) or
+    ``"undecided"`` (it spans zero, or is NaN). Every verdict word of the reports (beats,
+    ahead, behind, holds, ...) is read through this one function."""
+    if ci_low > 0:
+        return "ahead"
+    if ci_high < 0:
+        return "behind"
+    return "undecided"
+
+
+def number(x: float, digits: int = 3, sign: bool = False) -> str:
+    """A float for a table or a sentence: ``digits`` decimals; ``x.xxe±yy`` where fixed
+    decimals would show none of it (below 10^-digits) or too many (10^5 and above); "–" for NaN;
+    a leading "+" on non-negative values when ``sign``."""
+    if math.isnan(x):
+        return "–"
+    plus = "+" if sign else ""
+    if x != 0 and (abs(x) >= 1e5 or abs(x) < 10 ** (-digits)):
+        return f"{x:{plus}.2e}"
+    return f"{x:{plus}.{digits}f}"
+
+
+def interval(m: float, lo: float, hi: float, digits: int = 3, sign: bool = False) -> str:
+    """``m [lo, hi]`` (each by :func:`number`); ``m`` alone when a bound is NaN."""
+    if math.isnan(lo) or math.isnan(hi):
+        return number(m, digits, sign)
+    return f"{number(m, digits, sign)} [{number(lo, digits, sign)}, {number(hi, digits, sign)}]"
+
+
+def paired_cell(r: Any, digits: int = 3) -> str:
+    """One paired row (:data:`PAIRED_COLUMNS`) as a table cell: ``Δ [low, high], wins/n
+    (ties), p = ...``; "–" for a missing row."""
+    if r is None or math.isnan(float(r.mean_diff)):
+        return "–"
+    ties = f" ({int(r.ties)} ties)" if r.ties else ""
+    p = "" if math.isnan(float(r.wilcoxon_p)) else f", p = {r.wilcoxon_p:.2g}"
+    cell = interval(float(r.mean_diff), float(r.ci_low), float(r.ci_high), digits)
+    return f"{cell}, {int(r.wins)}/{int(r.n)}{ties}{p}"
+
+
+def paired_said(r: Any, wilcoxon: bool = True) -> str:
+    """One paired row in a sentence: ``+Δ [+low, +high] (ahead for wins of n, Wilcoxon p = ...)``."""
+    p = f", Wilcoxon p = {r.wilcoxon_p:.2g}" if wilcoxon and not math.isnan(float(r.wilcoxon_p)) else ""
+    return (
+        f"{interval(float(r.mean_diff), float(r.ci_low), float(r.ci_high), sign=True)} "
+        f"(ahead for {int(r.wins)} of {int(r.n)}{p})"
+    )

@@ -1,0 +1,946 @@
+"""The words of the reports come from the numbers.
+
+Two halves. First, every verdict word a report function prints ("reproduced", "confirmed",
+"beats", "ahead", "behind", "holds", "met", "discriminates", "Fig. 12's direction", ...)
+flips when the numbers it reads flip: each test feeds a function a table (a committed one
+for its shape, or one built in the test) with the deciding numbers set one way and the
+other, and asserts the word appears only where the claim holds.
+
+Second, README's prose outside the generated blocks: for each paragraph that reads results,
+the list of every number in it is compared with the numbers computed from ``results/`` (with
+the README's rounding) or, for the paper's values, constants of the method and design
+parameters, with their source named beside them. A paragraph that gains, loses or changes a
+number, or a result that moves, fails its test.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pandas as pd
+
+from experiments import report, report_optimum, report_people, report_training
+from experiments.stats import interval, number, paired_cell, paired_said, side
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "results"
+
+
+def csv(name: str) -> pd.DataFrame:
+    return pd.read_csv(RESULTS / name)
+
+
+# ------------------------------------------------------------------ the shared helpers
+def test_one_reading_of_a_paired_interval_and_one_format():
+    assert [side(0.1, 0.2), side(-0.2, -0.1), side(-0.1, 0.1), side(math.nan, math.nan)] == [
+        "ahead",
+        "behind",
+        "undecided",
+        "undecided",
+    ]
+    assert number(0.1234) == "0.123" and number(-5.56e-4) == "-5.56e-04" and number(math.nan) == "–"
+    assert number(0.5, 3, sign=True) == "+0.500" and number(2e5, 1) == "2.00e+05"
+    assert interval(0.1, -0.2, 0.3, sign=True) == "+0.100 [-0.200, +0.300]"
+    assert interval(0.1, math.nan, math.nan) == "0.100"
+    ties = SimpleNamespace(mean_diff=0.0, ci_low=0.0, ci_high=0.0, wins=0, n=30, ties=30, wilcoxon_p=math.nan)
+    assert paired_cell(ties) == "0.000 [0.000, 0.000], 0/30 (30 ties)"
+    row = SimpleNamespace(mean_diff=0.1, ci_low=0.05, ci_high=0.15, wins=9, n=10, ties=0, wilcoxon_p=0.0039)
+    assert paired_cell(row) == "0.100 [0.050, 0.150], 9/10, p = 0.0039"
+    assert paired_said(row) == "+0.100 [+0.050, +0.150] (ahead for 9 of 10, Wilcoxon p = 0.0039)"
+    assert paired_cell(None) == "–"
+
+
+# ------------------------------------------------------- verdict words flip with the data
+# Each test starts from a committed table (for its shape) and sets the numbers that decide
+# the word both ways, so it does not depend on what the committed run happened to give.
+def _t2_with(rms: dict[str, float], scenario: str = "paper", column: str = "rms_error") -> pd.DataFrame:
+    t2 = csv("table2.csv")
+    for est, v in rms.items():
+        row = (t2.scenario == scenario) & (t2.source == "simulation") & (t2.estimator == est)
+        t2.loc[row, column] = v
+    return t2
+
+
+def test_table2_reproduced_only_when_the_simulated_ranking_is_the_papers():
+    assert "is reproduced" in report._sentence_table2(_t2_with({"FFRLS": 1.0, "RLS": 1.5, "LS": 2.0}))
+    lost = report._sentence_table2(_t2_with({"FFRLS": 3.0, "RLS": 2.0, "LS": 1.0}))
+    assert "is not reproduced" in lost and "LS is best, as expected" in lost and "is reproduced" not in lost
+    best_only = report._sentence_table2(_t2_with({"FFRLS": 1.0, "RLS": 3.0, "LS": 2.0}))
+    assert "as in the paper, but" in best_only and "is not reproduced" in best_only
+    wins = _t2_with({"FFRLS": 1.0, "LS": 2.0, "RLS": 3.0}, "ramp", "tracking_rms")
+    assert "with a ramp the best tracker is FFRLS (1.0 N/m) and FFRLS beats" in report._sentence_table2(wins)
+    loses = _t2_with({"FFRLS": 9.0, "LS": 2.0, "RLS": 3.0}, "ramp", "tracking_rms")
+    assert "FFRLS does not beat LS and RLS (9.0 against 2.0 / 3.0)" in report._sentence_table2(loses)
+
+
+def _with(
+    paired: pd.DataFrame, ci: tuple[float, float], variant: str, policy: str = "adaptive"
+) -> pd.DataFrame:
+    row = (paired.variant == variant) & (paired.policy == policy) & (paired.baseline == "constant K=100")
+    row &= paired.metric == "mean_reward"
+    out = paired.copy()
+    out.loc[row, ["ci_low", "ci_high", "mean_diff"]] = (ci[0], ci[1], sum(ci) / 2)
+    return out
+
+
+def _law_paired(ci: tuple[float, float], variant: str = "SI, p = 1") -> pd.DataFrame:
+    """table3_paired.csv with the law's paired interval (minus constant K = 100) set."""
+    return _with(csv("table3_paired.csv"), ci, variant)
+
+
+def test_table3_verdicts_follow_the_paired_interval():
+    t3 = csv("table3.csv")
+    assert report.table3_headline(t3, _law_paired((0.01, 0.2))).startswith("reproduced: ")
+    assert report.table3_headline(t3, _law_paired((-0.2, -0.01))).startswith("not reproduced: ")
+    assert report.table3_headline(t3, _law_paired((-0.1, 0.1))).startswith("not reproduced: ")
+    assert "confirms the paper's direction" in report._sentence_table3(t3, _law_paired((0.01, 0.2)))
+    assert "constant stiffness is ahead" in report._sentence_table3(t3, _law_paired((-0.2, -0.01)))
+    assert "cannot tell them apart" in report._sentence_table3(t3, _law_paired((-0.1, 0.1)))
+
+
+def _t3_at_k_min(oracle: float, law: float) -> pd.DataFrame:
+    t3 = csv("table3.csv")
+    t3.loc[(t3.source == "simulation") & (t3.policy == "oracle (privileged)"), "at_k_min"] = oracle
+    t3.loc[(t3.source == "simulation") & (t3.policy == "adaptive"), "at_k_min"] = law
+    return t3
+
+
+def test_the_oracle_asks_for_the_softest_robot_only_when_it_sits_at_k_min():
+    text = report._sentence_table3(_t3_at_k_min(1.0, 0.5))
+    assert "itself asks for the softest robot" in text and "what moves it off K_min is the estimate" in text
+    assert "what moves it off" not in report._sentence_table3(_t3_at_k_min(1.0, 1.0))
+    text = report._sentence_table3(_t3_at_k_min(0.5, 0.5))
+    assert "does not always ask for the softest robot" in text and "itself asks" not in text
+    assert "what moves it off K_min" not in text
+
+
+def test_closed_loop_law_does_what_eq15_asks_only_when_it_follows_the_oracle():
+    sim = csv("table3.csv").query("source == 'simulation'").set_index("policy")
+    sim.loc["oracle (privileged)", "at_k_min"] = 1.0
+    sim.loc["adaptive (closed_loop)", "at_k_min"] = 0.95
+    assert "does what eq. 15 asks" in report._sentence_table3_closed_loop(sim)
+    sim.loc["adaptive (closed_loop)", "at_k_min"] = 0.5
+    text = report._sentence_table3_closed_loop(sim)
+    assert "does not follow the oracle" in text and "does what eq. 15 asks" not in text
+
+
+def _oracle_at_k_min(above: float, below: float) -> pd.DataFrame:
+    sens = csv("sensitivity.csv")
+    oracle = sens.policy == "oracle (privileged)"
+    threshold = report.env_defaults()["threshold"]
+    sens.loc[oracle & (sens.human_stiffness > threshold), "at_k_min"] = above
+    sens.loc[oracle & (sens.human_stiffness < threshold), "at_k_min"] = below
+    return sens
+
+
+def test_k_min_prediction_confirmed_only_when_the_oracle_sits_there():
+    t3, eq15 = _t3_at_k_min(1.0, 0.5), report.env_defaults()
+    assert report.kmin_sentence(t3, _oracle_at_k_min(1.0, 0.0), eq15).endswith(": confirmed.")
+    off = _oracle_at_k_min(1.0, 0.0)
+    cell = (off.policy == "oracle (privileged)") & (off.behaviour == "passive") & (off.human_stiffness == 300)
+    off.loc[cell, "at_k_min"] = 0.4  # one cell above the threshold off K_min
+    assert report.kmin_sentence(t3, off, eq15).endswith(": not confirmed.")
+    assert report.kmin_sentence(t3, _oracle_at_k_min(1.0, 1.0), eq15).endswith(": not confirmed.")
+    assert report.kmin_sentence(_t3_at_k_min(0.5, 0.5), _oracle_at_k_min(1.0, 0.0), eq15).endswith(
+        ": not confirmed."
+    )
+    wide = {**eq15, "threshold": 40.0}  # outside DESIGN.md's band of a few N/m
+    assert report.kmin_sentence(t3, _oracle_at_k_min(1.0, 0.0), wide).endswith(": not confirmed.")
+
+
+def _participation(k: dict[tuple[str, str], float]) -> pd.DataFrame:
+    """A synthetic Fig. 12 run: constant robot stiffness per (estimator, participation),
+    K_min after 3 s; the person's K_h 300 and an estimate of 250 N/m."""
+    t = np.arange(0.0, 10.0, 0.01)
+    rows = []
+    for (estimator, level), value in k.items():
+        kr = np.where(t < 3.0, value, 10.0)
+        rows.append(
+            pd.DataFrame(
+                {"time": t, "robot_stiffness_x": kr, "robot_stiffness_y": kr, "estimated_stiffness_x": 250.0,
+                 "human_stiffness_x": 300.0, "participation": level, "estimator": estimator}
+            )
+        )  # fmt: skip
+    return pd.concat(rows, ignore_index=True)
+
+
+def test_fig12_direction_follows_the_mean_stiffness():
+    paper = _participation({("FFRLS", "high"): 20.0, ("FFRLS", "low"): 80.0})
+    text = report._sentence_participation(paper)
+    assert "Fig. 12's direction" in text and "not Fig. 12's direction" not in text
+    assert "so the difference is made in the first 3 s" in text  # both at K_min after 3 s
+    reverse = report._sentence_participation(
+        _participation({("FFRLS", "high"): 80.0, ("FFRLS", "low"): 20.0})
+    )
+    assert "not Fig. 12's direction" in reverse
+
+
+def test_paper_bound_no_check_only_when_wrong_stiffnesses_meet_it_too():
+    vi = csv("variable_impedance.csv").assign(paper_error_bound=0.06)
+    met = vi.assign(steady_state_max_abs_error_rad=0.01, wrong_stiffness_max_abs_error_rad=0.02)
+    assert "so the bound is no check of the stiffness" in report._sentence_variable(met)
+    wrong = met.assign(wrong_stiffness_max_abs_error_rad=0.1)
+    text = report._sentence_variable(wrong)
+    assert "meets the paper's bound" in text and "no check" not in text and "exceeds it" in text
+    over = met.assign(steady_state_max_abs_error_rad=0.1)
+    assert "above the paper's" in report._sentence_variable(over)
+
+
+def test_impedance_check_discriminates_and_the_bound_cannot_fail_only_when_the_rows_say_so():
+    check = csv("variable_impedance_check.csv").assign(within_paper_bound=True)
+    light = check.admittance == "light B_r"
+    both = check.assign(discriminates=True)
+    text = report.variable_check_sentence(both)
+    assert text.count("the check discriminates") == 2 and "cannot tell a wrong stiffness" in text
+    neither = check.assign(discriminates=False)
+    assert "the check discriminates" not in report.variable_check_sentence(neither)
+    one = check.assign(discriminates=light)
+    assert report.variable_check_sentence(one).count("the check discriminates") == 1
+    failing = both.copy()
+    failing.loc[failing.index[0], "within_paper_bound"] = False
+    assert "cannot tell" not in report.variable_check_sentence(failing)
+
+
+def _decides_inputs() -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    si = csv("table3_variants.csv")
+    return si[si.variant == "SI, p = 1"].set_index("policy"), csv("table3_paired.csv"), csv("table3_a2.csv")
+
+
+def test_what_decides_table3_names_only_the_causes_the_numbers_show():
+    si, paired, ranking = _decides_inputs()
+    power = si.assign(human_power=si.mean_reward)  # the power orders the policies as the reward does
+    shuffled = si.assign(human_power=-si.mean_reward)
+    changed, unchanged = ranking.assign(ranking_changed=True), ranking.assign(ranking_changed=False)
+    same = _with(
+        _with(paired, (-0.2, -0.1), "SI, p = 1"), (-0.3, -0.1), "SI, p = 1", "adaptive (closed_loop)"
+    )
+    fixed = _with(same, (0.05, 0.2), "SI, p = 1", "adaptive (closed_loop)")
+    text = report._decides_verdict(power, same, changed)
+    assert (
+        "the person's power" in text
+        and "the reading of eq. 8" in text
+        and "not by the identification" in text
+    )
+    assert "the reading of eq. 8" not in report._decides_verdict(power, same, unchanged)
+    assert "the person's power" not in report._decides_verdict(shuffled, same, changed)
+    text = report._decides_verdict(power, fixed, changed)
+    assert "not by the identification" not in text and "working identification changes" in text
+    assert "ranks the policies by the person's power alone" in report._decides_si(power)
+    assert "is not the order by the person's mean power" in report._decides_si(shuffled)
+
+
+def test_table3_paired_reading_depends_on_participation_only_when_the_signs_differ():
+    si, paired, _ = _decides_inputs()
+    si = si.copy()
+    si.loc["adaptive", ["mean_reward_ci_low", "mean_reward_ci_high"]] = (0.0, 0.2)
+    si.loc["constant K=100", ["mean_reward_ci_low", "mean_reward_ci_high"]] = (0.1, 0.3)  # they overlap
+    differ = _with(_with(paired, (-0.2, -0.1), "SI, p = 1"), (0.05, 0.2), "SI, p = 0.8")
+    text = report._decides_paired(differ, si)
+    assert "depends on the person's participation" in text and "hide a consistent difference" in text
+    agree = _with(differ, (-0.2, -0.01), "SI, p = 0.8")
+    assert "depends on" not in report._decides_paired(agree, si)
+    undecided = _with(differ, (-0.1, 0.1), "SI, p = 1")
+    assert "hide a consistent difference" not in report._decides_paired(undecided, si)
+    apart = si.copy()
+    apart.loc["constant K=100", ["mean_reward_ci_low", "mean_reward_ci_high"]] = (0.3, 0.4)
+    assert "hide a consistent difference" not in report._decides_paired(differ, apart)
+
+
+def test_mm_reading_leaves_k_min_and_follows_fig12_only_when_the_oracle_does():
+    variants = csv("table3_variants.csv")
+    eq15 = report.env_defaults()
+    oracle = (variants.reading == "mm") & (variants.policy == "oracle (privileged)")
+
+    def mm(at_k_min: tuple[float, float], k_r: tuple[float, float]) -> str:
+        v = variants.copy()
+        for p, a, k in zip((1.0, 0.8), at_k_min, k_r, strict=True):
+            v.loc[oracle & (v.participation == p), ["at_k_min", "mean_robot_stiffness"]] = (a, k)
+        return report._decides_mm(v[v.reading == "mm"].set_index(["participation", "policy"]), eq15, 0.0152)
+
+    text = mm((0.9, 0.4), (12.0, 50.0))
+    assert "the oracle leaves K_min part of the time" in text and "Fig. 12's direction" in text
+    assert "not Fig. 12's" not in text
+    text = mm((1.0, 1.0), (10.0, 10.0))
+    assert "still sits at K_min" in text and "not Fig. 12's direction" in text
+
+
+def test_a2_sweep_says_no_change_when_none():
+    ranking = csv("table3_a2.csv").assign(ranking_changed=False)
+    assert "changes no ranking" in report._decides_a2(ranking, 2.0)
+    a2s = sorted(set(ranking.a2))
+    ranking.loc[ranking.a2 == a2s[2], "ranking_changed"] = True
+    assert f"changes the ranking between a2 = {a2s[1]:.4g} and {a2s[2]:.4g} (" in report._decides_a2(
+        ranking, 2.0
+    )
+
+
+def _ident_cell(behaviour: str, k_h: int, robot: str, estimator: str, ok: bool, err: float) -> dict:
+    return {
+        "behaviour": behaviour, "k_h": k_h, "robot": robot, "estimator": estimator, "meets_goal": ok,
+        "k_err_counted": err, "b_err_counted": 0.1 if ok else 0.4, "k_err_median_late": err / 2,
+        "k_drift_memory": 0.0, "k_h_min": float(k_h), "tracking_rms_mm": 10.0,
+        "probe_tracking_cost_mm": 1.0, "probe_reward_cost": -0.05,
+    }  # fmt: skip
+
+
+def test_identification_reading_blames_the_law_only_where_a_constant_robot_identifies_the_person():
+    cells = [
+        _ident_cell("pushes", 100, "10", "closed_loop", True, 0.06),
+        _ident_cell("pushes", 100, "adaptive", "closed_loop", False, 3.0),
+        _ident_cell("passive", 30, "10", "closed_loop", False, 0.4),
+        _ident_cell("passive", 30, "adaptive", "closed_loop", False, 0.4),
+        _ident_cell("pushes", 100, "10", "FFRLS", False, 1.5),
+    ]
+    ident = pd.DataFrame(cells)
+    text = report.identification_sentence(ident)
+    pushes = text.split("pushes, K_h = 100 N/m, K_r = adaptive")[1].split(");")[0]
+    assert "the law moves K_r while the estimate converges" in pushes
+    passive = text.split("passive, K_h = 30 N/m, K_r = adaptive")[1].split(")")[0]
+    assert "missed too" in passive and "the law moves" not in passive
+    assert text.endswith("the probe lowers the reward in every cell.")
+    ident.loc[0, "probe_reward_cost"] = 0.01
+    assert "in every cell" not in report.identification_sentence(ident)
+
+
+def test_probe_choice_comparisons_follow_the_rows():
+    t = csv("closed_loop_probe_choice.csv").set_index("variant")
+
+    def sentence(big: float, quiet_bias: float, weak_worst: float) -> str:
+        u = t.copy()
+        u.loc["2 mm, 0.8-2 Hz", ["k_err_median", "k_err_worst_cell"]] = (0.1, 0.3)
+        u.loc["4 mm, 0.8-2 Hz", "k_err_median"] = big
+        u.loc["2 mm, no mass column", "k_bias_follower_300"] = -150.0
+        u.loc["2 mm, no mass column, noise off", "k_bias_follower_300"] = quiet_bias
+        u.loc["2 mm, prior P(0) x 10", ["k_err_median", "k_err_worst_cell"]] = (0.05, weak_worst)
+        return report.probe_choice_sentence(u.reset_index())
+
+    text = sentence(0.05, -148.0, 0.8)
+    assert (
+        "to 4 mm lowers the median error" in text and "not the noise's" in text and "The prior trades" in text
+    )
+    text = sentence(0.5, -10.0, 0.1)
+    assert "to 4 mm raises the median error" in text and "most of the bias is the noise's" in text
+    assert "The prior trades" not in text
+
+
+def test_bench_goals_met_only_when_the_numbers_reach_them():
+    bench = csv("bench.csv")
+    ours = bench.environment.str.startswith("RehabArm-v0")
+    fast = bench.assign(env_over_raw=np.where(ours, 0.7, 0.2))
+    assert report.bench_sentence(fast).endswith("the goal is met for every RehabArm-v0 row.")
+    slow = fast.assign(env_over_raw=np.where(bench.environment == "RehabArm-v0", 0.5, fast.env_over_raw))
+    assert report.bench_sentence(slow).endswith("the goal is not met for RehabArm-v0.")
+    assert report.bench_batched_sentence(bench.assign(batched64_rollout_over_raw=0.85)).endswith(
+        "is met in this run."
+    )
+    assert report.bench_batched_sentence(bench.assign(batched64_rollout_over_raw=0.7)).endswith(
+        "not met in this run."
+    )
+    assert "(goal ≤ 2 s: met)" in report.bench_e2e_sentence(bench.assign(table3_two_policies_one_seed_s=1.0))
+    assert "(goal ≤ 2 s: not met)" in report.bench_e2e_sentence(
+        bench.assign(table3_two_policies_one_seed_s=3.0)
+    )
+
+
+def _gallery_constant(ci: dict[str, tuple[float, float]]) -> pd.DataFrame:
+    """compare_paired.csv with the gallery's 'constant K = 100 minus the law' intervals set."""
+    paired = csv("compare_paired.csv")
+    for person, (lo, hi) in ci.items():
+        row = (paired.group == f"gallery:{person}") & (paired.policy == "constant K=100")
+        row &= (paired.baseline == "adaptive (paper)") & (paired.metric == "mean_reward")
+        paired.loc[row & ~paired.passivity_filter.astype(bool), ["ci_low", "ci_high"]] = (lo, hi)
+    return paired
+
+
+def test_people_verdicts_follow_the_paired_intervals():
+    people = ["healthy", "flaccid", "spastic", "slacker", "learner", "fatigues", "tremor", "anisotropic"]
+    ci = {p: (-0.2, -0.1) for p in people} | {"lateral_deviation": (0.1, 0.2)}  # the law ahead of all but one
+    text = report_people.gallery_sentence(_gallery_constant(ci))
+    assert (
+        f"holds for {', '.join(people)}; the law is behind for lateral_deviation; undecided for none" in text
+    )
+    text = report_people.gallery_sentence(
+        _gallery_constant({p: (-0.1, 0.1) for p in [*people, "lateral_deviation"]})
+    )
+    assert "holds for none; the law is behind for none" in text
+    sens = csv("sensitivity_paired.csv")
+    law = (sens.policy == "adaptive") & (sens.metric == "mean_reward")
+    ahead = sens.assign(ci_low=np.where(law, 1.0, sens.ci_low))
+    assert "in 56, behind in 0 and undecided in 0" in report_people.sensitivity_counts_sentence(ahead)
+    behind = sens.assign(ci_low=np.where(law, -2.0, sens.ci_low), ci_high=np.where(law, -1.0, sens.ci_high))
+    assert "in 0, behind in 56 and undecided in 0" in report_people.sensitivity_counts_sentence(behind)
+
+
+def test_sweep_and_session_words_follow_the_numbers():
+    sweep = RESULTS / "sweeps" / "participation"
+    summary, paired = pd.read_csv(sweep / "summary.csv"), pd.read_csv(sweep / "summary_paired.csv")
+    law = paired.policy == "adaptive"
+    up = paired.assign(ci_low=np.where(law, 0.1, paired.ci_low), ci_high=np.where(law, 0.2, paired.ci_high))
+    assert "adaptive is ahead at p = 0, 0.2, 0.4, 0.6, 0.8, 1;" in report_people.sweep_sentence(summary, up)
+    down = paired.assign(
+        ci_low=np.where(law, -0.2, paired.ci_low), ci_high=np.where(law, -0.1, paired.ci_high)
+    )
+    assert "adaptive is behind at p = 0, 0.2, 0.4, 0.6, 0.8, 1;" in report_people.sweep_sentence(
+        summary, down
+    )
+    sessions = csv("sessions_summary.csv")
+    falls = sessions.assign(mean_voluntary_effort_change=-0.3)
+    assert "slacker person's effort falls by 0.30 N under" in report_people.sessions_sentence(falls)
+    rises = sessions.assign(mean_voluntary_effort_change=0.3)
+    assert "slacker person's effort rises by 0.30 N under" in report_people.sessions_sentence(rises)
+    stays = sessions.assign(mean_voluntary_effort_change=0.01)
+    assert "falls" not in report_people.sessions_sentence(stays)
+
+
+def _learned_ci(paired: pd.DataFrame, policy: str, baseline: str, ci: tuple[float, float]) -> pd.DataFrame:
+    row = (paired.policy == policy) & (paired.baseline == baseline)
+    out = paired.copy()
+    out.loc[row, ["ci_low", "ci_high", "mean_diff"]] = (ci[0], ci[1], sum(ci) / 2)
+    return out
+
+
+def test_learned_policies_beat_only_where_the_paired_interval_is_above_zero():
+    paired, summary = csv("compare_paired.csv"), csv("compare.csv")
+    ahead = _learned_ci(paired, "SAC", "adaptive (paper)", (0.1, 0.5))
+    ahead = _learned_ci(ahead, "SAC", "oracle (privileged)", (-0.01, 0.02))
+    plain = report_training.learned_plainly(ahead)
+    assert "SAC beats the paper's law in distribution (ahead for" in plain
+    assert "SAC beats the paper's law in distribution" in report_training.learned_sentence(summary, ahead)
+    assert "does not beat (the interval spans zero) the oracle" in plain
+    behind = _learned_ci(ahead, "SAC", "adaptive (paper)", (-0.5, -0.1))
+    plain = report_training.learned_plainly(behind)
+    assert "SAC beats the paper's law" not in plain and "SAC is behind the paper's law" in plain
+    assert "SAC is behind the paper's law in distribution" in report_training.learned_sentence(
+        summary, behind
+    )
+    carried = ahead.assign(
+        wins=np.where(ahead.mean_diff > 0, 1, ahead.n), losses=np.where(ahead.mean_diff > 0, 29, 0)
+    )
+    assert "a few people carry the mean" in report_training.learned_plainly(carried)
+    agree = ahead.assign(
+        wins=np.where(ahead.mean_diff > 0, ahead.n, 0), losses=np.where(ahead.mean_diff > 0, 0, ahead.n)
+    )
+    assert "a few people carry the mean" not in report_training.learned_plainly(agree)
+
+
+def test_budget_beats_the_law_only_within_the_goal_and_with_the_intervals_apart():
+    table = pd.concat([csv("train_benchmark_ppo.csv"), csv("train_benchmark_sac.csv")], ignore_index=True)
+    good = table.assign(
+        wall_s=10.0, paired_ci_low=0.1, paired_ci_high=0.3, reward_ci_low=-0.2, law_ci_high=-0.4
+    )  # fmt: skip
+    text = report_training.budget_sentence(good)
+    assert (
+        "PPO beats the paper's law" in text
+        and "within the 30 s goal" in text
+        and "| yes |" in (report_training.budget_markdown(good))
+    )
+    slow = good.assign(wall_s=100.0)
+    assert "PPO does not beat the paper's law within 30 s" in report_training.budget_sentence(slow)
+    paired_zero = good.assign(paired_ci_low=-0.01)
+    assert "beats the paper's law (" not in report_training.budget_sentence(paired_zero)
+    overlap = good.assign(reward_ci_low=-0.5)
+    assert "not beating" in report_training.budget_sentence(overlap)
+    assert "| yes |" not in report_training.budget_markdown(overlap)
+
+
+def test_regret_goal_met_only_as_the_table_says():
+    runs, summary = csv("optimum_runs.csv"), csv("regret.csv")
+    sac = summary.policy == "SAC"
+    met, missed = summary.assign(goal_met=np.where(sac, True, False)), summary.assign(goal_met=False)
+    assert re.search(
+        r"SAC [\d.]+ \([\d.]+ % of the law's [\d.]+: met\)", report_optimum.outcome_sentence(runs, met)
+    )
+    assert re.search(
+        r"SAC [\d.]+ \([\d.]+ % of the law's [\d.]+: not met\)", report_optimum.outcome_sentence(runs, missed)
+    )
+    assert re.search(r"\| SAC \|.*\| met \|", report_optimum.regret_markdown(met))
+    assert not re.search(r"\| SAC \|.*\| met \|", report_optimum.regret_markdown(missed))
+    none = summary.assign(beats_optimum=0)
+    assert "No policy scored above" in report_optimum.outcome_sentence(runs, none)
+    above = summary.assign(beats_optimum=np.where(sac, 2, 0))
+    assert "A policy scored above the planner's optimum for: SAC (2 of" in report_optimum.outcome_sentence(
+        runs, above
+    )
+
+
+# ---------------------------------------------------------------- README's typed numbers
+BLOCK = re.compile(r"<!-- (\w+) -->\n.*?\n<!-- /\1 -->", re.S)
+FENCE = re.compile(r"```.*?```", re.S)
+CODE = re.compile(r"`[^`]*`")
+#: References that hold digits but are no numbers: equations, figures, tables, sections.
+REF = re.compile(r"(?:[Ee]qs?\.|Figs?\.|Table|§|section)\s?\d+(?:\.\d+)*(?:[-–]\d+)?")
+#: Citations: an author (or et al.) and a year.
+YEAR = re.compile(r"(?:[A-Z][a-z]+|et al\.)(?:,| (?:&|and) [A-Z][a-z]+)*,? (?:19|20)\d\d\b")
+TOKEN = re.compile(r"(?<![\w.])\d+\.\d+\.\d+|(?<![\w.])[+−-]?\d+(?:\.\d+)?(?:e[+−-]?\d+)?(?:-\d+(?:\.\d+)?)?")
+
+
+def _prose() -> str:
+    """README without its code blocks, each generated block replaced by ``<name>``."""
+    text = FENCE.sub("\n\n", (ROOT / "README.md").read_text())
+    return BLOCK.sub(lambda m: f"<{m.group(1)}>", text)
+
+
+def paragraph(start: str) -> str:
+    """The README paragraph (or list item) that begins with ``start``, on one line."""
+    text = _prose()
+    assert text.count(start) == 1, f"README has {text.count(start)} paragraphs starting {start!r}"
+    rest = text[text.index(start) :]
+    end = re.search(r"\n(?:[ \t]*\n|[ \t]*- |[ \t]*\d+\. )", rest)
+    return re.sub(r"\s+", " ", rest[: end.start() if end else None]).strip()
+
+
+def numbers(text: str) -> list[str]:
+    """Every number of a paragraph, in order (a range such as 1-4 is one), without code,
+    citations, references and generated blocks; the minus sign normalised to '-'."""
+    for pattern in (CODE, YEAR, REF, re.compile(r"<\w+>")):
+        text = pattern.sub(" ", text)
+    return [m.group(0).replace("−", "-") for m in TOKEN.finditer(text)]
+
+
+def f(x: float, digits: int = 1, sign: bool = False) -> str:
+    return f"{x:{'+' if sign else ''}.{digits}f}"
+
+
+def sci(x: float) -> str:
+    """1.7e7 as README writes it."""
+    mantissa, exponent = f"{x:.1e}".split("e")
+    return f"{mantissa}e{int(exponent)}"
+
+
+def span(lo: float, hi: float, digits: int = 0, how: str = "round") -> str:
+    """A range as README writes it: 1-4, 1.8-3.5."""
+    if how == "outward":
+        return f"{math.floor(lo)}-{math.ceil(hi)}"
+    return f"{lo:.{digits}f}-{hi:.{digits}f}" if digits else f"{round(lo)}-{round(hi)}"
+
+
+def test_the_number_extractor_reads_what_a_reader_reads():
+    assert numbers("errors (1-4 N/m on a 50 N/m band) of eq. 7 and Table 2, §3.2 (Tsuji et al. 1995)") == [
+        "1-4",
+        "50",
+    ]
+    assert numbers("−0.49, +0.5, 1.7e7 and `code 3` MuJoCo 4.0.1; a1 = 10") == [
+        "-0.49",
+        "+0.5",
+        "1.7e7",
+        "4.0.1",
+        "10",
+    ]
+
+
+def _table2() -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    t2 = csv("table2.csv")
+    sim = t2[t2.source == "simulation"]
+    paper = sim[sim.scenario == "paper"].set_index("estimator")
+    return t2, sim, paper
+
+
+BAND = "50"  # the paper's elastic band, 2 x 25 N/m (DESIGN.md section 1)
+LAMBDA = "0.95"  # the paper's forgetting factor
+CONTROL_HZ = "100"  # the chain's rate (the env's control_rate)
+
+
+def test_readme_identification_headline_and_what_agrees():
+    t2, sim, paper = _table2()
+    rms = paper.rms_error.loc[["LS", "RLS", "FFRLS"]]
+    errors = span(rms.min(), rms.max(), how="outward")
+    text = paragraph("- Identification (Table 2):")
+    assert numbers(text) == [errors, BAND, LAMBDA, CONTROL_HZ]
+    assert "LS beats FFRLS" in text and rms["LS"] < rms["FFRLS"]
+    step = sim[sim.scenario == "step"].set_index("estimator").tracking_rms.loc[["LS", "RLS", "FFRLS"]]
+    ramp = sim[sim.scenario == "ramp"].set_index("estimator").tracking_rms.loc[["LS", "RLS", "FFRLS"]]
+    assert "FFRLS wins when the stiffness steps, not when it ramps" in text
+    assert step.idxmin() == "FFRLS" and ramp.idxmin() != "FFRLS"
+    hold = sim[sim.scenario == "hold"].set_index("estimator").hold_max_trace_p
+    assert "eq. 7 winds up when the limb is still" in text and hold["FFRLS"] > 1e6  # P(0) = 1e4 I
+
+    text = paragraph("**What agrees and what does not.**")
+    ratio = rms["FFRLS"] / rms[["LS", "RLS"]]
+    conv = paper.convergence_time
+    memory = "0.2"  # 1 / (1 - 0.95) samples at 100 Hz
+    assert numbers(text) == [
+        errors,
+        BAND,
+        span(ratio.min(), ratio.max()),
+        memory,
+        f(conv["FFRLS"]),
+        f(conv["LS"]),
+        LAMBDA,
+    ]
+    assert "is **not** reproduced" in text and "is not reproduced" in report._sentence_table2(t2)
+    assert "converges later" in text and conv["FFRLS"] > conv[["LS", "RLS"]].max()
+    assert "the estimate is mostly noise" in text and paper.rms_error["FFRLS-20ms"] > 5 * rms.max()
+
+
+def test_readme_scenario_bullets():
+    _, sim, _ = _table2()
+    s = {k: g.set_index("estimator") for k, g in sim.groupby("scenario")}
+    step, ramp, hold = s["step"].tracking_rms, s["ramp"].tracking_rms, s["hold"]
+    assert numbers(paragraph("- *Step*:")) == [
+        f(step["FFRLS"]),
+        f(step["LS"]),
+        f(step["RLS"]),
+        "1",
+        f(step["FFRLS-robust"]),
+    ]  # 1 s: the robust preset's memory
+    assert step.drop("FFRLS").min() > step["FFRLS"]
+    text = paragraph("- *Ramp*:")
+    assert numbers(text) == [
+        "0.2",
+        f(s["ramp"].bias["FFRLS"], sign=True),
+        "3",
+        f(ramp["FFRLS"]),
+        f(ramp["LS"]),
+        f(ramp["RLS"]),
+        "20",
+        f(ramp["FFRLS-robust"]),
+    ]  # 0.2 s memory, t >= 3 s window, 20 samples of memory
+    assert "The robust preset tracks best" in text and ramp.idxmin() == "FFRLS-robust"
+    assert ramp["FFRLS"] > ramp[["LS", "RLS"]].max()  # "worse than LS and RLS"
+    text = paragraph("- *Hold*:")
+    trace, err = hold.hold_max_trace_p, hold.hold_max_error
+    assert numbers(text) == [
+        sci(trace["FFRLS"]),
+        "5",
+        sci(trace["FFRLS-20ms"]),
+        sci(trace["FFRLS-robust"]),
+        "1e5",
+        "5",
+        "1",
+    ]  # 5 s hold, the robust preset's trace bound 1e5
+    assert trace["FFRLS-robust"] <= 1e5 and err.max() < 1.0  # "errors < 1 N/m"
+    text = paragraph("- *Closed loop*:")
+    bias = {k: s[k].bias for k in ("closed_loop_k10", "closed_loop_k400")}
+    pairs = [f(bias[k][e]) for e in ("LS", "RLS", "FFRLS") for k in bias]
+    assert numbers(text) == ["10", "400", "1", *pairs]
+    assert (bias["closed_loop_k10"] - bias["closed_loop_k400"]).abs().max() < 1.0  # "within about 1 N/m"
+
+
+def test_readme_table3_reading_and_its_headline():
+    t3 = csv("table3.csv")
+    paper = t3[t3.source != "simulation"].set_index("policy").mean_reward
+    sim = t3[t3.source == "simulation"].set_index("policy")
+    runs = csv("table3_runs.csv")
+    n = runs.seed.nunique()
+    text = paragraph("**Reading.** The paper's large advantage")
+    assert numbers(text) == [
+        f(paper["adaptive"], 2),
+        f(paper["constant K=100"], 3),
+        str(n),
+        "95",
+        "100",
+        "95",
+    ]
+    headline = report.table3_headline(t3, csv("table3_paired.csv"))
+    assert "is not reproduced" in text and headline.startswith("not reproduced")
+    eq15 = report.env_defaults()
+    text = paragraph("- Adaptive law (Table 3):")
+    assert numbers(text) == [f(eq15["threshold"], 2)]
+    assert "K_min for every K_h above" in text and "confirmed" in report.kmin_sentence(
+        t3, csv("sensitivity.csv"), eq15
+    )
+    intro = paragraph("Task A → C in 10 s;")
+    assert numbers(intro)[1] == str(n) and numbers(intro)[-2] == str(n)
+    text = paragraph("2. *The online estimate is not the person's stiffness")
+    assert numbers(text) == ["2", f(sim.loc["adaptive (K_hat<=0 -> k_max)", "mean_reward"], 2)]  # 2 N: effort
+    assert "scores highest of its rows" in text and sim.mean_reward.idxmax() == "adaptive (K_hat<=0 -> k_max)"
+
+
+def test_readme_closed_loop_claims():
+    from controllers.probe import ProbeConfig
+
+    probe = ProbeConfig()
+    text = paragraph("- Identification in closed loop")
+    assert numbers(text) == [f"{probe.amplitude * 1000:g}", f"{probe.f_low:g}-{probe.f_high:g}"]
+    sim = csv("table3.csv").query("source == 'simulation'").set_index("policy")
+    assert "the paper's law sits where eq. 15 puts it, at K_min" in text
+    assert "does what eq. 15 asks" in report._sentence_table3_closed_loop(sim)
+    choice = csv("closed_loop_probe_choice.csv").set_index("variant")
+    text = paragraph("**How the probe was chosen**")
+    assert "1-2.2 Hz identifies somewhat better than the default (median and worst cell)" in text
+    alt, default = choice.loc["2 mm, 1-2.2 Hz"], choice.loc["2 mm, 0.8-2 Hz"]
+    assert alt.k_err_median < default.k_err_median and alt.k_err_worst_cell < default.k_err_worst_cell
+    assert "at a larger probe cost" in text
+    assert alt.mean_reward < default.mean_reward and alt.tracking_rms_mm > default.tracking_rms_mm
+    meta = json.loads((RESULTS / "closed_loop_probe_choice.meta.json").read_text())["config"]
+    assert f"× {meta['seeds']} seeds of its own" in text
+
+
+def test_readme_learned_bullet_and_gallery_count():
+    from rehab_env.human import gallery
+
+    walls = [
+        json.loads(p.read_text())["wall_seconds"] for p in (ROOT / "agents" / "models").glob("*/config.json")
+    ]
+    assert "trained on batched arms in one to two minutes" in paragraph("- Learned stiffness:")
+    assert walls and all(60 <= w <= 120 for w in walls)
+    assert "a gallery of nine named people" in paragraph("- The person reacts:") and len(gallery()) == 9
+
+
+def test_readme_deflection_compensation_row():
+    comp = csv("deflection_compensation.csv").set_index("compensation_time_constant")
+    row = next(
+        line for line in (ROOT / "README.md").read_text().splitlines() if line.startswith("| deflection")
+    )
+    m = re.search(
+        r"T = 0\.2 s rings \((\S+) mm\), no compensation sags \((\S+) mm\), "
+        r"T = 1\.0 s tracks within (\S+) mm under (\S+) N",
+        row,
+    )
+    assert m, row
+    assert m.groups() == (
+        f(comp.loc[0.2, "max_error_mm"]), f(comp.loc[0.0, "max_error_mm"]), f(comp.loc[1.0, "max_error_mm"]),
+        f(comp.loc[1.0, "max_force_n"], 0),
+    )  # fmt: skip
+
+
+def test_readme_variable_impedance_check():
+    check = csv("variable_impedance_check.csv")
+    runs = check.drop_duplicates(["admittance", "simulated_stiffness"])
+    light = check[check.admittance == "light B_r"].iloc[0]
+    text = paragraph("The paper's check of §3.2")
+    bound, tol, omega = runs.paper_error_bound.max(), check.tolerance.max(), 2.0  # eq. 17's 2 rad/s
+    assert numbers(text) == [
+        f"{bound:g}",
+        f"{omega:g}",
+        f"{report.env_defaults()['b_r'] * omega:g}",
+        "0",
+        "20",
+        "2",
+        f"{tol:g}",
+        f"{light.admittance_mass:g}",
+        f"{light.admittance_damping:g}",
+        f"{light.admittance_damping * omega:g}",
+        "0",
+        "2",
+        "10",
+        "400",
+    ]  # K_d in [0, 20] N/m: eq. 17; t >= 2 s; the wrong stiffnesses the check commands
+    assert "cannot fail here: it is met by every run" in text and runs.within_paper_bound.all()
+    right = check[check.expected.astype(bool)]
+    loop_mm = right.prediction_nrmse * right.deviation_rms_m * 1000
+    stiff = right[right.simulated_stiffness == "constant 400 N/m"]
+    text = paragraph("A prediction's error for the right stiffness")
+    dev = stiff.deviation_rms_m * 1000
+    assert numbers(text) == [span(loop_mm.min(), loop_mm.max(), 1), "400", span(dev.min(), dev.max(), 1)]
+    assert "even the right prediction misses the tolerance there" in text and not stiff.fits.any()
+    assert "the check confirms compliant impedances" in text
+    assert right[right.simulated_stiffness != "constant 400 N/m"].fits.all()
+
+
+def test_readme_sensitivity_prose():
+    sens = csv("sensitivity.csv")
+    seeds = sens.groupby(["behaviour", "human_stiffness", "policy"]).seed.nunique()
+    assert seeds.nunique() == 1
+    n = str(int(seeds.iloc[0]))
+    assert numbers(paragraph("Mean reward of the adaptive law minus that of constant K = 100 N/m")) == [
+        "100",
+        n,
+        "0.05",
+        "2",
+        "0.5",
+    ]  # B_h = 0.05 K_h; 2 N effort; 0.5 s lead: the behaviour models
+    from scipy import stats
+
+    smallest = stats.wilcoxon(np.arange(1.0, int(n) + 1)).pvalue  # the smallest two-sided p
+    assert numbers(paragraph("Paired over each cell's")) == [n, "95", f"{smallest:g}"]
+    from experiments.sensitivity import advantage
+
+    adv = advantage(sens)
+    text = paragraph("Among the first five behaviours")
+    lag, lead, passive = adv.loc["lagging"], adv.loc["leading"], adv.loc["passive"]
+    assert numbers(text) == [
+        "3",
+        f(lag.max(), 1, sign=True),
+        "30",
+        "10",
+        f(lead.min(), 2),
+        f(passive[passive.index > 30].min(), 1),
+        "0.03",
+    ]  # the K_h bounds of each sign, checked below; 0.03: the follower's bound, checked below
+    assert (lag[lag.index >= 3] > 0).all() and (lag[lag.index < 3] <= 0).all()
+    assert (passive[passive.index <= 30] > 0).all() and (passive[passive.index > 30] < 0).all()
+    assert (lead[lead.index >= 10] < 0).all() and (lead[lead.index < 10] >= 0).all()
+    assert (adv.loc["effort"] < 0).all() and adv.loc["follower"].abs().max() < 0.03
+    follower = sens[sens.behaviour == "follower"].groupby(["human_stiffness", "policy"]).mean_reward.mean()
+    assert (follower.unstack().idxmax(axis=1) == "oracle (privileged)").all()  # "best in every cell"
+    text = paragraph("The reacting behaviours")
+    assert numbers(text) == ["2", "2", "4", "100", n]  # 2 N effort; a 4-trial session
+
+
+def test_readme_learned_prose():
+    meta = json.loads((RESULTS / "compare.meta.json").read_text())["config"]
+    compare, runs = csv("compare.csv"), csv("compare_runs.csv")
+    best = compare[compare.best_constant_on_training.astype(bool)].policy.unique()
+    heldout = runs[~runs.group.str.startswith("gallery:")].person.nunique()
+    text = paragraph("**Comparison** (`rehab compare`)")
+    assert numbers(text) == [
+        str(heldout),
+        "10",
+        "95",
+        str(meta["training_people"]),
+        f"{meta['best_constant']:g}",
+    ]
+    assert list(best) == [f"constant K={meta['best_constant']:g}"] and heldout == meta["people"]
+    k_min = report.env_defaults()["k_min"]
+    text = paragraph("In this simulation the oracle sits at K_min")
+    assert numbers(text) == [f"{k_min:g}"] and meta["best_constant"] == k_min
+    oracle = runs[(runs.policy == "oracle (privileged)") & ~runs.group.str.startswith("gallery:")]
+    assert (oracle.at_k_min == 1.0).all()
+    people = json.loads((ROOT / "experiments" / "data" / "heldout_humans.json").read_text())
+    groups = pd.Series([p["group"] for p in people]).value_counts()
+    text = paragraph("**Held-out people**")
+    assert numbers(text)[:2] == [str(groups["in_distribution"]), str(groups.drop("in_distribution").iloc[0])]
+    assert groups.drop("in_distribution").nunique() == 1 and len(groups) == 4  # "three ... groups of 10"
+
+
+def test_readme_passivity_constants():
+    from rehab_env.env import RehabArmEnv
+
+    env = RehabArmEnv(passivity_filter=True)
+    alpha = 0.9 * env.chain_config.admittance_damping / env.chain_config.admittance_mass
+    steps = math.ceil(math.log(env.k_max / env.k_min) / (2 * alpha * env.control_dt))
+    env.close()
+    text = paragraph("**Safe stiffness changes**")
+    assert numbers(text)[2:7] == [
+        "0.9",
+        f"{alpha:g}",
+        f"{env.k_min:g}",
+        f"{env.k_max:g}",
+        f"{steps * env.control_dt:.2f}",
+    ]
+
+
+def test_readme_optimum_prose():
+    meta = json.loads((RESULTS / "optimum_runs.meta.json").read_text())["config"]
+    runs = csv("optimum_runs.csv")
+    sets = runs.groupby("set").agg(people=("person", "nunique"), rate=("action_rate", "first"))
+    planner = meta["planner"]
+    text = paragraph("**The optimum and every policy's regret**")
+    t3, held = sets.loc["table3"], sets.loc["heldout"]
+    assert numbers(text) == [
+        str(planner["population"]),
+        "1e-12",
+        *(f"{k:g}" for k in meta["constant_grid"]),
+        str(planner["knots"]),
+        str(t3.people),
+        "1",
+        f"{t3.rate:g}",
+        f"{10 * t3.rate:g}",
+        str(held.people),
+        f"{held.rate:g}",
+    ]  # 1e-12: the replay test's tolerance; p = 1; 10 s of actions
+    ablation = csv("optimum_ablation.csv")
+    gain = ablation.groupby(["set", "variant", "budget"]).gain.mean()
+    assert "the search finds a fraction of the gain" in text
+    for s in ("table3", "heldout"):
+        assert 0 < gain[(s, "credit episode", "default")] < gain[(s, "default", "default")]
+    text = paragraph("What each of the planner's choices buys")
+    assert numbers(text)[0] == str(ablation.groupby("set").person.nunique().unique().item())
+    from experiments.optimum import GOAL
+
+    assert numbers(paragraph("The goal set for the learned policies")) == [f"{GOAL * 100:g}"]
+
+
+def test_readme_budget_prose():
+    table = pd.concat([csv("train_benchmark_ppo.csv"), csv("train_benchmark_sac.csv")], ignore_index=True)
+    text = paragraph("**Budget** (training on the batched arms)")
+    arms = sorted(set(table.n_envs))
+    assert numbers(text) == [
+        *(str(a) for a in arms),
+        "2048",
+        "0.5",
+        str(table.people.unique().item()),
+        f"{report_training.GOALS['ppo']:g}",
+        f"{report_training.GOALS['sac']:g}",
+        "2",
+    ]  # PPO's rollout, SAC's gradient steps per transition; a 2-core machine
+    assert table.groupby("algo").timesteps.first().to_dict() == {"ppo": 49152, "sac": 10000}
+    assert "--timesteps 49152" in text and "--timesteps 10000" in text
+
+
+def test_readme_sweep_and_bench_prose():
+    sweep = pd.read_csv(RESULTS / "sweeps" / "participation" / "summary.csv")
+    seeds = str(sweep.n_seeds.unique().item())
+    runs = sweep.policy.nunique() * sweep.participation.nunique() * int(seeds)
+    assert numbers(paragraph("The shipped example answers")) == [str(runs), seeds]
+    assert numbers(paragraph("These are means of")) == [seeds]
+    from scipy import stats
+
+    smallest = stats.wilcoxon(np.arange(1.0, int(seeds) + 1)).pvalue  # the smallest two-sided p
+    assert numbers(paragraph("Paired over the 3 seeds against constant K = 100")) == [
+        seeds,
+        "100",
+        "95",
+        seeds,
+        f"{smallest:g}",
+    ]
+    bench = json.loads((RESULTS / "sweep_bench.meta.json").read_text())["config"]
+    assert numbers(paragraph("**Parallel efficiency**")) == ["2", str(bench["runs"])]
+    meta = json.loads((RESULTS / "bench.meta.json").read_text())
+    text = paragraph("`rehab bench` measures")
+    from importlib.metadata import version
+
+    python = ".".join(meta["versions"]["python"].split(".")[:2])
+    numba = ".".join(version("numba").split(".")[:2])
+    repeats = str(meta["config"]["repeats"])
+    assert numbers(text) == ["2", python, meta["versions"]["mujoco"], numba, "0.8", repeats, "5"]
+    assert f"`mj_step(nstep={meta['config']['physics_steps']})`" in text  # 0.8 m: the MJCF's grip stretch
+    ratio = csv("bench.csv").set_index("environment").env_over_raw
+    assert "RehabArm-v0 keeps more of its physics than Reacher-v5 does" in paragraph(
+        "The rates are unchanged"
+    )
+    assert ratio["RehabArm-v0"] > ratio["Reacher-v5"]
+
+
+def test_readme_identification_protocols():
+    t2 = csv("table2.csv")
+    text = paragraph("**Protocol** (the paper's §3.1 in MuJoCo)")
+    seeds = t2[t2.source == "simulation"].n_seeds.unique()
+    assert f"{int(seeds.item())} noise seeds, mean and 95 % CI" in text
+    meta = json.loads((RESULTS / "closed_loop_identification_summary.meta.json").read_text())["config"]
+    ident = csv("closed_loop_identification_summary.csv")
+    text = paragraph("**The measurement** (`results/closed_loop_identification.csv`")
+    assert numbers(text) == [
+        "2",
+        "0.3",
+        "2-8",
+        "3",  # pushes 2 N; leads and lags by 0.3 s; a fatigue ramp over 2-8 s; K_x / 3
+        *(f"{k:g}" for k in meta["stiffnesses"]),
+        "0.05",
+        "1.5",  # B_h = 0.05 K_h, M_h = 1.5 kg
+        *(r for r in meta["robot"] if r != "adaptive"),
+        str(meta["seeds"]),
+        "3",
+        "30",
+        str(int(ident.groupby(["behaviour", "estimator"]).size().unique().item())),
+    ]  # t >= 3 s: the settle time; K_h >= 30 N/m: the counted axes
+    assert meta["settle_time"] == 3.0 and ident.behaviour.nunique() == 7 and ident.estimator.nunique() == 4
+    assert meta["behaviours"]["pushes"]["effort"] == 2.0 and meta["behaviours"]["leads"]["intent_lead"] == 0.3
+    from controllers.probe import ProbeConfig
+
+    probe, mass = ProbeConfig(), 1.5  # the simulated people's hand mass (kg)
+    low, high = (mass * (2 * math.pi * f) ** 2 for f in (probe.f_low, probe.f_high))
+    assert f"M ω² is {low:.0f}-{high:.0f} N/m" in paragraph("3. **Recursive instrumental variables")
+
+
+def test_readme_admittance_choice_and_goals():
+    stab = csv("admittance_stability.csv")
+    worst = stab.groupby(["admittance_mass", "admittance_damping"]).force_oscillation.max()
+    text = paragraph("The paper gives no M_r, B_r.")
+    assert "M_r = 5 kg, B_r = 50 N s/m has the smallest worst-case force oscillation" in text
+    assert (
+        worst.idxmin() == (5.0, 50.0) and worst[(2.0, 20.0)] > 10 * worst.drop((2.0, 20.0)).max()
+    )  # oscillates
+    ks = f"K_h = {stab.human_stiffness.min():g}-{stab.human_stiffness.max():g} N/m at K_r = "
+    assert ks + " and ".join(f"{k:g}" for k in sorted(set(stab.robot_stiffness))) + " N/m" in text
+    goals = report.BENCH_GOALS
+    assert f"(goal: ≥ {goals['env_over_raw']:g} of raw physics" in paragraph("**Single environment**")
+    assert f"(goal: 64 arms ≥ {goals['batched64_rollout_over_raw']:g} of" in paragraph("**Batched arms**")
+    size = sum(p.stat().st_size for p in (ROOT / "agents" / "models").rglob("*") if p.is_file())
+    assert f"`agents/models/` ({size / 1e6:.1f} MB)" in paragraph("A run saves its final and its best model")
