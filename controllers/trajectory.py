@@ -1,4 +1,4 @@
-"""Quintic (minimum-jerk) trajectories and the paper's task presets.
+"""Quintic (minimum-jerk) trajectories, the circle, and the task presets.
 
 A point-to-point quintic with zero velocity and acceleration at both ends is the
 minimum-jerk profile (Flash & Hogan, J Neurosci 5(7):1688, 1985)::
@@ -6,13 +6,23 @@ minimum-jerk profile (Flash & Hogan, J Neurosci 5(7):1688, 1985)::
     x(t) = x0 + h (10 s^3 - 15 s^4 + 6 s^5),  s = t / T,  h = xf - x0
 
 with peak speed 1.875 h / T at s = 0.5. Positions in m, times in s.
-A :class:`Task` chains such segments through waypoints, optionally with holds.
+A :class:`Task` chains such segments through waypoints, optionally with holds; a
+:class:`Circle` runs once round a circle with the same profile on its angle. Both give the
+plan (:meth:`Task.evaluate`) and the local direction of motion (:meth:`Task.direction`, the
+unit vector the simulated person's effort, assistance and error are taken along).
+
+Presets (:data:`TASKS`): the paper's two tasks, the eight centre-out reaches of the
+MIT-Manus protocol (:data:`CENTRE_OUT`) and a circle (see :data:`CENTRE_OUT_CENTRE` and
+:data:`CIRCLE` for the constants and why).
 """
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import asdict, dataclass
-from typing import Any
+from functools import cached_property
+from typing import Any, TypeAlias, TypedDict, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -150,6 +160,58 @@ class Task:
         rest = wp[0] if t < self.hold_start else wp[-1]
         return np.array(rest, dtype=float), np.zeros(2), np.zeros(2)
 
+    @property
+    def moves(self) -> bool:
+        """Whether any segment moves (a task of one repeated point has no direction)."""
+        return bool(np.any(self._directions != 0.0))
+
+    def segment_directions(self) -> Array:
+        """Unit direction (end - start) / |end - start| of each segment, (n_segments, 2).
+
+        A segment that does not move (a repeated waypoint: a hold) takes the direction of
+        the last moving segment before it, else of the first one after it; all rows are
+        zero when no segment moves.
+        """
+        return self._directions.copy()
+
+    @cached_property
+    def _directions(self) -> Array:  # segment_directions, computed once (a frozen task)
+        wp = np.asarray(self.waypoints)
+        rows: list[Array | None] = []
+        for k in range(len(self.durations)):
+            h = wp[k + 1] - wp[k]
+            length = float(np.linalg.norm(h))
+            rows.append(h / max(length, 1e-12) if length >= 1e-9 else None)
+        moving = [r for r in rows if r is not None]
+        last = moving[0] if moving else np.zeros(2)
+        out = np.zeros((len(rows), 2))
+        for k, r in enumerate(rows):
+            last = r if r is not None else last
+            out[k] = last
+        return out
+
+    def direction(self, t: ArrayLike) -> Array:
+        """The unit direction of motion at time(s) ``t`` (s), shape ``t.shape + (2,)``: that
+        of the segment active at t (:meth:`segment_directions`), the first segment's before
+        it starts, the last one's after the end. Constant for a single-segment task:
+        (end - start) / |end - start|."""
+        dirs, starts = self._directions, self._segment_starts
+        if np.ndim(t) == 0:
+            k = 0
+            while k < len(starts) and float(t) >= starts[k]:  # type: ignore[arg-type]
+                k += 1
+            return dirs[k].copy()
+        return dirs[np.searchsorted(starts, np.asarray(t, dtype=float), side="right")]
+
+    @cached_property
+    def _segment_starts(self) -> Array:
+        """The start times (s) of segments 1, 2, ..., accumulated as :meth:`evaluate` does."""
+        starts, t0 = [], self.hold_start
+        for duration in self.durations[:-1]:
+            t0 += duration
+            starts.append(t0)
+        return np.array(starts)
+
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
         d["waypoints"] = [list(w) for w in self.waypoints]
@@ -158,7 +220,9 @@ class Task:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Task:
-        """Build a task from plain data; unknown keys raise ``ValueError``."""
+        """Build a task from plain data; unknown keys raise ``ValueError``. An optional
+        ``"kind": "waypoints"`` (what :func:`get_task` dispatches on) is accepted."""
+        data = _without_kind(data, "waypoints")
         reject_unknown_keys(cls, data, "task")
         d = dict(data)
         d["waypoints"] = tuple(tuple(w) for w in d.get("waypoints", ()))
@@ -166,20 +230,267 @@ class Task:
         return cls(**d)
 
 
+def _without_kind(data: dict[str, Any], kind: str) -> dict[str, Any]:
+    """``data`` without its ``"kind"`` key, which must be ``kind`` if present."""
+    if not isinstance(data, dict):
+        raise ValueError(f"a task must be a preset name, a dict or a task object, got {data!r}")
+    if "kind" not in data:
+        return data
+    if data["kind"] != kind:
+        raise ValueError(f"a {kind!r} task dict has kind {data['kind']!r}; use kind {kind!r}")
+    return {k: v for k, v in data.items() if k != "kind"}
+
+
+def _finite(value: Any) -> bool:
+    """A finite real number (not a bool)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _time(name: str, value: Any, positive: bool) -> float:
+    """A finite time (s), > 0 with ``positive`` else >= 0, or a ValueError saying so."""
+    if not _finite(value) or value < 0 or (positive and value == 0):
+        bound = "> 0" if positive else ">= 0"
+        raise ValueError(f"circle {name} must be a finite time in s, {bound}, got {value!r}")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class Circle:
+    """Once round a circle: ``x(t) = centre + radius (cos phi, sin phi)`` with the angle
+    ``phi(t) = phi_0 +- 2 pi p(s)``, p the minimum-jerk profile of :func:`quintic_profile`
+    and s = (t - hold_start) / duration, so the handle starts and ends at rest on the same
+    point (velocity and acceleration zero) and the path is the circle at every t.
+
+    The same interface as :class:`Task` (``total_time``, ``start``, ``end``, ``evaluate``,
+    ``direction``, ``to_dict`` / ``from_dict``); its dict carries ``"kind": "circle"``,
+    which :func:`get_task` dispatches on.
+
+    Attributes:
+        centre: the circle's centre (x, y) in m.
+        radius: its radius (m, > 0).
+        duration: time (s, > 0) for the full turn.
+        start_angle: angle (deg) of the start point about the centre, from +x.
+        clockwise: run clockwise (default anticlockwise, the angle increasing).
+        hold_start, hold_end: time (s) at rest on the start point before and after the turn.
+    """
+
+    centre: tuple[float, float]
+    radius: float
+    duration: float
+    start_angle: float = 0.0
+    clockwise: bool = False
+    hold_start: float = 0.0
+    hold_end: float = 0.0
+
+    def __post_init__(self) -> None:
+        try:
+            c = np.asarray(self.centre, dtype=float)
+        except (TypeError, ValueError):
+            c = np.full(0, np.nan)
+        if c.shape != (2,) or not np.all(np.isfinite(c)):
+            raise ValueError(
+                f"circle centre must be a finite point (x, y) in m, got {self.centre!r}; "
+                "give e.g. (0.35, 0.0)"
+            )
+        r = self.radius
+        if not (_finite(r) and r > 0):
+            raise ValueError(
+                f"circle radius must be a positive, finite length in m, got {r!r}; give e.g. 0.08"
+            )
+        angle = self.start_angle
+        if not _finite(angle):
+            raise ValueError(f"circle start_angle must be a finite angle in deg, got {angle!r}")
+        if not isinstance(self.clockwise, bool | np.bool_):
+            raise ValueError(f"circle clockwise must be True or False, got {self.clockwise!r}")
+        put = object.__setattr__
+        put(self, "duration", _time("duration", self.duration, positive=True))
+        put(self, "hold_start", _time("hold_start", self.hold_start, positive=False))
+        put(self, "hold_end", _time("hold_end", self.hold_end, positive=False))
+        put(self, "centre", (float(c[0]), float(c[1])))
+        put(self, "radius", float(r))
+        put(self, "start_angle", float(angle))
+        put(self, "clockwise", bool(self.clockwise))
+
+    @property
+    def total_time(self) -> float:
+        """Total task time (s), holds included."""
+        return self.hold_start + self.duration + self.hold_end
+
+    @property
+    def turn(self) -> float:
+        """The signed angle of the full turn (rad): 2 pi anticlockwise, -2 pi clockwise."""
+        return -2.0 * math.pi if self.clockwise else 2.0 * math.pi
+
+    def _point(self, phi: float) -> Array:
+        return np.array([self.centre[0] + self.radius * math.cos(phi),
+                         self.centre[1] + self.radius * math.sin(phi)])  # fmt: skip
+
+    @property
+    def start(self) -> Array:
+        return self._point(math.radians(self.start_angle))
+
+    @property
+    def end(self) -> Array:
+        """The end point: the start point, up to rounding (cos and sin of phi_0 + 2 pi)."""
+        return self._point(math.radians(self.start_angle) + self.turn)
+
+    def angle(self, t: ArrayLike) -> tuple[Array, Array, Array]:
+        """phi (rad), phi' (rad/s) and phi'' (rad/s^2) at time(s) ``t`` (s)."""
+        t = np.asarray(t, dtype=float)
+        p, v, a = quintic_profile((t - self.hold_start) / self.duration)
+        turn, T = self.turn, self.duration
+        return math.radians(self.start_angle) + turn * p, turn * v / T, turn * a / (T * T)
+
+    def evaluate(self, t: ArrayLike) -> tuple[Array, Array, Array]:
+        """Desired position, velocity and acceleration at time(s) ``t`` (s), shape
+        ``t.shape + (2,)``; a scalar ``t`` takes a fast path of plain float arithmetic."""
+        if np.ndim(t) == 0:
+            return self._evaluate_scalar(float(t))  # type: ignore[arg-type]
+        phi, w, dw = self.angle(t)
+        c, s = np.cos(phi), np.sin(phi)
+        radial = np.stack([c, s], axis=-1)
+        tangent = np.stack([-s, c], axis=-1)
+        r = self.radius
+        pos = np.asarray(self.centre) + r * radial
+        vel = (r * w)[..., None] * tangent
+        acc = (r * dw)[..., None] * tangent - (r * w * w)[..., None] * radial
+        return pos, vel, acc
+
+    def _evaluate_scalar(self, t: float) -> tuple[Array, Array, Array]:
+        """:meth:`evaluate` for one time (s) without array machinery."""
+        s = min(max((t - self.hold_start) / self.duration, 0.0), 1.0)
+        s2 = s * s
+        turn, T, r = self.turn, self.duration, self.radius
+        phi = math.radians(self.start_angle) + turn * (s2 * s * (10.0 - 15.0 * s + 6.0 * s2))
+        w = turn * 30.0 * s2 * (1.0 - 2.0 * s + s2) / T
+        dw = turn * 60.0 * s * (1.0 - 3.0 * s + 2.0 * s2) / (T * T)
+        c, sn = math.cos(phi), math.sin(phi)
+        return (
+            np.array([self.centre[0] + r * c, self.centre[1] + r * sn]),
+            np.array([-r * w * sn, r * w * c]),
+            np.array([-r * dw * sn - r * w * w * c, r * dw * c - r * w * w * sn]),
+        )
+
+    def direction(self, t: ArrayLike) -> Array:
+        """The unit tangent of the path in the direction of travel at time(s) ``t`` (s),
+        shape ``t.shape + (2,)``; defined at rest too (the tangent at the resting angle)."""
+        phi = self.angle(t)[0]
+        sign = -1.0 if self.clockwise else 1.0
+        return np.stack([-sign * np.sin(phi), sign * np.cos(phi)], axis=-1)
+
+    @property
+    def moves(self) -> bool:
+        return True
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data with ``"kind": "circle"`` (:func:`get_task` reads it back)."""
+        return {"kind": "circle", **asdict(self), "centre": list(self.centre)}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Circle:
+        """Build a circle from plain data (``kind`` optional, must be ``"circle"``); unknown
+        keys raise ``ValueError``."""
+        data = _without_kind(data, "circle")
+        reject_unknown_keys(cls, data, "circle task")
+        for key in ("centre", "radius", "duration"):
+            if key not in data:
+                raise ValueError(f"a circle task needs {key!r} (centre (x, y) m, radius m, duration s)")
+        return cls(**{**data, "centre": tuple(data["centre"])})
+
+
+#: Any task of :data:`TASKS`: what :func:`get_task` returns and the environment runs.
+AnyTask: TypeAlias = Task | Circle
+#: The dict forms :func:`get_task` reads, by their ``"kind"`` (absent: ``"waypoints"``).
+TASK_KINDS: dict[str, type[Task] | type[Circle]] = {"waypoints": Task, "circle": Circle}
+
+#: The centre-out task (MIT-Manus: Krebs, Hogan, Aisen & Volpe, IEEE Trans. Rehabil. Eng.
+#: 6(1):75, 1998, eight targets 45 deg apart on a 14 cm circle). The centre (0.35, 0) m is
+#: the middle of the paper's A -> C reach (0.5, 0) -> (0.2, 0); the 14 cm radius keeps every
+#: target within 0.21-0.49 m of the shoulder (the radii of the paper's task, far inside the
+#: clamped workspace 0.02-0.78 m, elbow +1 at 104-150 deg). The duration gives the paper's
+#: peak speed: 1.875 h / T = 1.875 x 0.14 / 4.7 = 0.056 m/s against 1.875 x 0.3 / 10 =
+#: 0.056 m/s for A -> C (4.7 s: a whole number of 0.1 s actions).
+CENTRE_OUT_CENTRE = (0.35, 0.0)
+CENTRE_OUT_RADIUS = 0.14  # m
+CENTRE_OUT_DURATION = 4.7  # s
+CENTRE_OUT_TARGETS = 8
+
+
+def centre_out_task(k: int) -> Task:
+    """The centre-out reach to target ``k`` (0-7): one quintic from the centre to the point
+    at angle k x 45 deg (k = 0 along +x, anticlockwise) on the target circle."""
+    if not (isinstance(k, int) and 0 <= k < CENTRE_OUT_TARGETS):
+        raise ValueError(f"centre-out target must be an integer in [0, {CENTRE_OUT_TARGETS - 1}], got {k!r}")
+    angle = 2.0 * math.pi * k / CENTRE_OUT_TARGETS
+    cx, cy = CENTRE_OUT_CENTRE
+    # rounded to 1e-12 m, so that cos 90 deg gives 0 and not 6e-17
+    target = (
+        round(cx + CENTRE_OUT_RADIUS * math.cos(angle), 12),
+        round(cy + CENTRE_OUT_RADIUS * math.sin(angle), 12),
+    )
+    return Task(waypoints=(CENTRE_OUT_CENTRE, target), durations=(CENTRE_OUT_DURATION,))
+
+
+#: The names of the eight centre-out presets, target k at angle k x 45 deg.
+CENTRE_OUT: tuple[str, ...] = tuple(f"centre_out_{k}" for k in range(CENTRE_OUT_TARGETS))
+
+#: The circle preset: the centre-out centre, radius 8 cm (the path stays within 0.27-0.43 m of
+#: the shoulder), once round anticlockwise from angle 0 in the paper's 10 s (the default
+#: episode's 100 actions); peak speed 2 pi x 1.875 r / T = 0.094 m/s.
+CIRCLE = Circle(centre=CENTRE_OUT_CENTRE, radius=0.08, duration=10.0)
+
+
+class Presets(TypedDict):
+    """The presets of :data:`TASKS`, typed per name: the paper's tasks and the centre-out
+    reaches are :class:`Task`, ``circle`` a :class:`Circle` (so ``TASKS["reach_ac"]`` is a
+    Task to the type checker, as code written for the paper's tasks expects)."""
+
+    identification: Task
+    reach_ac: Task
+    centre_out_0: Task
+    centre_out_1: Task
+    centre_out_2: Task
+    centre_out_3: Task
+    centre_out_4: Task
+    centre_out_5: Task
+    centre_out_6: Task
+    centre_out_7: Task
+    circle: Circle
+
+
 #: The paper's two tasks. Durations: §3.3 states 10 s; §3.1 states no duration,
 #: so the identification move uses the same 10 s (an assumption, see README).
-TASKS: dict[str, Task] = {
+#: Then the benchmark's centre-out reaches (:data:`CENTRE_OUT`) and circle (:data:`CIRCLE`).
+TASKS: Presets = {
     "identification": Task(waypoints=((0.4, 0.0), (0.3, 0.0)), durations=(10.0,)),
     "reach_ac": Task(waypoints=((0.5, 0.0), (0.2, 0.0)), durations=(10.0,)),
+    "centre_out_0": centre_out_task(0),
+    "centre_out_1": centre_out_task(1),
+    "centre_out_2": centre_out_task(2),
+    "centre_out_3": centre_out_task(3),
+    "centre_out_4": centre_out_task(4),
+    "centre_out_5": centre_out_task(5),
+    "centre_out_6": centre_out_task(6),
+    "centre_out_7": centre_out_task(7),
+    "circle": CIRCLE,
 }
 
 
-def get_task(task: str | Task | dict[str, Any]) -> Task:
-    """Resolve a preset name, a plain dict or a :class:`Task` into a Task."""
-    if isinstance(task, Task):
+def get_task(task: str | AnyTask | dict[str, Any]) -> AnyTask:
+    """Resolve a preset name, a plain dict or a task object into a task.
+
+    A dict is a :class:`Task`'s (``waypoints``, ``durations``, ...) unless its ``"kind"``
+    names another of :data:`TASK_KINDS`: ``{"kind": "circle", "centre": [0.35, 0],
+    "radius": 0.08, "duration": 10}`` is a :class:`Circle` (what ``Circle.to_dict`` writes).
+    """
+    if isinstance(task, Task | Circle):
         return task
     if isinstance(task, dict):
-        return Task.from_dict(task)
-    if task not in TASKS:
-        raise ValueError(f"unknown task preset {task!r}; presets are {sorted(TASKS)}")
-    return TASKS[task]
+        kind = task.get("kind", "waypoints")
+        if kind not in TASK_KINDS:
+            raise ValueError(f"unknown task kind {kind!r}; kinds are {sorted(TASK_KINDS)}")
+        return TASK_KINDS[kind].from_dict(task)
+    presets = cast("dict[str, AnyTask]", TASKS)
+    if task not in presets:
+        raise ValueError(f"unknown task preset {task!r}; presets are {sorted(presets)}")
+    return presets[task]

@@ -1,6 +1,6 @@
 """The paper's control chain (Fig. 3) run at the control rate on a :class:`RehabPlant`.
 
-    X_d (quintic plan) -> admittance filter M_r dx'' + B_r dx' + K_r dx = F_h
+    X_d (quintic plan, or a circle) -> admittance filter M_r dx'' + B_r dx' + K_r dx = F_h
     -> X_r = X_d + dx -> inverse kinematics q_r -> motor targets theta = q_r + tau_f / K_s
     -> MuJoCo PD servos (at the physics rate)
 
@@ -21,7 +21,7 @@ from controllers.config import check_number
 from controllers.identification import ESTIMATORS
 from controllers.joint_control import DeflectionCompensator
 from controllers.kinematics import clamp_to_annulus, inverse_kinematics, reachable_annulus
-from controllers.trajectory import Task
+from controllers.trajectory import AnyTask
 from rehab_env.plant import RehabPlant
 
 Array = NDArray[np.float64]
@@ -108,7 +108,7 @@ class ControlChain:
     def __init__(
         self,
         plant: RehabPlant,
-        task: Task,
+        task: AnyTask,
         dt: float,
         admittance_mass: ArrayLike = 5.0,
         admittance_damping: ArrayLike = 50.0,
@@ -125,7 +125,7 @@ class ControlChain:
         self.clamped = 0  # control steps whose reference the workspace clamp moved
 
     @classmethod
-    def from_config(cls, plant: RehabPlant, task: Task, config: ChainConfig) -> ControlChain:
+    def from_config(cls, plant: RehabPlant, task: AnyTask, config: ChainConfig) -> ControlChain:
         """The chain of ``config`` (the one :class:`~rehab_env.env.RehabArmEnv` compiles)."""
         return cls(
             plant,

@@ -23,11 +23,12 @@ from controllers.identification import estimator_probe
 from controllers.observation import OBS_SIZE, build_observation
 from controllers.probe import ProbeConfig, probe_phases, probe_signal
 from controllers.stiffness import action_to_stiffness
-from controllers.trajectory import Task, get_task
+from controllers.trajectory import AnyTask, get_task
 from rehab_env.chain import ChainConfig
 from rehab_env.hotpath import (
     NOISE_PER_STEP,
     PERSON_COLUMNS,
+    PLAN_COLUMNS,
     ChainState,
     Col,
     CompiledChain,
@@ -144,8 +145,8 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ``a2 = error_cost_weight``. Both terms are in ``info``.
 
     ## Starting state
-    The arm at rest on the task's first waypoint, springs relaxed, the person's hand on the
-    handle, the identification filters at rest, estimates at zero, K_r = k_max.
+    The arm at rest on the task's start (its first waypoint), springs relaxed, the person's
+    hand on the handle, the identification filters at rest, estimates at zero, K_r = k_max.
 
     ## Episode end
     Truncated when the task's time is up, after ``task.total_time * action_rate`` steps
@@ -156,7 +157,7 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ## Arguments
     | argument | default | description |
     |---|---|---|
-    | task | "reach_ac" | preset name, dict or :class:`~controllers.trajectory.Task` |
+    | task | "reach_ac" | a ``TASKS`` preset (``centre_out_0``-``7``, ``circle`` too), dict, Task or Circle |
     | human | None | profile dict, a gallery name or a :class:`~rehab_env.human.HumanProfile`; None: p = 1 |
     | power_reward_weight | 10.0 | a1 of eq. 8 (1/W) |
     | error_cost_weight | 2.0 | a2 of eq. 8 (1/m) |
@@ -178,6 +179,11 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     | render_mode | None | "rgb_array" or "human" |
     | width | 480 | render width (px) |
     | height | 480 | render height (px) |
+
+    ``task``: a preset of ``controllers.trajectory.TASKS`` (the paper's "reach_ac" and
+    "identification", the centre-out reaches "centre_out_0" ... "centre_out_7", "circle"),
+    a dict (:func:`~controllers.trajectory.get_task`: a Task's fields, or ``"kind":
+    "circle"`` and a :class:`~controllers.trajectory.Circle`'s) or a task object.
 
     ``estimator="closed_loop"`` adds a known multisine probe (2 mm RMS, 0.8-2 Hz) to the
     robot's reference and identifies [K_h, B_h, M_h] by instrumental variables, which stay
@@ -202,7 +208,7 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     participation so far in the episode: ``person_work`` W_a and ``robot_work`` W_r (J),
     their positive parts ``person_work_positive``, ``robot_work_positive`` (J),
     ``person_work_fraction`` W_a+ / (W_a+ + W_r+), ``mean_voluntary_effort`` (N) and
-    ``task_error_integral`` (m s, the tracking error along the task direction); see
+    ``task_error_integral`` (m s, the tracking error along the task direction d(t)); see
     :mod:`rehab_env.human` for their definitions.
 
     ## Rendering
@@ -221,7 +227,7 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     def __init__(
         self,
-        task: str | Task | dict[str, Any] = "reach_ac",
+        task: str | AnyTask | dict[str, Any] = "reach_ac",
         human: HumanProfile | dict[str, Any] | str | None = None,
         power_reward_weight: float = 10.0,
         error_cost_weight: float = 2.0,
@@ -290,7 +296,7 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._bound = self.compiled.bind(self.chain_state)
         d = self.plant.data
         self._sensordata, self._ctrl, self._act = (a.reshape(1, -1) for a in (d.sensordata, d.ctrl, d.act))
-        self._plan = np.zeros((0, 4))
+        self._plan = np.zeros((0, len(PLAN_COLUMNS)))
         self._person = np.zeros((1, 0, len(PERSON_COLUMNS)))
         self._probe = np.zeros((1, 0, 2))
         self._probe_phases: tuple[Array, Array] | None = None
@@ -338,10 +344,10 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._probe_phases = probe_phases(probe, self.np_random.spawn(1)[0]) if probe.enabled else None
         self.plant.reset(self.task.start, elbow=self.chain_config.elbow)
         self.plant.set_hand_mass(profile.mass)
-        self._plan = np.zeros((0, 4))
+        self._plan = np.zeros((0, len(PLAN_COLUMNS)))
         self._ensure_tables(self.n_steps * self.n_ctrl + 2)
         self.compiled.reset_rows(self.chain_state, np.array([0]), self.k_max)
-        dynamics = PersonDynamics(profile, self.human.direction, self.control_dt, person_state)
+        dynamics = PersonDynamics(profile, self.task.direction(0.0), self.control_dt, person_state)
         self.chain_state.person_params[0], self.chain_state.person_state[0] = person_rows(dynamics)
         noise = self.np_random.standard_normal((1, 1, NOISE_PER_STEP))
         self._bound.sense(self._sensordata, noise, 0, self._plan, self._probe, advance=False, reset=True)
@@ -660,13 +666,14 @@ def chain_infos(
     return [arm_info(st, i, plan, person, signals, dt, power_[i], error_[i]) for i in range(len(st.step))]
 
 
-def episode_tables(task: Task, human: Human, rows: int, dt: float) -> tuple[Array, Array]:
-    """The plan (rows, 4: x_d, y_d, vx_d, vy_d) and the person (rows, 12: columns
+def episode_tables(task: AnyTask, human: Human, rows: int, dt: float) -> tuple[Array, Array]:
+    """The plan (rows, 6: columns :data:`~rehab_env.hotpath.PLAN_COLUMNS`, x_d, v_d and the
+    task direction d) and the person (rows, 12: columns
     :data:`~rehab_env.hotpath.PERSON_COLUMNS`) on the control grid t_m = m ``dt``, vectorised."""
     t = np.arange(rows) * dt
     x_d, v_d, _ = task.evaluate(t)
     person = person_table(human.trajectory(t))
-    return np.ascontiguousarray(np.concatenate([x_d, v_d], axis=1)), person
+    return np.ascontiguousarray(np.concatenate([x_d, v_d, task.direction(t)], axis=1)), person
 
 
 def person_table(hs: HumanState) -> Array:

@@ -19,10 +19,11 @@ objects built in :meth:`CompiledChain.from_config` from a
 :class:`~rehab_env.chain.ChainConfig`; each parameter is declared once in :data:`PARAMS`.
 
 All state has a leading arm axis (:class:`ChainState`): one arm and a batch run the same
-compiled code, the single environment being a batch of one. The plan and the person's
-time schedules are tables on the control grid ``t_m = m dt`` (evaluated once per episode,
-vectorised), so a control step only indexes them; what the person does in reaction (slack,
-fatigue, reflex, the participation integrals) is a per-arm state (``person_state``, columns
+compiled code, the single environment being a batch of one. The plan (with the task's
+direction of motion d(t), :data:`PLAN_COLUMNS`) and the person's time schedules are tables
+on the control grid ``t_m = m dt`` (evaluated once per episode, vectorised), so a control
+step only indexes them; what the person does in reaction (slack, fatigue, reflex, the
+participation integrals) is a per-arm state (``person_state``, columns
 :class:`PersonVar`) with per-arm parameters (``person_params``, :class:`PersonParam`: each
 arm has its own person), updated by the kernels, twins of
 :class:`~rehab_env.human.PersonDynamics`. Units SI throughout.
@@ -172,8 +173,12 @@ LAYOUT_DTYPE = np.dtype([(name, np.int64) for name, _ in LAYOUT])
 Param = IntEnum("Param", [(name, i) for i, name in enumerate(PARAM_NAMES)])  # type: ignore[misc]
 Lay = IntEnum("Lay", [(name, i) for i, (name, _) in enumerate(LAYOUT)])  # type: ignore[misc]
 
-#: Columns of the plan table (M, 4).
-PLAN_COLUMNS = ("x_d", "y_d", "vx_d", "vy_d")
+#: Columns of the plan table (M, len(PLAN_COLUMNS)) on the control grid
+#: (:func:`rehab_env.env.episode_tables`): the plan X_d (m) and its velocity (m/s), and the
+#: task's unit direction of motion d(t_m) (``Task.direction``), the direction the person's
+#: effort, the robot's assistance and the error are taken along (constant for a one-segment
+#: task, the tangent for a circle).
+PLAN_COLUMNS = ("x_d", "y_d", "vx_d", "vy_d", "dir_x", "dir_y")
 #: Columns of the person table (N, M, len(PERSON_COLUMNS)), the time-scheduled person on the
 #: control grid (:func:`rehab_env.env.episode_tables`): the actuator controls of K = [[a, b],
 #: [b, d]] (k_x = a - b, k_y = d - b, k_xy = b; B likewise), the involuntary force
@@ -190,6 +195,7 @@ def _indices(name: str, names: Any) -> Any:
 
 
 Col = _indices("Col", PERSON_COLUMNS)
+PlanCol = _indices("PlanCol", PLAN_COLUMNS)
 
 #: Each arm's person parameters, declared once: (name, meaning and unit, its value from the
 #: arm's :class:`~rehab_env.human.PersonDynamics`). Rows of ``ChainState.person_params``.
@@ -202,8 +208,6 @@ PERSON_PARAMS: tuple[tuple[str, str, Callable[[PersonDynamics], float]], ...] = 
     ("fatigue_decay", "exp(-R dt) of the fatigued fraction", lambda d: d.fatigue_decay),
     ("fatigue_gain", "(1 - exp(-R dt)) / R (s; dt for R = 0)", lambda d: d.fatigue_gain),
     ("mvc", "maximum voluntary force (N)", lambda d: d.mvc),
-    ("dir_x", "unit task direction d, x", lambda d: d.direction[0]),
-    ("dir_y", "unit task direction d, y", lambda d: d.direction[1]),
     ("dt", "control period (s)", lambda d: d.dt),
 )
 #: Each arm's reactive person state, declared once: (name, meaning and unit, its value in a
@@ -711,27 +715,29 @@ def ls_update(theta, cov, rhs, phi0, phi1, y):
 
 
 @jit
-def person_command(pp, ps, desired0, desired1, shift0, shift1):
+def person_command(pp, ps, desired0, desired1, shift0, shift1, d0, d1):
     """rehab_env.human.PersonDynamics.command for one arm (parameters ``pp``, state ``ps``):
     the voluntary force f_vol = (1 - phi) s (f_des + u d) (N) held over the coming control
-    period, kept in ``ps`` with f_active = f_vol + K (x_h - x_h(0))."""
+    period, kept in ``ps`` with f_active = f_vol + K (x_h - x_h(0)); (d0, d1) the task
+    direction d at the period's start."""
     scale = (1.0 - ps[PersonVar.fatigue]) * ps[PersonVar.slack]
     u = ps[PersonVar.learned_command]
-    f0 = scale * (desired0 + u * pp[PersonParam.dir_x])
-    f1 = scale * (desired1 + u * pp[PersonParam.dir_y])
+    f0 = scale * (desired0 + u * d0)
+    f1 = scale * (desired1 + u * d1)
     ps[PersonVar.force_x], ps[PersonVar.force_y] = f0, f1
     ps[PersonVar.active_x], ps[PersonVar.active_y] = f0 + shift0, f1 + shift1
     return f0, f1
 
 
 @jit
-def person_observe(pp, ps, fx, fy, vx, vy, e0, e1, advance):
+def person_observe(pp, ps, fx, fy, vx, vy, e0, e1, d0, d1, advance):
     """rehab_env.human.PersonDynamics.observe for one arm: at a control period's end, with
-    the person's true force on the handle (fx, fy) (N), the handle velocity (vx, vy) (m/s)
-    and the tracking error (e0, e1) (m): the participation integrals, fatigue and slack move
-    on (``advance``), and the spastic damping of the next period follows |v|."""
+    the person's true force on the handle (fx, fy) (N), the handle velocity (vx, vy) (m/s),
+    the tracking error (e0, e1) (m) and the task direction (d0, d1) there: the participation
+    integrals, fatigue and slack move on (``advance``), and the spastic damping of the next
+    period follows |v|."""
     if advance:
-        dt, d0, d1 = pp[PersonParam.dt], pp[PersonParam.dir_x], pp[PersonParam.dir_y]
+        dt = pp[PersonParam.dt]
         person = ps[PersonVar.active_x] * vx + ps[PersonVar.active_y] * vy  # f_active . v
         robot = -(fx * vx + fy * vy)  # (-F_h) . v
         magnitude = math.hypot(ps[PersonVar.force_x], ps[PersonVar.force_y])
@@ -793,7 +799,8 @@ def command(P, L, dx, dv, torque, stiffness, requested, tank, measured, step, pe
         # axis and tendon controls, K_h x_h + f_tremor + f_vol (slack and fatigue on f_des)
         row = person[i, m]
         f0, f1 = person_command(person_params[i], person_state[i], row[Col.vol_x], row[Col.vol_y],
-                                row[Col.shift_x], row[Col.shift_y])  # fmt: skip
+                                row[Col.shift_x], row[Col.shift_y], plan[m, PlanCol.dir_x],
+                                plan[m, PlanCol.dir_y])  # fmt: skip
         extra = person_state[i, PersonVar.extra_damping]
         ctrl[i, L[Lay.c_hand_k_x]] = row[Col.k_x]
         ctrl[i, L[Lay.c_hand_k_y]] = row[Col.k_y]
@@ -845,7 +852,7 @@ def sense(P, vectors, L, svf, sensordata, noise, j, plan, probe, step, filters, 
             continue
         # the person reacts to the period just ended (true force, velocity, error)
         person_observe(person_params[i], person_state[i], fx, fy, s[L[Lay.s_vel]], s[L[Lay.s_vel] + 1],
-                       e0, e1, advance)  # fmt: skip
+                       e0, e1, plan[m, PlanCol.dir_x], plan[m, PlanCol.dir_y], advance)  # fmt: skip
         meas = measured[i]
         meas[MEAS_POSITION, 0], meas[MEAS_POSITION, 1] = x0, x1
         meas[MEAS_FORCE, 0], meas[MEAS_FORCE, 1] = f0, f1

@@ -27,11 +27,15 @@ f_x and f_y (exactly the per-axis product of a diagonal person), the off-diagona
 sqrt(f_x f_y), so K(t) stays symmetric positive (semi-)definite; one schedule for both
 axes scales the whole matrix.
 
-The voluntary force. ``f_des(t) = effort * g_e(t) * d + effort_vector * g_v(t)`` (d the
-unit task direction, start -> end; ``effort_vector`` in the world frame), plus the carried
-``learned_command`` u along d; the person applies ``f_vol = (1 - phi) s (f_des + u d)``
-with the slack factor s and the fatigued fraction phi below. The intent spring and the
-tremor are not voluntary: slack and fatigue leave them alone.
+The voluntary force. ``f_des(t) = effort * g_e(t) * d(t) + effort_vector * g_v(t)`` (d(t)
+the task's unit direction of motion at t, :meth:`controllers.trajectory.Task.direction`:
+the active segment's start -> end for waypoints, constant for the paper's one-segment
+tasks, the path's tangent for a :class:`~controllers.trajectory.Circle`; ``effort_vector``
+in the world frame), plus the carried ``learned_command`` u along d(t); the person applies
+``f_vol = (1 - phi) s (f_des + u d)`` with the slack factor s and the fatigued fraction
+phi below. The intent spring and the tremor are not voluntary: slack and fatigue leave
+them alone. Everything "along the task" below (the assistance of slacking, the error of
+learning and of the participation integral) is along the same d(t) at the sample's time.
 
 Reactive behaviour (a per-arm state updated every control step, :class:`PersonDynamics`;
 the compiled twins are ``rehab_env.hotpath.person_command`` / ``person_observe``):
@@ -88,7 +92,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from controllers.config import reject_unknown_keys
-from controllers.trajectory import Task
+from controllers.trajectory import AnyTask
 
 Array = NDArray[np.float64]
 Pair = tuple[float, float]
@@ -543,7 +547,8 @@ class HumanProfile:
         intent_lead: time (s) by which the intent runs ahead of the plan (< 0 lags).
         intent_offset: deviation (m) of the intent from the plan, (x, y), times
             ``intent_offset_schedule`` (one or per axis; may be signed).
-        effort: active force (N) along the task direction (start -> end).
+        effort: active force (N) along the task's direction of motion d(t) (start -> end
+            of a one-segment task).
         effort_vector: active force (N) in the world frame, (x, y), times ``effort_vector_schedule``.
         tremor: involuntary sinusoidal force (:class:`Tremor`).
         spasticity, slacking, fatigue: the reactive behaviours (:class:`Spasticity`,
@@ -803,9 +808,14 @@ def _scheduled(base: Pair | Matrix, f: Sequence[Any]) -> tuple[Array, Array]:
 
 
 class Human:
-    """A profile bound to a task and to one episode's random draws."""
+    """A profile bound to a task and to one episode's random draws.
 
-    def __init__(self, profile: HumanProfile, task: Task, rng: np.random.Generator) -> None:
+    Forces and errors "along the task" are along the task's unit direction of motion d(t)
+    (:meth:`direction`); a task that does not move at all has none, and refuses a person
+    who needs it.
+    """
+
+    def __init__(self, profile: HumanProfile, task: AnyTask, rng: np.random.Generator) -> None:
         self.profile, self.task = profile, task
         horizon = task.total_time
         self._k = [s.realize(rng, horizon) for s in profile.stiffness_schedule]
@@ -815,20 +825,22 @@ class Human:
         self._o = [s.realize(rng, horizon) for s in profile.intent_offset_schedule]
         self._v = [s.realize(rng, horizon) for s in profile.effort_vector_schedule]
         self._t = profile.tremor.schedule.realize(rng, horizon)
-        direction = task.end - task.start
-        length = float(np.linalg.norm(direction))
         along = {
             "effort (N along the task)": profile.effort != 0.0,
             "slacking (assistance along the task)": profile.slacking.gain > 0.0,
             "learning (error along the task)": profile.learning.gain > 0.0 or profile.learning.initial != 0.0,
         }
-        if length < 1e-9 and any(along.values()):
+        if not task.moves and any(along.values()):
             used = [name for name, on in along.items() if on]
             raise ValueError(
-                f"the task ends where it starts, so it has no direction for {', '.join(used)}; "
+                f"the task does not move, so it has no direction for {', '.join(used)}; "
                 "give the person's force as effort_vector (x, y) N instead, or use a task that moves"
             )
-        self.direction = direction / max(length, 1e-12)
+
+    def direction(self, t: ArrayLike) -> Array:
+        """The task's unit direction of motion d(t) at time(s) ``t`` (s), shape
+        ``t.shape + (2,)`` (:meth:`controllers.trajectory.Task.direction`)."""
+        return self.task.direction(t)
 
     def state(self, t: float) -> HumanState:
         """Stiffness, damping, intended position, voluntary effort and tremor at ``t`` (s)."""
@@ -839,7 +851,7 @@ class Human:
         offset = np.array([p.intent_offset[i] * self._o[i](t) for i in range(2)])
         intent = self.task.start + p.intent_gain * (planned - self.task.start) + offset
         vector = np.array([p.effort_vector[i] * self._v[i](t) for i in range(2)])
-        effort = p.effort * self._e(t) * self.direction + vector
+        effort = p.effort * self._e(t) * self.task.direction(t) + vector
         wave = self._t(t) * math.sin(2.0 * math.pi * tr.frequency_hz * t + tr.phase)
         tremor = np.array([tr.amplitude[0] * wave, tr.amplitude[1] * wave])
         return HumanState(k, b, intent, effort, float(k_xy), float(b_xy), tremor)
@@ -855,7 +867,7 @@ class Human:
         offset = np.stack([p.intent_offset[i] * self._o[i].values(t) for i in range(2)], axis=-1)
         intent = self.task.start + p.intent_gain * (planned - self.task.start) + offset
         vector = np.stack([p.effort_vector[i] * self._v[i].values(t) for i in range(2)], axis=-1)
-        effort = p.effort * self._e.values(t)[:, None] * self.direction + vector
+        effort = p.effort * self._e.values(t)[:, None] * self.task.direction(t) + vector
         wave = self._t.values(t) * np.sin(2.0 * math.pi * tr.frequency_hz * t + tr.phase)
         tremor = np.stack([tr.amplitude[0] * wave, tr.amplitude[1] * wave], axis=-1)
         return HumanState(k, b, intent, effort, k_xy, b_xy, tremor)
@@ -869,7 +881,7 @@ class PersonState:
     Attributes:
         slack: slack factor s in [0, 1] on the voluntary force (1 = motivated).
         fatigue: fatigued fraction phi in [0, 1] of the capacity.
-        learned_command: extra voluntary force u (N) along the task direction, subject to
+        learned_command: extra voluntary force u (N) along the task direction d(t), subject to
             slack and fatigue like the effort (the trial-to-trial command of Emken et al. 2007).
     """
 
@@ -934,10 +946,14 @@ class PersonDynamics:
 
     Call :meth:`command` at the start of each control period with the scheduled f_des and
     the equilibrium-point shift K (x_h - x_h(0)) of that instant (it returns f_vol, held
-    over the period), and :meth:`observe` with the true sensor signals at its end.
+    over the period), and :meth:`observe` with the true sensor signals at its end; give
+    each the task's direction d(t) at its instant (:meth:`Human.direction`; the compiled
+    twins read it from the plan table's ``dir_x``, ``dir_y`` columns).
 
     Args:
-        profile: the person. direction: unit task direction d. dt: control period (s).
+        profile: the person. direction: the unit task direction d used where
+            :meth:`command` or :meth:`observe` is given none (a constant-direction task).
+        dt: control period (s).
         state: the carried :class:`PersonState` (or its dict); None: the profile's
             :meth:`HumanProfile.initial_state` (s = 1, phi = 0, u = ``learning.initial``).
     """
@@ -961,19 +977,28 @@ class PersonDynamics:
         self.work_person = self.work_robot = self.work_person_positive = self.work_robot_positive = 0.0
         self.effort_integral = self.error_integral = self.duration = 0.0
 
-    def command(self, desired: Array, shift: Array) -> Array:
-        """f_vol (N) for the coming control period, from f_des and K (x_h - x_h(0)) (N)."""
-        self.force = voluntary_force(desired, self.learned_command, self.direction, self.slack, self.fatigue)
+    def command(self, desired: Array, shift: Array, direction: Array | None = None) -> Array:
+        """f_vol (N) for the coming control period, from f_des and K (x_h - x_h(0)) (N) and
+        the task direction d at the period's start (None: the constructor's)."""
+        d = self.direction if direction is None else direction
+        self.force = voluntary_force(desired, self.learned_command, d, self.slack, self.fatigue)
         self.active = self.force + shift  # f_active = f_vol + K (x_h(t) - x_h(0))
         return self.force
 
-    def observe(self, force: Array, velocity: Array, error: Array, advance: bool = True) -> None:
-        """The period's end: the person's force on the handle F_h (N), the velocity v (m/s)
-        and the tracking error X_d - x (m). With ``advance`` (not at reset) the work and
-        effort integrals, fatigue and slack move on; the spastic damping of the next period
-        follows |v|."""
+    def observe(
+        self,
+        force: Array,
+        velocity: Array,
+        error: Array,
+        advance: bool = True,
+        direction: Array | None = None,
+    ) -> None:
+        """The period's end: the person's force on the handle F_h (N), the velocity v (m/s),
+        the tracking error X_d - x (m) and the task direction d there (None: the
+        constructor's). With ``advance`` (not at reset) the work and effort integrals,
+        fatigue and slack move on; the spastic damping of the next period follows |v|."""
         if advance:
-            dt, d = self.dt, self.direction
+            dt, d = self.dt, self.direction if direction is None else direction
             person = float(self.active[0] * velocity[0] + self.active[1] * velocity[1])  # f_active . v
             robot = -float(force[0] * velocity[0] + force[1] * velocity[1])  # (-F_h) . v
             magnitude = math.hypot(self.force[0], self.force[1])

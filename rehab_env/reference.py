@@ -15,7 +15,8 @@ draws for the person): six standard normals at reset, then six per control step
 The person: :meth:`~rehab_env.human.Human.state` at each control step (the time schedules,
 matrices set through :meth:`~rehab_env.plant.RehabPlant.set_human`) and a
 :class:`~rehab_env.human.PersonDynamics` (voluntary force under slack and fatigue, spastic
-damping, participation integrals) fed with the plant's true signals.
+damping, participation integrals) fed with the plant's true signals and the task's
+direction d(t) of that instant (:meth:`~rehab_env.human.Human.direction`).
 """
 
 from __future__ import annotations
@@ -68,7 +69,7 @@ class ReferenceEpisode:
         self.limiter.reset(np.full(2, env.k_max))
         self.m, self.dt = 0, dt
         self.stiffness = np.full(2, env.k_max)
-        self.person = PersonDynamics(profile, self.human.direction, dt, person_state)
+        self.person = PersonDynamics(profile, self.task.direction(0.0), dt, person_state)
         self.intent0 = self.human.state(0.0).intent  # x_h(0) of the equilibrium-point shift
         self.position, self.force, self.torque = self.measure()
         x_d = self.task.evaluate(0.0)[0]
@@ -99,7 +100,8 @@ class ReferenceEpisode:
         chain.step(self.m * dt, self.force, self.torque, k, self.probe(self.m + 1))
         hs = self.human.state(self.m * dt)
         stiffness = hs.stiffness_matrix
-        voluntary = self.person.command(hs.effort, stiffness @ (hs.intent - self.intent0))
+        direction = self.human.direction(self.m * dt)  # the task's d(t) at the period's start
+        voluntary = self.person.command(hs.effort, stiffness @ (hs.intent - self.intent0), direction)
         damping = hs.damping_matrix + self.person.extra_damping * np.eye(2)  # + the spastic reflex
         plant.set_human(stiffness, damping, hs.intent, hs.tremor + voluntary)
         plant.step(env.n_sub)
@@ -113,10 +115,15 @@ class ReferenceEpisode:
         return power, error
 
     def observe_person(self, x_d: Array, advance: bool = True) -> None:
-        """The person's reaction to the true signals now (the plan's position ``x_d``, m)."""
-        plant = self.plant
+        """The person's reaction to the true signals now (the plan's position ``x_d``, m;
+        the task direction d(t) now)."""
+        plant, direction = self.plant, self.human.direction(self.m * self.dt)
         self.person.observe(
-            plant.interaction_force(), plant.handle_velocity(), x_d - plant.handle_position(), advance
+            plant.interaction_force(),
+            plant.handle_velocity(),
+            x_d - plant.handle_position(),
+            advance,
+            direction,
         )
 
     def step(self, action: Array) -> tuple[NDArray[np.float32], float]:

@@ -62,7 +62,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from controllers.stiffness import action_to_stiffness
 from rehab_env.env import RehabArmEnv, chain_infos, chain_observation
-from rehab_env.hotpath import NOISE_PER_STEP, PERSON_COLUMNS, ChainState, true_signals
+from rehab_env.hotpath import NOISE_PER_STEP, PERSON_COLUMNS, PLAN_COLUMNS, ChainState, true_signals
 
 STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
 #: Groups of arms per thread for rollout physics: the threads take groups as they come free,
@@ -132,7 +132,7 @@ class BatchedRehabArm(VecEnv):
         self.state = ChainState.zeros(n_envs)
         self.elapsed_steps = np.zeros(n_envs, dtype=int)
         self.ctrl = np.zeros((n_envs, model.nu))
-        self._plan = np.zeros((rows, 4))
+        self._plan = np.zeros((rows, len(PLAN_COLUMNS)))
         self._person = np.zeros((n_envs, rows, len(PERSON_COLUMNS)))
         self._probe = np.zeros((n_envs, rows, 2))
         self._noise = np.zeros((n_envs, self.n_ctrl, NOISE_PER_STEP))

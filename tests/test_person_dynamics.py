@@ -192,7 +192,7 @@ def test_spastic_damping_adds_the_reflex_force_above_the_threshold_only(velocity
     prof = HumanProfile(stiffness=0.0, damping=b.tolist(), spasticity={"damping": 40.0, "threshold": 0.1})
     pp, ps = person_rows(PersonDynamics(prof, D, 0.01))
     v = np.array(velocity)
-    hotpath.person_observe(pp, ps, 0.0, 0.0, v[0], v[1], 0.0, 0.0, False)
+    hotpath.person_observe(pp, ps, 0.0, 0.0, v[0], v[1], 0.0, 0.0, *D, False)
     plant = RehabPlant()
     plant.reset([0.5, 0.0])
     plant.set_human(np.zeros((2, 2)), b + ps[PersonVar.extra_damping] * np.eye(2), [0.5, 0.0])
@@ -624,11 +624,11 @@ def test_compiled_person_pieces_equal_the_numpy_person():
         desired, shift = rng.normal(0, 4, 2), rng.normal(0, 10, 2)
         force, velocity, error = rng.normal(0, 5, 2), rng.normal(0, 0.1, 2), rng.normal(0, 0.01, 2)
         f_ref = ref.command(desired, shift)
-        f = hotpath.person_command(pp, ps, desired[0], desired[1], shift[0], shift[1])
+        f = hotpath.person_command(pp, ps, desired[0], desired[1], shift[0], shift[1], *direction)
         np.testing.assert_array_equal(f, f_ref)
         advance = k % 7 != 0
         ref.observe(force, velocity, error, advance)
-        hotpath.person_observe(pp, ps, *force, *velocity, *error, advance)
+        hotpath.person_observe(pp, ps, *force, *velocity, *error, *direction, advance)
         _, expected = person_rows(ref)
         np.testing.assert_allclose(ps, expected, rtol=1e-14, atol=1e-15, err_msg=f"sample {k}")
     assert 0 < ref.slack < 1 and 0 < ref.fatigue < 1 and ref.extra_damping > 0  # all exercised

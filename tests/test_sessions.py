@@ -221,13 +221,27 @@ def test_gymnasium_vector_sessions_equal_sync_vector_env(mode):
 
 
 def test_an_unmoving_task_refuses_forces_along_its_direction():
-    loop = {"waypoints": [[0.5, 0.0], [0.35, 0.0], [0.5, 0.0]], "durations": [1.0, 1.0]}
-    env = RehabArmEnv(task=loop, human={"participation": 0.0})
+    still = {"waypoints": [[0.5, 0.0], [0.5, 0.0]], "durations": [1.0]}
+    env = RehabArmEnv(task=still, human={"participation": 0.0})
     with pytest.raises(ValueError, match="no direction for effort"):
         env.reset(options={"human": {"effort": 2.0}})
     with pytest.raises(ValueError, match="learning"):
         env.reset(options={"human": {"effort": 0.0, "learning": {"gain": 10.0}}})
     env.reset(options={"human": {"effort": 0.0, "effort_vector": [1.0, 0.0]}})  # a world-frame force works
+
+
+def test_a_task_that_returns_to_its_start_pushes_along_each_leg():
+    """Out and back: the effort is along the segment active at t (d(t)), so it flips sign."""
+    loop = {"waypoints": [[0.5, 0.0], [0.35, 0.0], [0.5, 0.0]], "durations": [1.0, 1.0]}
+    env = RehabArmEnv(task=loop, human={"effort": 2.0}, action_rate=100.0)
+    env.reset(seed=0)
+    vol = np.array([_step_info(env)["voluntary_force"] for _ in range(env.n_steps)])
+    np.testing.assert_array_equal(vol[:100], np.tile([-2.0, 0.0], (100, 1)))  # f_vol of t = k dt, k < 100
+    np.testing.assert_array_equal(vol[100:], np.tile([2.0, 0.0], (vol.shape[0] - 100, 1)))
+
+
+def _step_info(env):
+    return env.step(np.zeros(2, np.float32))[4]
 
 
 def test_ellipses_are_checked_when_built_directly():
