@@ -64,15 +64,16 @@ class TimedEvalCallback(EvalCallback):
         return out
 
 
-def make_env(config: TrainConfig, seed: int, n_envs: int, log_dir: Path | None) -> VecEnv:
+def make_env(config: TrainConfig, seed: int, n_envs: int, log_dir: Path | None, threads: int = 2) -> VecEnv:
     """``n_envs`` arms (``config.vec_env``), seeded ``seed + i``, episode statistics
     recorded (VecMonitor; to ``log_dir/train.monitor.csv`` when given), VecNormalize'd as
-    the config says."""
+    the config says. ``threads``: the batched arms' physics threads (speed only: the same
+    numbers for any count)."""
     venv: VecEnv
     if config.vec_env == "batched":
         from rehab_env.vector import BatchedRehabArm
 
-        venv = BatchedRehabArm(n_envs, **config.env_kwargs)
+        venv = BatchedRehabArm(n_envs, threads=threads, **config.env_kwargs)
     else:
         kwargs = config.env_kwargs
         venv = DummyVecEnv([lambda: RehabArmEnv(**kwargs)] * n_envs)
@@ -105,14 +106,20 @@ def _timed(venv: VecEnv) -> TimedVecEnv:
     return venv
 
 
-def train(config: TrainConfig, out: Path, progress_bar: bool = True, verbose: int = 0) -> Path:
-    """Train, save everything into ``out``, return the path of ``model.zip``."""
+def train(
+    config: TrainConfig, out: Path, progress_bar: bool = True, verbose: int = 0, threads: int = 2
+) -> Path:
+    """Train, save everything into ``out``, return the path of ``model.zip``.
+
+    ``threads``: physics threads of the batched arms (2, this machine's cores; 1 where
+    several runs share the cores, as in a training sweep's pool). Speed only: the trained
+    weights do not depend on it."""
     torch.set_num_threads(1)
     out.mkdir(parents=True, exist_ok=True)
-    venv = make_env(config, config.seed, config.n_envs, out)
+    venv = make_env(config, config.seed, config.n_envs, out, threads)
     callback, eval_env = None, None
     if config.eval_freq:
-        eval_env = make_env(config, config.seed + EVAL_SEED_OFFSET, config.eval_episodes, None)
+        eval_env = make_env(config, config.seed + EVAL_SEED_OFFSET, config.eval_episodes, None, threads)
         if isinstance(venv, VecNormalize):
             assert isinstance(eval_env, VecNormalize)  # same config.normalize as venv
             eval_env.training, eval_env.norm_reward = False, False
