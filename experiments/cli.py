@@ -11,7 +11,8 @@ Subcommands:
     sensitivity         adaptive vs constant over the person -> results/sensitivity*
     sessions            30-trial sessions: slacking, learning, fatigue -> results/sessions*
     train               train a SAC or PPO stiffness policy -> runs/<algo>_seed<seed>/
-    evaluate            a trained run (rehab train or rl_zoo3) on the held-out people (printed)
+    evaluate            a policy's score card on named suites -> results/evaluate/<policy>/
+    scorecard           every shipped policy's score card on every suite -> results/scorecard/
     episode             one episode of a policy: plot (and video) -> results/episode/
     compare             learned against analytic policies -> results/compare*
     optimum             a privileged planner's optimum, every policy's regret -> results/optimum*
@@ -236,20 +237,46 @@ def _train(args: argparse.Namespace) -> str:
 
 
 def _evaluate(args: argparse.Namespace) -> str:
-    from experiments import compare
-    from experiments.io import UNITS
+    import pandas as pd
 
-    people = 20 if args.people is None else args.people
-    table = compare.evaluate_model(Path(args.model_dir), episodes=people)
-    lines = [
-        f"{args.model_dir} on {people} in-distribution held-out people "
-        "(mean and 95 % bootstrap interval over the people)"
-    ]
-    for r in table.itertuples():
-        unit, factor = UNITS.get(r.metric, ("", 1.0))
-        interval = f"[{r.ci_low * factor:.4g}, {r.ci_high * factor:.4g}]"
-        lines.append(f"  {r.metric:20s} {r.mean * factor:10.4g} {interval:24s} {unit}")
-    return "\n".join(lines)
+    from experiments import scorecard as sc
+    from experiments.io import snapshot, written_since
+
+    if args.policy and args.model_dir:
+        raise ValueError(f"give POLICY ({args.policy!r}) or --model-dir ({args.model_dir!r}), not both")
+    if not (args.policy or args.model_dir):
+        raise ValueError(
+            "rehab evaluate needs POLICY: constant:K, adaptive[:ESTIMATOR], oracle, optimum, "
+            "model:RUN_DIR or a run directory (or --model-dir RUN_DIR)"
+        )
+    name = sc.resolve_policy(args.policy or args.model_dir)
+    out, cache = sc.evaluate_paths(
+        name, Path(args.out) if args.out else None, Path(args.cache) if args.cache else None
+    )
+    before = {**snapshot(out), **snapshot(cache)}
+    summary = sc.scorecard([name], args.suites or ["heldout"], args.people, out, args.workers,
+                           optimum=not args.no_optimum, cache=cache)  # fmt: skip
+    written = sorted(set(written_since(out, before)) | set(written_since(cache, before)))
+    pairs = pd.read_csv(out / "scorecard_paired.csv")
+    return "\n".join(
+        [f"{name} against the paper's law (adaptive){'' if args.no_optimum else ' and the optimum'}, "
+         "paired over the same episodes; mean [95 % CI] (units in the rows)", sc.summary_text(summary, pairs),
+         f"wrote {len(written)} files:", *[f"  {p}" for p in written]]
+    )  # fmt: skip
+
+
+def _scorecard(args: argparse.Namespace) -> str:
+    import pandas as pd
+
+    from experiments import scorecard as sc
+
+    suites = args.suites or list(sc.suites_mod.SUITES)
+    people = sc.capped_people(suites, args.people)
+    summary = sc.scorecard(args.policies or list(sc.DEFAULT_POLICIES), suites, people, Path(args.out),
+                           args.workers, optimum=not args.no_optimum,
+                           cache=Path(args.cache) if args.cache else None)  # fmt: skip
+    pairs = pd.read_csv(Path(args.out) / "scorecard_paired.csv")
+    return sc.summary_text(summary, pairs)
 
 
 def _episode(args: argparse.Namespace) -> str:
@@ -273,13 +300,17 @@ def _episode(args: argparse.Namespace) -> str:
 
 
 def _sweep(args: argparse.Namespace) -> str:
-    from experiments import sweep
+    from experiments import sweep, train_sweep
 
     if args.target == "summarize":
         if not args.directory:
             raise ValueError("usage: rehab sweep summarize DIR (a sweep's results directory)")
+        if train_sweep.is_training_sweep(Path(args.directory)):  # its spec.yaml says kind: training
+            return train_sweep.summarize(Path(args.directory))
         summary = sweep.summarize(Path(args.directory), baseline=args.baseline)
         return f"{len(summary)} summary rows"
+    if train_sweep.spec_kind(args.target) == train_sweep.KIND:  # training runs, not fixed policies
+        return train_sweep.cli(args)
     spec = sweep.load_spec(args.target)
     out = Path(args.out or f"results/sweeps/{spec.name}")
     args.out = str(out)
@@ -419,9 +450,23 @@ COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], str], str, str]] = {
     ),
     "evaluate": (
         _evaluate,
-        "a trained run (rehab train or rl_zoo3 output) on the held-out people",
-        "Runs a trained model on the in-distribution held-out people (never seen in training) and "
-        "prints each metric's mean with a 95 % bootstrap interval over people (units in the rows).",
+        "a policy's score card on named suites, paired against the paper's law and the optimum",
+        "Runs POLICY (constant:K, adaptive[:ESTIMATOR], oracle, optimum, model:RUN_DIR, or a bare run "
+        "directory of `rehab train` or an rl_zoo3 output folder) on every episode of the suites "
+        "(experiments/suites.py: heldout, ood, gallery, centre_out, circle, test), with the paper's law "
+        "and the optimum (a privileged planner, cached in optimum_cache/) on the same episodes; prints "
+        "each metric's mean and 95 % CI beside the law's and the optimum's, the paired difference to "
+        "the law and the regret (units in the rows), and writes scorecard_runs.csv, scorecard.csv, "
+        "scorecard_paired.csv, scorecard.md and scorecard.png into --out.",
+    ),
+    "scorecard": (
+        _scorecard,
+        "the shipped comparison: every policy's score card on every suite",
+        "Runs constant:100, adaptive, oracle, the shipped SAC, PPO and SAC-with-filter models and the "
+        "optimum (or --policies) on every suite (or --suites) at modest sizes, paired over the same "
+        "episodes; writes scorecard_runs.csv, scorecard.csv, scorecard_paired.csv, scorecard.md and "
+        "scorecard.png into --out. The defaults (47 episodes) take about 1500 s of CPU with an empty "
+        "optimum cache (the planner is 90 % of it): 12-13 min on 2 free cores.",
     ),
     "episode": (
         _episode,
@@ -515,6 +560,41 @@ def _add_counts(name: str, p: argparse.ArgumentParser) -> None:
         )
 
 
+def _add_scorecard_flags(p: argparse.ArgumentParser, out: str, suites: str, evaluate: bool) -> None:
+    """The flags `rehab evaluate` and `rehab scorecard` share."""
+    p.add_argument(
+        "--suite",
+        "--suites",
+        dest="suites",
+        nargs="+",
+        action="extend",
+        default=None,
+        metavar="NAME",
+        help=f"suites: heldout, ood, gallery, centre_out, circle, test (default: {suites})",
+    )
+    p.add_argument(
+        "--people",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help="people per suite: the first N (of each group for ood and test; default: each suite's size)"
+        if evaluate
+        else "at most N people per suite (default: modest sizes, experiments.scorecard.SCORECARD_PEOPLE)",
+    )
+    p.add_argument("--out", default=None if evaluate else out, help=f"output directory (default: {out})")
+    p.add_argument("--no-optimum", action="store_true", help="no optimum planner: no regret (faster)")
+    p.add_argument(
+        "--workers", type=positive_int, default=None, metavar="N", help="processes (default: all cores)"
+    )
+    p.add_argument(
+        "--cache",
+        default=None,
+        metavar="DIR",
+        help="the optimum's cache (default: OUT/optimum_cache; results/evaluate/optimum_cache for "
+        "evaluate without --out)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="rehab",
@@ -563,13 +643,29 @@ def build_parser() -> argparse.ArgumentParser:
 
     ev = add("evaluate")
     ev.add_argument(
-        "--model-dir",
-        required=True,
-        help="a run directory of `rehab train`, or an rl_zoo3 output folder (logs/<algo>/<env>_<n>)",
+        "policy",
+        nargs="?",
+        default=None,
+        help="constant:K (N/m), adaptive[:ESTIMATOR], oracle, optimum, model:RUN_DIR, or a run "
+        "directory of `rehab train` / an rl_zoo3 output folder (logs/<algo>/<env>_<n>)",
     )
     ev.add_argument(
-        "--people", type=positive_int, default=None, metavar="N", help="held-out people (default: 20)"
+        "--model-dir",
+        default=None,
+        help="the same as POLICY = this run directory (kept for older scripts)",
     )
+    _add_scorecard_flags(ev, "results/evaluate/<policy>", "heldout", evaluate=True)
+
+    sc = add("scorecard")
+    sc.add_argument(
+        "--policies",
+        nargs="+",
+        default=None,
+        metavar="POLICY",
+        help="policies as for `rehab evaluate` (default: constant:100 adaptive oracle "
+        "model:agents/models/sac model:agents/models/ppo model:agents/models/sac_passive optimum)",
+    )
+    _add_scorecard_flags(sc, "results/scorecard", "all of them", evaluate=False)
 
     ep = add("episode")
     ep.add_argument(
@@ -615,8 +711,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
 
     sw = add("sweep")
-    sw.add_argument("target", help="a spec file (YAML), or 'summarize'")
-    sw.add_argument("directory", nargs="?", help="with 'summarize': the sweep's results directory")
+    sw.add_argument(
+        "target",
+        help="a spec file (YAML: fixed policies, or training runs with 'kind: training'), or 'summarize'",
+    )
+    sw.add_argument(
+        "directory",
+        nargs="?",
+        help="with 'summarize': the sweep's results directory (a training sweep's gets RL statistics)",
+    )
     sw.add_argument("--out", default=None, help="results directory (default: results/sweeps/<name>)")
     sw.add_argument("--backend", choices=("local", "ray"), default="local", help="local process pool or Ray")
     sw.add_argument("--address", default=None, help="Ray cluster address (ray.init(address=...))")
@@ -625,7 +728,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=positive_int,
         default=None,
         metavar="N",
-        help="local processes / Ray CPUs (default: all cores)",
+        help="local processes / Ray CPUs, one run each (default: REHAB_WORKERS or all cores)",
     )
     sw.add_argument("--dry-run", action="store_true", help="list the runs and what is done; run nothing")
     sw.add_argument(

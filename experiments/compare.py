@@ -251,9 +251,7 @@ def evaluate_model(model_dir: Path, episodes: int = 20) -> pd.DataFrame:
     """
     pool = [p for p in heldout.load() if p["group"] == "in_distribution"]
     if not 1 <= episodes <= len(pool):
-        raise ValueError(
-            f"evaluate takes 1 to {len(pool)} in-distribution held-out people, got {episodes}"
-        )
+        raise ValueError(f"evaluate takes 1 to {len(pool)} in-distribution held-out people, got {episodes}")
     people = pool[:episodes]
     pol = parse_policy(f"model:{Path(model_dir).resolve()}").build(None)
     rows = []

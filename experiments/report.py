@@ -760,12 +760,16 @@ def readme_blocks(results: Path) -> dict[str, str]:
         extra["sweep"] = sweep_markdown(pd.read_csv(results / "sweeps" / "participation" / "summary.csv"))
     from experiments.report_optimum import optimum_blocks
     from experiments.report_people import people_blocks
+    from experiments.report_scorecard import scorecard_blocks
+    from experiments.report_sweeps import sweep_blocks
     from experiments.report_training import training_blocks
 
     return (
         extra
         | issue13_blocks(results)
         | training_blocks(results)
+        | sweep_blocks(results)
+        | scorecard_blocks(results)
         | people_blocks(results)
         | optimum_blocks(results)
         | {

@@ -639,8 +639,12 @@ def _local(
                 except BrokenProcessPool as exc:  # a worker died: every run of the pool lands here
                     result = _died(cfg, exc)
                 yield cfg, result
-    finally:  # Ctrl-C: drop what has not started, keep what finished
+    finally:  # Ctrl-C, SIGTERM: drop what has not started, keep what finished
+        workers_alive = list(getattr(pool, "_processes", {}).values())  # no public handle
         pool.shutdown(wait=False, cancel_futures=True)
+        if futures:  # interrupted: stop the runs in flight (they would be thrown away anyway)
+            for process in workers_alive:
+                process.terminate()
 
 
 def _died(cfg: dict[str, Any], exc: BaseException) -> Result:

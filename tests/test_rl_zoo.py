@@ -141,13 +141,14 @@ def test_actions_equal_rl_zoo3s_own_loading_path(zoo_run, tmp_path):
     np.testing.assert_allclose(best.act(obs), ref["best_model.zip"], rtol=1e-6, atol=1e-6)
 
 
-def test_rehab_evaluate_runs_the_rl_zoo3_folder(zoo_run, capsys):
+def test_rehab_evaluate_runs_the_rl_zoo3_folder(zoo_run, capsys, tmp_path):
     from experiments import cli, compare
 
     table = compare.evaluate_model(zoo_run, episodes=2)
     assert "mean_reward" in set(table.metric) and np.isfinite(table["mean"]).all()
 
-    assert cli.main(["evaluate", "--model-dir", str(zoo_run), "--people", "2"]) == 0
+    argv = ["evaluate", "--model-dir", str(zoo_run), "--people", "2", "--no-optimum", "--out", str(tmp_path)]
+    assert cli.main(argv) == 0
     printed = capsys.readouterr().out
     line = next(x for x in printed.splitlines() if "mean_reward" in x)
     numbers = re.findall(r"[-+]?(?:nan|inf|\d+\.?\d*(?:[eE][-+]?\d+)?)", line.split("mean_reward", 1)[1])

@@ -1,0 +1,177 @@
+"""README's generated blocks about the score card: every policy on every suite, paired
+against the paper's law, and the regret goal of the learned policies.
+
+Read from ``results/scorecard/scorecard.csv``, ``scorecard_paired.csv`` and
+``scorecard.meta.json`` (``rehab scorecard``, :mod:`experiments.scorecard`);
+:func:`scorecard_blocks` returns the blocks (none when the score card is missing). Every
+number is read from them, and every verdict word from the sign of a paired interval
+(:func:`experiments.stats.side`) or from the regret ratio against the goal.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from experiments.optimum import GOAL
+from experiments.stats import interval, side
+
+#: How the README names the score card's policies (others keep their registry name).
+LABELS = {
+    "constant:100": "constant K=100",
+    "adaptive": "adaptive (paper)",
+    "oracle": "oracle (privileged)",
+    "model:agents/models/sac": "SAC",
+    "model:agents/models/ppo": "PPO",
+    "model:agents/models/sac_passive": "SAC (trained with filter)",
+    "optimum": "optimum (privileged)",
+}
+#: The learned policies the reading speaks about.
+LEARNED = ("model:agents/models/sac", "model:agents/models/ppo", "model:agents/models/sac_passive")
+SIDE_WORDS = {"ahead": "ahead of", "behind": "behind", "undecided": "not distinguishable from"}
+
+
+def reading(d: Any) -> str:
+    """The side of zero of a paired row's interval (:func:`experiments.stats.side`), or
+    ``"few"`` when it has no interval (fewer than two episodes)."""
+    if not (math.isfinite(d.ci_low) and math.isfinite(d.ci_high)):
+        return "few"
+    return side(d.ci_low, d.ci_high)
+
+
+def label(name: str) -> str:
+    return LABELS.get(name, name)
+
+
+def _row(table: pd.DataFrame, **where: Any) -> Any:
+    hit = table
+    for k, v in where.items():
+        hit = hit[hit[k] == v]
+    return hit.iloc[0] if len(hit) else None
+
+
+def _reward_diff(paired: pd.DataFrame, suite: str, name: str, law: str) -> Any:
+    return _row(paired, suite=suite, policy=name, baseline=law, metric="mean_reward")
+
+
+def scorecard_markdown(summary: pd.DataFrame, paired: pd.DataFrame, law: str) -> str:
+    """Suite x policy: the reward (mean [95 % CI]), the paired difference to the law with
+    its wins, the verdict, the regret and its ratio to the law's regret."""
+    head = ["suite", "policy", "reward [95 % CI]", "− law, paired [95 % CI]", "ahead for", "verdict",
+            "regret [95 % CI]", "regret / law's [95 % CI]"]  # fmt: skip
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for suite in dict.fromkeys(summary.suite):
+        for name in dict.fromkeys(summary[summary.suite == suite].policy):
+            r = _row(summary, suite=suite, policy=name, metric="mean_reward")
+            d = _reward_diff(paired, suite, name, law)
+            g = _row(summary, suite=suite, policy=name, metric="regret")
+            q = _row(summary, suite=suite, policy=name, metric="regret_ratio")
+            cells = [suite, label(name), interval(r["mean"], r.ci_low, r.ci_high)]
+            if name == law:
+                cells += ["(the law)", "", ""]
+            elif d is None:
+                cells += ["–", "–", "–"]
+            else:
+                r_side = reading(d)
+                word = "too few episodes" if r_side == "few" else SIDE_WORDS[r_side] + " the law"
+                diff = interval(d.mean_diff, d.ci_low, d.ci_high, sign=True)
+                cells += [diff, f"{int(d.wins)} of {int(d.n)}", word]
+            cells.append("–" if g is None else interval(g["mean"], g.ci_low, g.ci_high))
+            cells.append("–" if q is None else interval(q["mean"], q.ci_low, q.ci_high, digits=2))
+            lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _goal(summary: pd.DataFrame, suite: str, name: str) -> bool | None:
+    """Whether ``name``'s mean regret is within GOAL of the law's on ``suite`` (None: no ratio)."""
+    q = _row(summary, suite=suite, policy=name, metric="regret_ratio")
+    if q is None or not math.isfinite(q["mean"]):
+        return None
+    return bool(q["mean"] <= GOAL)
+
+
+def _listing(items: list[str]) -> str:
+    if not items:
+        return "no suite"
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
+
+
+def policy_reading(summary: pd.DataFrame, paired: pd.DataFrame, name: str, law: str) -> str | None:
+    """Where ``name`` is ahead of the law (paired CI above 0), behind it, undecided; where
+    the regret goal is met; None when the score card does not have it."""
+    suites = [s for s in dict.fromkeys(summary.suite) if _reward_diff(paired, s, name, law) is not None]
+    if not suites:
+        return None
+    by_side: dict[str, list[str]] = {"ahead": [], "behind": [], "undecided": [], "few": []}
+    for s in suites:
+        d = _reward_diff(paired, s, name, law)
+        by_side[reading(d)].append(f"{s} ({interval(d.mean_diff, d.ci_low, d.ci_high, sign=True)})")
+    parts = [
+        f"{label(name)} is ahead of the paper's law (paired 95 % CI above 0) on {_listing(by_side['ahead'])}"
+    ]
+    if by_side["behind"]:
+        parts.append(f"behind it on {_listing(by_side['behind'])}")
+    if by_side["undecided"]:
+        parts.append(f"not distinguishable from it on {_listing(by_side['undecided'])}")
+    if by_side["few"]:
+        parts.append(f"too few episodes for an interval on {_listing(by_side['few'])}")
+    goals = {s: _goal(summary, s, name) for s in suites}
+    met = [s for s, ok in goals.items() if ok]
+    missed = [s for s, ok in goals.items() if ok is False]
+    if met or missed:
+        parts.append(f"its regret is within {100 * GOAL:.0f} % of the law's on {_listing(met)}"
+                     + (f" and not on {_listing(missed)}" if missed else ""))  # fmt: skip
+    return "; ".join(parts) + "."
+
+
+def testset_reading(summary: pd.DataFrame, paired: pd.DataFrame, law: str) -> str | None:
+    """The final claim, on the test suite (people nobody looked at while tuning)."""
+    if "test" not in set(summary.suite):
+        return None
+    parts = []
+    for name in [n for n in LEARNED if n in set(summary.policy)]:
+        d = _reward_diff(paired, "test", name, law)
+        q = _row(summary, suite="test", policy=name, metric="regret_ratio")
+        if d is None or reading(d) == "few":
+            continue
+        diff = interval(d.mean_diff, d.ci_low, d.ci_high, sign=True)
+        text = (f"{label(name)} is {SIDE_WORDS[side(d.ci_low, d.ci_high)]} the law "
+                f"({diff}, ahead for {int(d.wins)} of {int(d.n)})")  # fmt: skip
+        if q is not None and math.isfinite(q["mean"]):
+            ok = q["mean"] <= GOAL
+            text += (f" and its regret is {100 * q['mean']:.0f} % of the law's, "
+                     f"{'within' if ok else 'beyond'} the {100 * GOAL:.0f} % goal")  # fmt: skip
+        parts.append(text)
+    if not parts:
+        return None
+    return (
+        "On the test suite (people nobody looked at while tuning: the final claim), " + "; ".join(parts) + "."
+    )
+
+
+def cost_reading(meta: dict[str, Any]) -> str | None:
+    """The planner's settings and cost, from scorecard.meta.json."""
+    text = meta.get("config", {}).get("planner_text")
+    return str(text) if text else None
+
+
+def scorecard_blocks(results: Path) -> dict[str, str]:
+    """``scorecard`` (the table) and ``scorecard_reading`` (generated sentences), from
+    ``results/scorecard/``; empty when the score card has not been run."""
+    base = results / "scorecard"
+    if not (base / "scorecard.csv").exists() or not (base / "scorecard_paired.csv").exists():
+        return {}
+    summary, paired = pd.read_csv(base / "scorecard.csv"), pd.read_csv(base / "scorecard_paired.csv")
+    meta_path = base / "scorecard.meta.json"
+    meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
+    law = meta.get("config", {}).get("reference", "adaptive")
+    sentences = [policy_reading(summary, paired, n, law) for n in LEARNED]
+    sentences += [testset_reading(summary, paired, law), cost_reading(meta)]
+    return {
+        "scorecard": scorecard_markdown(summary, paired, law),
+        "scorecard_reading": " ".join(s for s in sentences if s),
+    }

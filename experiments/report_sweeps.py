@@ -1,0 +1,76 @@
+"""README blocks of the shipped training study (``results/sweeps/training/``).
+
+Read from the files ``rehab sweep summarize results/sweeps/training`` writes
+(:func:`experiments.rl_stats.summarize_training`): ``aggregates.csv`` (IQM, mean, median,
+optimality gap per configuration, with stratified-bootstrap intervals, training wall time)
+and ``probability_of_improvement.csv`` (every pair). The sentences are
+:func:`experiments.rl_stats.summary_text` of the same tables, so a verdict appears only
+where the numbers carry it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from experiments.stats import interval
+
+STUDY = Path("sweeps") / "training"
+
+
+def aggregates_markdown(agg: pd.DataFrame) -> str:
+    """One row per configuration, best IQM first."""
+    rows = [
+        "| configuration | IQM | mean | median | optimality gap | seeds x people "
+        "| training wall time per run (s) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in agg.sort_values("iqm", ascending=False, kind="stable").itertuples():
+        cells = [
+            interval(getattr(r, m), getattr(r, f"{m}_ci_low"), getattr(r, f"{m}_ci_high"), 3, True)
+            for m in ("iqm", "mean", "median", "optimality_gap")
+        ]
+        rows.append(
+            f"| {r.config} | {' | '.join(cells)} | {r.n_seeds} x {r.n_people} | {r.wall_s_mean:.0f} |"
+        )
+    return "\n".join(rows)
+
+
+def poi_markdown(poi: pd.DataFrame) -> str:
+    """P(X > Y) for every pair, with its interval and whether it excludes one half."""
+    rows = ["| X | Y | P(X > Y) | separated (interval excludes 0.5) |", "|---|---|---|---|"]
+    for r in poi.itertuples():
+        rows.append(
+            f"| {r.x} | {r.y} | {interval(r.probability, r.ci_low, r.ci_high, 2, False)} | "
+            f"{'yes' if r.ci_excludes_half else 'no'} |"
+        )
+    return "\n".join(rows)
+
+
+def cost_sentence(agg: pd.DataFrame, workers: int = 2) -> str:
+    """The study's training cost, from the runs' own wall times."""
+    total = float(agg.wall_s_total.sum())
+    runs = int(agg.n_seeds.sum())
+    return (
+        f"The {runs} runs trained for {total / 60:.0f} min of wall time in all (each run's own "
+        f"clock, training and the final evaluation), so about {total / workers / 60:.0f} min on "
+        f"this machine's {workers} cores with one run per core."
+    )
+
+
+def sweep_blocks(results: Path) -> dict[str, str]:
+    """The blocks ``training_study``, ``training_study_poi`` and ``training_study_reading``
+    (when the study's summary exists)."""
+    from experiments.rl_stats import summary_text
+
+    root = results / STUDY
+    if not (root / "aggregates.csv").exists() or not (root / "probability_of_improvement.csv").exists():
+        return {}
+    agg = pd.read_csv(root / "aggregates.csv")
+    poi = pd.read_csv(root / "probability_of_improvement.csv")
+    return {
+        "training_study": aggregates_markdown(agg),
+        "training_study_poi": poi_markdown(poi),
+        "training_study_reading": summary_text(agg, poi).replace("\n", " ") + " " + cost_sentence(agg),
+    }

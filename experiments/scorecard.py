@@ -1,0 +1,613 @@
+"""The score card: a policy on named suites, paired against the paper's law and the optimum.
+
+:func:`evaluate` (``rehab evaluate POLICY``) and :func:`scorecard` (``rehab scorecard``,
+several policies) run every policy on every episode of each suite
+(:mod:`experiments.suites`), and on the same episodes the reference (the paper's law,
+``adaptive``) and the optimum (:func:`experiments.optimum.plan`, a privileged planner
+through the simulator, never worse than the law, whose actions it starts from). A policy
+is a registry name (:mod:`agents.registry`: ``constant:K``, ``adaptive[:ESTIMATOR]``,
+``oracle``, ``model:PATH``), ``optimum``, or a bare path to a ``rehab train`` run or an
+rl_zoo3 output folder (read as ``model:PATH``). Analytic policies, the law and the optimum
+run in the suite's environment; a learned policy in the environment it was trained with
+(its ``env_kwargs``, less the training person distribution) with the suite's task.
+
+The optimum is **cached** (``optimum_cache/<suite>.parquet``, one row per episode keyed by
+the person, the task, the seed, the environment and the planner's settings), so evaluating
+another policy on the same suites plans nothing again. The planner's cost is capped by its
+settings (:class:`~experiments.optimum.PlannerSettings`, default 16 x 8 = 128 episodes,
+plus 7 baselines and a replay, per episode: about 30 s of one 2.0 GHz core for a 10 s
+episode) and reported (episodes and wall seconds, planned now and cached). ``rehab evaluate
+POLICY --cache results/scorecard/optimum_cache`` reuses the score card's optimum.
+
+Writes into ``out``: ``scorecard_runs.csv`` (one row per suite, episode and policy: every
+metric of :data:`experiments.compare.METRICS`, SI units, and the regret, optimum minus
+policy), ``scorecard.csv`` (per suite, policy and metric: mean and 95 % bootstrap CI;
+metric ``regret`` and ``regret_ratio``: the policy's mean regret over the law's, with a
+paired bootstrap 95 % CI), ``scorecard_paired.csv`` (every policy against the law and
+against the optimum, paired over the same episodes: mean difference, CI, wins, losses,
+ties, Wilcoxon p; :func:`experiments.stats.paired_table`), ``scorecard.md`` (a table per
+suite; a verdict word only when the paired CI excludes 0) and ``scorecard.png``.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import math
+import re
+import time
+from collections.abc import Sequence
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from scipy import stats as sstats
+
+from agents.registry import FORMS, KINDS, ROOT, parse_policy
+from experiments import suites as suites_mod
+from experiments.compare import METRICS
+from experiments.episodes import episode_metrics, run_policy_episode
+from experiments.io import UNITS, atomic_write_text, save_figure, write_table
+from experiments.optimum import GOAL, LAW, PlannerSettings, plan, replay
+from experiments.parallel import run_jobs
+from experiments.stats import bootstrap_ci, number, paired_table, side
+from experiments.stats import interval as stats_interval
+from experiments.suites import Episode
+from rehab_env.env import RehabArmEnv
+
+OPTIMUM = "optimum"
+REFERENCE = LAW  # "adaptive": the paper's law
+DEFAULT_ROOT = Path("results") / "evaluate"
+CACHE_DIR = "optimum_cache"
+#: ``rehab scorecard``'s policies: the shipped comparison.
+DEFAULT_POLICIES = ("constant:100", "adaptive", "oracle", "model:agents/models/sac",
+                    "model:agents/models/ppo", "model:agents/models/sac_passive", OPTIMUM)  # fmt: skip
+#: ``rehab scorecard``'s people per suite (None: the suite's default size): 8 held-out, 2 of
+#: each OOD group, 3 gallery people (x 3 seeds), 1 person x 8 centre-out targets, 4 circles,
+#: 4 of each test group: 47 episodes. The optimum costs about 30 s of one core per 10 s
+#: episode on a 2.0 GHz Xeon (15 s per 4.7 s centre-out reach), the 6 other policies about
+#: 3.5 s together: about 1500 s of CPU with an empty cache (12-13 min on 2 free cores); with
+#: the cache, about 2 min.
+SCORECARD_PEOPLE: dict[str, int | None] = {"heldout": 8, "ood": 2, "gallery": 3, "centre_out": 1,
+                                           "circle": 4, "test": 4}  # fmt: skip
+#: The metrics the paired tables compare (all of compare's).
+PAIRED_METRICS = METRICS
+RATIO_RESAMPLES = 1999
+
+
+# ------------------------------------------------------------------ policies
+def resolve_policy(text: str) -> str:
+    """The canonical name of a policy argument: a registry name, ``optimum``, or a bare
+    path (a run directory) as ``model:PATH`` (relative to the repository when inside it).
+    ``ValueError`` naming the value and the forms."""
+    if not isinstance(text, str) or not text:
+        raise ValueError(f"a policy is {FORMS}, optimum, or a run directory; got {text!r}")
+    if text == OPTIMUM:
+        return text
+    if text.partition(":")[0] not in KINDS:
+        path = Path(text).expanduser()
+        if not path.exists():
+            raise ValueError(
+                f"policy {text!r} is neither a policy name ({FORMS}, optimum) nor an existing run "
+                "directory (`rehab train`'s or an rl_zoo3 output folder)"
+            )
+        path = path.resolve()
+        text = f"model:{path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}"
+    parse_policy(text)  # validates (model: the run's files)
+    return text
+
+
+def short(name: str) -> str:
+    """A policy's name for a figure: a model by the last two parts of its path."""
+    return f"model:{'/'.join(Path(name[6:]).parts[-2:])}" if name.startswith("model:") else name
+
+
+def slug(name: str) -> str:
+    """A directory name for a policy (``model:agents/models/sac`` -> ``model-models-sac``)."""
+    if name.startswith("model:"):
+        name = "model-" + "-".join(Path(name[6:]).parts[-2:])
+    return re.sub(r"[^A-Za-z0-9_.-]+", "-", name).strip("-")
+
+
+@functools.lru_cache(maxsize=8)
+def _model(path: str) -> Any:
+    """A learned policy, loaded once per process (it is stateless between episodes)."""
+    from agents.policy import SB3Policy
+
+    return SB3Policy(path)
+
+
+def env_kwargs(name: str, ep: Episode) -> dict[str, Any]:
+    """The environment ``name`` runs ``ep`` in: a learned policy's training env (its
+    env_kwargs without the person distribution) under the suite's, then the policy's needs."""
+    spec = parse_policy(name, check_files=False)
+    trained = {}
+    if spec.kind == "model":
+        trained = {k: v for k, v in _model(str(spec.path)).env_kwargs.items() if k != "human_distribution"}
+    return {**trained, **ep.env(), **spec.env_kwargs}
+
+
+def run_episode(name: str, ep: Episode) -> dict[str, Any]:
+    """One episode of policy ``name`` (a picklable job): the row of scorecard_runs.csv."""
+    spec = parse_policy(name, check_files=False)
+    kwargs = env_kwargs(name, ep)
+    env = RehabArmEnv(**kwargs)
+    pol = _model(str(spec.path)) if spec.kind == "model" else spec.build(env)
+    df = run_policy_episode(env, pol, ep.seed, {"human": ep.profile})
+    return {**ep.keys(), "policy": name, "env": json.dumps(kwargs, sort_keys=True),
+            **episode_metrics(df, env.k_min, env.k_max)}  # fmt: skip
+
+
+# ------------------------------------------------------------------ the optimum, cached
+def cache_key(ep: Episode, settings: dict[str, Any]) -> str:
+    """What the optimum of an episode depends on: person, seed, environment, planner."""
+    blob = {"profile": ep.profile, "seed": ep.seed, "env": ep.env(), "planner": settings}
+    return hashlib.sha256(json.dumps(blob, sort_keys=True, default=str).encode()).hexdigest()[:20]
+
+
+def plan_episode(ep: Episode, settings: dict[str, Any]) -> dict[str, Any]:
+    """The optimum of one episode (a picklable job): its metrics from a replay in a plain
+    env, the planner's own run of the law, its cost (episodes and wall seconds, replay included)."""
+    start = time.perf_counter()
+    actions, reward, info = plan(ep.profile, ep.seed, ep.env(), **settings)
+    metrics = replay(actions, ep.profile, ep.seed, ep.env())
+    return {**ep.keys(), "policy": OPTIMUM, "env": json.dumps(ep.env(), sort_keys=True), **metrics,
+            "planned_reward": reward, "planner_law_reward": info["rewards"][LAW],
+            "best_constant": info["best_constant"], "source": info["source"],
+            "episodes": info["episodes"] + 1, "wall_s": time.perf_counter() - start,
+            "key": cache_key(ep, settings)}  # fmt: skip
+
+
+class OptimumCache:
+    """The optimum's rows on disk: ``directory/<suite>.parquet``, looked up by :func:`cache_key`
+    in every file (the same episode in two suites is planned once)."""
+
+    def __init__(self, directory: Path) -> None:
+        self.directory = Path(directory)
+        files = sorted(self.directory.glob("*.parquet")) if self.directory.is_dir() else []
+        frames = [pd.read_parquet(f) for f in files]
+        rows = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=["key"])
+        self.rows = {r["key"]: r for r in rows.to_dict("records")}
+
+    def get(self, key: str) -> dict[str, Any] | None:
+        return self.rows.get(key)
+
+    def add(self, rows: list[dict[str, Any]]) -> None:
+        """Store new rows (each in its suite's file) and remember them."""
+        for suite, group in pd.DataFrame(rows).groupby("suite", sort=False):
+            path = self.directory / f"{suite}.parquet"
+            old = pd.read_parquet(path) if path.exists() else None
+            table = group if old is None else pd.concat([old, group], ignore_index=True)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            table.drop_duplicates("key", keep="last").to_parquet(path, index=False)
+        self.rows.update({r["key"]: r for r in rows})
+
+
+def optimum_rows(
+    eps: list[Episode], settings: dict[str, Any], cache: OptimumCache, workers: int | None
+) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """The optimum's row of every episode (from the cache, else planned and cached, suite by
+    suite: an interrupted run keeps the suites it finished) and the cost: episodes planned
+    now and their wall seconds, rows reused."""
+    keys = [cache_key(ep, settings) for ep in eps]
+    todo = {k: ep for k, ep in zip(keys, eps, strict=True) if cache.get(k) is None}
+    start = time.perf_counter()
+    for suite in dict.fromkeys(ep.suite for ep in todo.values()):
+        jobs = [(ep, settings) for ep in todo.values() if ep.suite == suite]
+        cache.add(run_jobs(plan_episode, jobs, f"optimum ({suite})", workers))
+    rows = [{**cache.rows[k], **ep.keys(), "cached": k not in todo} for k, ep in zip(keys, eps, strict=True)]
+    cost = {"planned": len(todo), "reused": len(eps) - len(todo),
+            "planner_wall_s": time.perf_counter() - start,
+            "planner_episodes": int(sum(r["episodes"] for r in rows if not r["cached"])),
+            "episodes_per_plan": int(rows[0]["episodes"]) if rows else 0,
+            "wall_s_summed": float(sum(r["wall_s"] for r in rows))}  # fmt: skip
+    return rows, cost
+
+
+# ------------------------------------------------------------------ running
+def collect(
+    policies: Sequence[str],
+    eps: list[Episode],
+    workers: int | None = None,
+    reference: str = REFERENCE,
+    optimum: bool = True,
+    settings: dict[str, Any] | None = None,
+    cache: OptimumCache | None = None,
+) -> tuple[pd.DataFrame, dict[str, Any]]:
+    """The runs (one row per episode and policy: the policies, the reference and, with
+    ``optimum``, the optimum) with ``regret`` (optimum minus the policy's mean reward, NaN
+    without the optimum), and the planner's cost."""
+    settings = settings if settings is not None else asdict(PlannerSettings())
+    names = list(dict.fromkeys([*policies, reference] + ([OPTIMUM] if optimum else [])))
+    run_names = [n for n in names if n != OPTIMUM]
+    cost: dict[str, Any] = {"planned": 0, "reused": 0, "planner_wall_s": 0.0, "planner_episodes": 0}
+    rows: list[dict[str, Any]] = []
+    if optimum:
+        rows, cost = optimum_rows(eps, settings, cache or OptimumCache(Path(CACHE_DIR)), workers)
+    order = sorted(run_names, key=lambda n: not n.startswith("model:"))  # slow ones first
+    rows += run_jobs(run_episode, [(n, ep) for n in order for ep in eps], "scorecard", workers)
+    runs = pd.DataFrame(rows)
+    runs["policy"] = pd.Categorical(runs.policy, names, ordered=True)
+    suite_order = list(dict.fromkeys(ep.suite for ep in eps))
+    runs["suite"] = pd.Categorical(runs.suite, suite_order, ordered=True)
+    runs = runs.sort_values(["suite", "policy"], kind="stable").reset_index(drop=True)
+    runs = runs.astype({"suite": str, "policy": str})
+    return with_regret(runs, optimum), cost
+
+
+def with_regret(runs: pd.DataFrame, optimum: bool) -> pd.DataFrame:
+    """``regret``: the optimum's mean reward minus the policy's, on the same episode."""
+    if not optimum:
+        return runs.assign(regret=math.nan)
+    best = runs[runs.policy == OPTIMUM].set_index(["suite", "unit"]).mean_reward
+    index = pd.MultiIndex.from_frame(runs[["suite", "unit"]])
+    return runs.assign(regret=best.reindex(index).to_numpy() - runs.mean_reward.to_numpy())
+
+
+# ------------------------------------------------------------------ the score card
+def ratio_ci(policy: np.ndarray, law: np.ndarray, seed: int = 0) -> tuple[float, float, float]:
+    """mean(policy regret) / mean(law regret) and its paired percentile-bootstrap 95 % CI
+    (episodes resampled together); NaN where the law's mean regret is not positive."""
+    law_mean = float(np.mean(law)) if len(law) else math.nan
+    if not law_mean > 0:
+        return math.nan, math.nan, math.nan
+    value = float(np.mean(policy)) / law_mean
+    if len(law) < 2 or (np.all(policy == policy[0]) and np.all(law == law[0])):
+        return value, math.nan, math.nan
+
+    def statistic(a: np.ndarray, b: np.ndarray, axis: int = -1) -> np.ndarray:
+        return np.mean(a, axis=axis) / np.mean(b, axis=axis)
+
+    res = sstats.bootstrap((policy, law), statistic, paired=True, vectorized=True, method="percentile",
+                           n_resamples=RATIO_RESAMPLES, random_state=seed)  # fmt: skip
+    return value, float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def summarize(runs: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
+    """scorecard.csv: per suite, policy and metric (compare's, ``regret``, ``regret_ratio``):
+    n, mean and the 95 % CI (bootstrap, :func:`experiments.stats.bootstrap_ci`: it stays
+    inside the episodes' range, so a tracking error's or a force's interval is never
+    negative, as a Student-t interval of a few episodes can be; the ratio's: paired bootstrap)."""
+    out = []
+    for (suite, name), g in runs.groupby(["suite", "policy"], sort=False):
+        for metric in [*METRICS, "regret"]:
+            x = g[metric].to_numpy(dtype=float)
+            if metric == "regret" and np.isnan(x).all():
+                continue
+            m, lo, hi = bootstrap_ci(x)
+            out.append({"suite": suite, "policy": name, "metric": metric, "n": len(x), "mean": m,
+                        "ci_low": lo, "ci_high": hi})  # fmt: skip
+        law = runs[(runs.suite == suite) & (runs.policy == reference)].set_index("unit").regret
+        if name != reference and not law.isna().all():
+            mine = g.set_index("unit").regret.reindex(law.index).to_numpy(dtype=float)
+            m, lo, hi = ratio_ci(mine, law.to_numpy(dtype=float))
+            out.append({"suite": suite, "policy": name, "metric": "regret_ratio", "n": len(law), "mean": m,
+                        "ci_low": lo, "ci_high": hi})  # fmt: skip
+    return pd.DataFrame(out, columns=["suite", "policy", "metric", "n", "mean", "ci_low", "ci_high"])
+
+
+def paired(runs: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
+    """scorecard_paired.csv: every policy against the law and against the optimum (when
+    run), paired over the same episodes of each suite (policy minus baseline)."""
+    baselines = [reference] + ([OPTIMUM] if OPTIMUM in set(runs.policy) else [])
+    parts = [paired_table(runs, "unit", "policy", list(PAIRED_METRICS), b, by=["suite"]) for b in baselines]
+    return pd.concat(parts, ignore_index=True)
+
+
+#: The verdict of a paired difference to a baseline, by :func:`experiments.stats.side`.
+VERDICTS = {"ahead": "ahead of {}", "behind": "behind {}", "undecided": "not distinguishable from {}"}
+
+
+def verdict(row: Any, baseline: str = "the law") -> str:
+    """Ahead of or behind ``baseline`` only when the paired CI excludes 0."""
+    if row is None or not (math.isfinite(row.ci_low) and math.isfinite(row.ci_high)):
+        return "too few episodes"
+    return VERDICTS[side(row.ci_low, row.ci_high)].format(baseline)
+
+
+def interval(m: float, lo: float, hi: float, factor: float = 1.0, digits: int = 3, sign: bool = False) -> str:
+    """:func:`experiments.stats.interval` of the values times ``factor`` (mm from m)."""
+    return stats_interval(m * factor, lo * factor, hi * factor, digits, sign)
+
+
+def _stat(summary: pd.DataFrame, suite: str, name: str, metric: str) -> Any:
+    hit = summary[(summary.suite == suite) & (summary.policy == name) & (summary.metric == metric)]
+    return hit.iloc[0] if len(hit) else None
+
+
+def _pair(pairs: pd.DataFrame, suite: str, name: str, baseline: str, metric: str = "mean_reward") -> Any:
+    hit = pairs[(pairs.suite == suite) & (pairs.policy == name) & (pairs.baseline == baseline)
+                & (pairs.metric == metric)]  # fmt: skip
+    return hit.iloc[0] if len(hit) else None
+
+
+def _cell(r: Any, factor: float = 1.0, digits: int = 3) -> str:
+    return "–" if r is None else interval(r["mean"], r.ci_low, r.ci_high, factor, digits)
+
+
+MD_METRICS = (("mean_reward_power", "power term", 1.0, 3), ("mean_reward_error", "error term", 1.0, 5),
+              ("tracking_rms", "tracking (mm)", 1e3, 2), ("peak_force", "peak force (N)", 1.0, 2),
+              ("person_work_fraction", "person's work share", 1.0, 2))  # fmt: skip
+
+
+def suite_markdown(summary: pd.DataFrame, pairs: pd.DataFrame, suite: str, reference: str) -> str:
+    """One suite's table: per policy the reward, its terms and other metrics (mean [95 %
+    CI]), the paired difference to the law with its verdict, the regret and its ratio."""
+    head = ["policy", "reward [95 % CI]", *[m[1] for m in MD_METRICS],
+            "− law, paired [95 % CI]", "wins/losses", "Wilcoxon p", "verdict", "regret [95 % CI]",
+            "regret / law's [95 % CI]"]  # fmt: skip
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for name in dict.fromkeys(summary[summary.suite == suite].policy):
+        d = _pair(pairs, suite, name, reference)
+        cells = [f"`{name}`", _cell(_stat(summary, suite, name, "mean_reward"))]
+        cells += [_cell(_stat(summary, suite, name, m), f, k) for m, _, f, k in MD_METRICS]
+        if name == reference:
+            cells += [
+                "(the law)",
+                "",
+                "",
+                "",
+            ]
+        else:
+            cells += ["–" if d is None else interval(d.mean_diff, d.ci_low, d.ci_high, sign=True),
+                      "–" if d is None else f"{int(d.wins)}/{int(d.losses)}",
+                      "–" if d is None or not math.isfinite(d.wilcoxon_p) else f"{d.wilcoxon_p:.2g}",
+                      verdict(d)]  # fmt: skip
+        cells += [
+            _cell(_stat(summary, suite, name, "regret")),
+            _cell(_stat(summary, suite, name, "regret_ratio"), 1, 2),
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def goal_sentence(summary: pd.DataFrame, suite: str, name: str) -> str | None:
+    """Whether a learned policy's regret is <= GOAL of the law's on ``suite`` (None: no ratio),
+    and whether the ratio's 95 % CI lies on the same side of the goal."""
+    r = _stat(summary, suite, name, "regret_ratio")
+    if r is None or not math.isfinite(r["mean"]):
+        return None
+    met = r["mean"] <= GOAL
+    text = f"`{name}`: regret {100 * r['mean']:.1f} % of the law's"
+    if math.isfinite(r.ci_low):
+        text += f" (95 % CI {100 * r.ci_low:.1f}-{100 * r.ci_high:.1f} %)"
+    text += f": the goal (<= {100 * GOAL:.0f} %) is {'met' if met else 'not met'}"
+    if met and r.ci_high > GOAL:
+        text += ", but the interval reaches above it"
+    elif not met and r.ci_low <= GOAL:
+        text += ", but the interval reaches below it"
+    return text
+
+
+def markdown(summary: pd.DataFrame, pairs: pd.DataFrame, meta: dict[str, Any]) -> str:
+    """scorecard.md: what ran, the planner's cost, one table per suite, the regret goal."""
+    ref = meta["reference"]
+    lines = ["# Score card", "",
+             f"Policies: {', '.join(f'`{p}`' for p in meta['policies'])}; reference: the paper's law "
+             f"(`{ref}`); every policy met the same episodes (paired). Reward: eq. 8's episode mean per "
+             "step (power term + error term). A verdict word appears only where the paired 95 % CI "
+             "excludes 0. Regret: the optimum's reward minus the policy's (a lower bound of the true "
+             f"regret: the planner may miss); goal for learned policies: <= {100 * GOAL:.0f} % of the "
+             "law's.", ""]  # fmt: skip
+    lines.append(meta["planner_text"])
+    for suite, info in meta["suites"].items():
+        lines += ["", f"## {suite}: {info['episodes']} episodes", "", info["description"], "",
+                  suite_markdown(summary, pairs, suite, ref)]  # fmt: skip
+        goals = [goal_sentence(summary, suite, n) for n in meta["policies"] if n.startswith("model:")]
+        if any(goals):
+            lines += [""] + [f"- {g}." for g in goals if g]
+    return "\n".join(lines) + "\n"
+
+
+def planner_text(cost: dict[str, Any], settings: dict[str, Any] | None, consistent: float | None) -> str:
+    """The planner's settings and cost (planned now and reused from the cache)."""
+    if settings is None:
+        return "No optimum (--no-optimum): no regret."
+    text = (f"Optimum: the cross-entropy method, population {settings['population']} x "
+            f"{settings['iterations']} iterations over {settings['knots']} knots per axis, plus the "
+            f"constant grid, the law, the oracle and a replay: {cost.get('episodes_per_plan', 0)} episodes "
+            f"per episode planned. This run planned {cost['planned']} episodes "
+            f"({cost['planner_episodes']} simulated episodes, {cost['planner_wall_s']:.0f} s wall) and "
+            f"reused {cost['reused']} from the cache; planning all of them took "
+            f"{cost.get('wall_s_summed', 0.0):.0f} s, summed over the workers.")  # fmt: skip
+    if consistent is not None:
+        text += (f" The planner's own run of the law scores what the reference run scores on every "
+                 f"episode (largest difference {consistent:.1e}): the same episodes.")  # fmt: skip
+    return text
+
+
+def law_consistency(runs: pd.DataFrame) -> float | None:
+    """The largest |planner's law reward - the law's run| over the episodes (None: no optimum)."""
+    if OPTIMUM not in set(runs.policy) or LAW not in set(runs.policy):
+        return None
+    opt = runs[runs.policy == OPTIMUM].set_index(["suite", "unit"]).planner_law_reward
+    law = runs[runs.policy == LAW].set_index(["suite", "unit"]).mean_reward
+    return float(np.max(np.abs(opt - law.reindex(opt.index))))
+
+
+def plot(runs: pd.DataFrame, summary: pd.DataFrame, reference: str = REFERENCE) -> Any:
+    """Per suite: each policy's reward against the law's, per episode; below, each
+    policy's mean regret with its 95 % CI."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(dict.fromkeys(runs.policy))
+    colour = {n: f"C{i % 10}" for i, n in enumerate(names)}
+    suite_names = list(dict.fromkeys(runs.suite))
+    fig, axes = plt.subplots(2, len(suite_names), figsize=(4.8 * len(suite_names), 8.5), squeeze=False)
+    for j, suite in enumerate(suite_names):
+        g = runs[runs.suite == suite]
+        law = g[g.policy == reference].set_index("unit").mean_reward
+        ax = axes[0][j]
+        for n in [n for n in names if n != reference]:
+            mine = g[g.policy == n].set_index("unit").mean_reward.reindex(law.index)
+            ax.scatter(law, mine, s=12, color=colour[n], label=short(n), alpha=0.8)
+        lo, hi = float(g.mean_reward.min()), float(g.mean_reward.max())
+        ax.plot([lo, hi], [lo, hi], color="k", lw=0.6)
+        ax.set(title=f"{suite}: per episode", xlabel=f"{reference} (the law): reward (eq. 8)",
+               ylabel="policy: reward (eq. 8)")  # fmt: skip
+        ax.grid(alpha=0.3)
+        _regret_bars(axes[1][j], summary[summary.suite == suite], names, colour)
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def _regret_bars(ax: Any, s: pd.DataFrame, names: list[str], colour: dict[str, str]) -> None:
+    r = s[s.metric == "regret"].set_index("policy").reindex([n for n in names if n in set(s.policy)])
+    r = r.dropna(subset=["mean"])
+    if r.empty:
+        ax.set_axis_off()
+        return
+    err = np.vstack([r["mean"] - r.ci_low, r.ci_high - r["mean"]])
+    y = np.arange(len(r))
+    ax.barh(y, r["mean"], xerr=np.nan_to_num(err), color=[colour[n] for n in r.index], capsize=3)
+    ax.set_yticks(y, [short(n) for n in r.index], fontsize=7)
+    ax.invert_yaxis()
+    ax.axvline(0, color="k", lw=0.5)
+    ax.set(xlabel="regret: optimum - policy (mean, 95 % CI)")
+    ax.grid(alpha=0.3, axis="x")
+
+
+# ------------------------------------------------------------------ entry points
+def capped_people(suite_names: Sequence[str], people: int | None) -> dict[str, int | None]:
+    """``rehab scorecard``'s people per suite: at most ``people`` (each suite's largest size
+    caps it), or :data:`SCORECARD_PEOPLE` without it."""
+    if people is None:
+        return {s: SCORECARD_PEOPLE.get(s) for s in suite_names}
+    return {s: min(people, suites_mod.get_suite(s).largest()) for s in suite_names}
+
+
+def suite_episodes(suite_names: Sequence[str], people: int | dict[str, int | None] | None) -> list[Episode]:
+    """Every episode of the suites (``people``: for every suite, or per suite name)."""
+    if isinstance(suite_names, str) or not suite_names:
+        raise ValueError(f"give a list of suites ({', '.join(suites_mod.SUITES)}), got {suite_names!r}")
+    for name in suite_names:
+        suites_mod.get_suite(name)  # an unknown name: the list of suites, before anything runs
+    per = people if isinstance(people, dict) else dict.fromkeys(suite_names, people)
+    return [ep for name in dict.fromkeys(suite_names) for ep in suites_mod.episodes(name, per.get(name))]
+
+
+def scorecard(
+    policies: Sequence[str],
+    suites: Sequence[str] = ("heldout",),
+    people: int | dict[str, int | None] | None = None,
+    out: Path = Path("results") / "scorecard",
+    workers: int | None = None,
+    reference: str = REFERENCE,
+    optimum: bool = True,
+    settings: PlannerSettings | dict[str, Any] | None = None,
+    cache: Path | None = None,
+) -> pd.DataFrame:
+    """Run ``policies`` (with the reference and the optimum) on the suites' episodes and
+    write the score card into ``out`` (module docstring); returns scorecard.csv's table.
+    ``settings``: the planner's (:class:`PlannerSettings` or its fields); ``cache``: the
+    optimum's cache directory (default ``out/optimum_cache``)."""
+    names = [resolve_policy(p) for p in policies]
+    reference = resolve_policy(reference)
+    if reference == OPTIMUM:
+        raise ValueError("the reference is a policy the optimum is measured against; give e.g. adaptive")
+    eps = suite_episodes(suites, people)
+    cfg = (
+        asdict(settings)
+        if isinstance(settings, PlannerSettings)
+        else asdict(PlannerSettings(**(settings or {})))
+    )
+    if OPTIMUM in names and not optimum:
+        raise ValueError("policy 'optimum' needs the optimum; drop --no-optimum")
+    out = Path(out)
+    runs, cost = collect(names, eps, workers, reference, optimum, cfg,
+                         OptimumCache(cache if cache is not None else out / CACHE_DIR))  # fmt: skip
+    summary, pairs = summarize(runs, reference), paired(runs, reference)
+    counts = runs.groupby("suite", sort=False).size() // runs.policy.nunique()
+    meta = {"policies": list(dict.fromkeys(runs.policy)), "reference": reference,
+            "suites": {s: {"episodes": int(n), "description": suites_mod.get_suite(s).description}
+                       for s, n in counts.items()},
+            "people": people, "planner": cfg if optimum else None, "planner_cost": cost}  # fmt: skip
+    meta["planner_text"] = planner_text(
+        cost, cfg if optimum else None, law_consistency(runs) if reference == LAW else None
+    )
+    write_table(runs, out / "scorecard_runs.csv", meta)
+    write_table(summary, out / "scorecard.csv", meta)
+    write_table(pairs, out / "scorecard_paired.csv", meta)
+    atomic_write_text(out / "scorecard.md", markdown(summary, pairs, meta))
+    save_figure(plot(runs, summary, reference), out / "scorecard.png")
+    return summary
+
+
+def evaluate(
+    policy: str,
+    suites: Sequence[str] = ("heldout",),
+    people: int | dict[str, int | None] | None = None,
+    out: Path | None = None,
+    workers: int | None = None,
+    reference: str = REFERENCE,
+    optimum: bool = True,
+    settings: PlannerSettings | dict[str, Any] | None = None,
+    cache: Path | None = None,
+) -> pd.DataFrame:
+    """One policy's score card (:func:`scorecard`); ``out`` defaults to
+    ``results/evaluate/<policy-slug>/`` and then the cache to ``results/evaluate/optimum_cache``,
+    shared by every policy evaluated there."""
+    name = resolve_policy(policy)
+    out, cache = evaluate_paths(name, out, cache)
+    return scorecard([name], suites, people, out, workers, reference, optimum, settings, cache)
+
+
+def evaluate_paths(name: str, out: Path | None, cache: Path | None) -> tuple[Path, Path]:
+    """Where :func:`evaluate` writes policy ``name``'s score card and finds the optimum's cache."""
+    if out is None:
+        return DEFAULT_ROOT / slug(name), cache if cache is not None else DEFAULT_ROOT / CACHE_DIR
+    return Path(out), cache if cache is not None else Path(out) / CACHE_DIR
+
+
+# ------------------------------------------------------------------ printed summaries
+def metric_lines(
+    summary: pd.DataFrame, pairs: pd.DataFrame, suite: str, name: str, reference: str
+) -> list[str]:
+    """One policy on one suite, a line per metric: its mean [95 % CI], the law's and the
+    optimum's means, the paired difference to the law [95 % CI], the unit."""
+    lines = [f"  {'metric':22s} {'policy [95 % CI]':34s} {'law':>10s} {'optimum':>10s}  "
+             f"{'policy - law, paired [95 % CI]':36s} unit"]  # fmt: skip
+    for metric in [*METRICS, "regret", "regret_ratio"]:
+        r = _stat(summary, suite, name, metric)
+        if r is None:
+            continue
+        unit, factor = UNITS.get(metric, ("eq. 8 per step" if metric == "regret" else "", 1.0))
+        law, opt = _stat(summary, suite, reference, metric), _stat(summary, suite, OPTIMUM, metric)
+        d = _pair(pairs, suite, name, reference, metric) if metric in METRICS and name != reference else None
+        diff = "" if d is None else interval(d.mean_diff, d.ci_low, d.ci_high, factor, 4, True)
+        mine = interval(r["mean"], r.ci_low, r.ci_high, factor, 4)
+        law_mean = "" if law is None else number(law["mean"] * factor, 4)
+        opt_mean = "" if opt is None else number(opt["mean"] * factor, 4)
+        lines.append(f"  {metric:22s} {mine:34s} {law_mean:>10s} {opt_mean:>10s}  {diff:36s} {unit}")
+    return lines
+
+
+def summary_text(summary: pd.DataFrame, pairs: pd.DataFrame, reference: str = REFERENCE) -> str:
+    """The printed score card: one policy -> a line per metric per suite; several -> per
+    suite a line per policy (reward, paired difference to the law with its verdict, regret)."""
+    names = [n for n in dict.fromkeys(summary.policy) if n not in (reference, OPTIMUM)] or [reference]
+    blocks = []
+    for suite in dict.fromkeys(summary.suite):
+        n = int(_stat(summary, suite, reference, "mean_reward")["n"])
+        head = f"suite {suite} ({n} episodes): {suites_mod.get_suite(suite).description}"
+        if len(names) == 1:
+            blocks.append("\n".join([head, *metric_lines(summary, pairs, suite, names[0], reference)]))
+            continue
+        rows = [head, f"  {'policy':34s} {'reward (eq. 8 per step) [95 % CI]':34s} "
+                      f"{'- law, paired [95 % CI]':30s} {'verdict':34s} regret / law's"]  # fmt: skip
+        for name in dict.fromkeys(summary[summary.suite == suite].policy):
+            d = _pair(pairs, suite, name, reference)
+            ratio = _stat(summary, suite, name, "regret_ratio")
+            reward = _cell(_stat(summary, suite, name, "mean_reward"))
+            diff = "" if d is None else interval(d.mean_diff, d.ci_low, d.ci_high, sign=True)
+            word = "(the law)" if name == reference else verdict(d)
+            rows.append(f"  {name:34s} {reward:34s} {diff:30s} {word:34s} {_cell(ratio, 1, 2)}")
+        blocks.append("\n".join(rows))
+    return "\n\n".join(blocks)
