@@ -16,7 +16,7 @@ Subcommands:
     episode             one episode of a policy: plot (and video) -> results/episode/
     compare             learned against analytic policies -> results/compare*
     optimum             a privileged planner's optimum, every policy's regret -> results/optimum*
-    sweep               a sweep spec on a local pool or Ray -> results/sweeps/<name>/
+    sweep               an evaluation or training sweep spec on a local pool or Ray -> results/sweeps/<name>/
     bench               speed against raw MuJoCo and Reacher-v5 -> results/bench*
     report              results/REPORT.md and README's generated tables
     reproduce           every experiment of the paper reproduction -> results/
@@ -486,9 +486,12 @@ COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], str], str, str]] = {
     ),
     "sweep": (
         _sweep,
-        "run a sweep spec (YAML), or `rehab sweep summarize DIR`",
+        "run a sweep spec (YAML): evaluations or training runs; or `rehab sweep summarize DIR`",
         "Runs every cell of a sweep spec on a local process pool or a Ray cluster, resuming what "
-        "is done; writes one Parquet/CSV row per run and a summary into the sweep's directory.",
+        "is done; writes one Parquet/CSV row per run and a summary into the sweep's directory. A spec "
+        "with `kind: training` trains a run per cell (algorithm x seed x settings), evaluates it "
+        "paired against the paper's law on the held-out people, and summarizes the seeds with "
+        "RL-grade statistics (IQM, optimality gap, probability of improvement; experiments.rl_stats).",
     ),
     "optimum": (
         _optimum,

@@ -220,6 +220,14 @@ def train_config(cfg: dict[str, Any]) -> Any:
         overrides={"env_kwargs": env},
     )
     hp = dict(cfg["hyperparams"])
+    for key in ("policy_kwargs", "normalize"):
+        if isinstance(hp.get(key), str):
+            hp[key] = _literal(key, hp[key], "hyperparams")
+    defaults = hyperparam_defaults(cfg["algo"])
+    for key, value in hp.items():  # 1e5 for an int hyperparameter: the int
+        if isinstance(defaults.get(key), int) and not isinstance(defaults[key], bool):
+            if isinstance(value, float) and value.is_integer():
+                hp[key] = int(value)
     if isinstance(hp.get("train_freq"), list):  # YAML's [4, episode] -> SB3's (4, "episode")
         hp["train_freq"] = tuple(hp["train_freq"])
     normalize = config.normalize
@@ -257,6 +265,8 @@ def _check_hyperparam(algo: str, key: str, value: Any, where: str) -> None:
             "top-level keys of grid/fixed)"
         )
     default = allowed[key]
+    if key in ("policy_kwargs", "normalize") and isinstance(value, str):
+        value = _literal(key, value, where)  # rl_zoo3's string form, as hyperparams/*.yml write it
     if key == "policy_kwargs":
         ok, want = isinstance(value, dict), "a mapping (e.g. {net_arch: [64, 64]})"
     elif key == "normalize":
@@ -271,7 +281,8 @@ def _check_hyperparam(algo: str, key: str, value: Any, where: str) -> None:
     elif isinstance(default, bool):
         ok, want = isinstance(value, bool), "true or false"
     elif isinstance(default, int):
-        ok, want = isinstance(value, int) and not isinstance(value, bool), "an int"
+        integral = isinstance(value, float) and value.is_integer()  # 1e5 in YAML 1.2
+        ok, want = (isinstance(value, int) and not isinstance(value, bool)) or integral, "an int"
     elif isinstance(default, float):
         ok, want = _number(value), "a number"
     elif isinstance(default, str):
@@ -283,6 +294,16 @@ def _check_hyperparam(algo: str, key: str, value: Any, where: str) -> None:
             f"{where}.hyperparams.{key} = {value!r} has type {type(value).__name__}; "
             f"{algo.upper()} expects {want}"
         )
+
+
+def _literal(key: str, text: str, where: str) -> Any:
+    """rl_zoo3's string form of a mapping (``"dict(net_arch=[64, 64])"``,
+    ``"{'norm_obs': True}"``), evaluated as :func:`agents.config.config_from_hyperparams`
+    does; a string that does not evaluate is a :class:`SpecError`."""
+    try:
+        return eval(text, {"dict": dict, "nn": __import__("torch").nn})  # noqa: S307 - the user's own spec
+    except Exception as exc:
+        raise SpecError(f"{where}.hyperparams.{key} = {text!r} does not evaluate: {exc}") from exc
 
 
 def _normalised(key: str, value: Any, where: str) -> Any:

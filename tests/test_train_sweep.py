@@ -88,7 +88,8 @@ def reference(tmp_path_factory) -> tuple[Path, Path]:
             {"hyperparams": {"batch_size": 6.5}},
             "batch_size = 6.5 has type float; PPO expects an int",
         ),
-        ({"algo": ["sac"]}, {"hyperparams": {"policy_kwargs": "dict(net_arch=[8])"}}, "expects a mapping"),
+        ({"algo": ["sac"]}, {"hyperparams": {"policy_kwargs": "[8, 8]"}}, "expects a mapping"),
+        ({"algo": ["sac"]}, {"hyperparams": {"policy_kwargs": "dict(net_arch="}}, "does not evaluate"),
         ({"algo": ["sac"]}, {"hyperparams": {"train_freq": [2, "week"]}}, r"train_freq = \[2, 'week'\]"),
         ({"algo": ["sac"]}, {"human_distribution": "elderly"}, "human_distribution = 'elderly' is unknown"),
         ({"algo": ["sac"]}, {"eval_people": 31}, r"eval_people = 31 must be in \[1, 30\]"),
@@ -279,3 +280,21 @@ def test_summary_reads_only_the_runs_of_the_directorys_spec(reference, tmp_path)
     stale.to_parquet(copy / "runs" / "0123456789abcdef.parquet", index=False)
     again, _ = train_sweep.load_runs(copy)
     assert set(again.run_id) == set(final.run_id) and "0123456789abcdef" not in set(again.run_id)
+
+
+def test_rl_zoo3_string_forms_and_integral_floats_are_the_yamls_values(tmp_path):
+    """hyperparams/*.yml write policy_kwargs and normalize as strings and buffer sizes as
+    1e5: a spec may too, and the run trains exactly what the mapping / int form gives."""
+    as_text = {"policy_kwargs": "dict(net_arch=[8, 8])",
+               "normalize": "{'norm_obs': True, 'norm_reward': False}", "buffer_size": 1e5}  # fmt: skip
+    as_data = {"policy_kwargs": {"net_arch": [8, 8]}, "normalize": {"norm_obs": True, "norm_reward": False},
+               "buffer_size": 100000}  # fmt: skip
+    configs = []
+    for name, hp in (("a", as_text), ("b", as_data)):
+        spec = train_sweep.load_spec(
+            write_spec(tmp_path / f"{name}.yaml", {"seed": [0]}, {**TINY, "hyperparams": hp})
+        )
+        configs.append(train_sweep.train_config(spec.runs()[0]))
+    a, b = configs
+    assert a.algo_kwargs == b.algo_kwargs and a.normalize == b.normalize
+    assert a.algo_kwargs["buffer_size"] == 100000 and isinstance(a.algo_kwargs["buffer_size"], int)

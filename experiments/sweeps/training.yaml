@@ -6,10 +6,10 @@
 #   rehab sweep summarize results/sweeps/training                   # the RL statistics again
 name: training
 kind: training
-grid:
+grid:  # seed first: the runs go seed by seed, so a sweep stopped early is still balanced
+  seed: [0, 1000, 2000, 3000, 4000]   # replicates: seeds >= 64 apart share no people (arm i: seed + i)
   algo: [sac, ppo]
   passivity_filter: [false, true]
-  seed: [0, 1000, 2000, 3000, 4000]   # replicates: seeds >= 64 apart share no people (arm i: seed + i)
 fixed:
   human_distribution: train
   eval_freq: 5000        # the learning curve: evaluate every 5000 steps (all arms together) ...
