@@ -69,8 +69,26 @@ def sweep_blocks(results: Path) -> dict[str, str]:
         return {}
     agg = pd.read_csv(root / "aggregates.csv")
     poi = pd.read_csv(root / "probability_of_improvement.csv")
+    reading = summary_text(agg, poi).replace("\n", " ") + " " + cost_sentence(agg)
+    if (root / "spec.yaml").exists():
+        reading += " " + coverage_sentence(agg, root / "spec.yaml")
     return {
         "training_study": aggregates_markdown(agg),
         "training_study_poi": poi_markdown(poi),
-        "training_study_reading": summary_text(agg, poi).replace("\n", " ") + " " + cost_sentence(agg),
+        "training_study_reading": reading,
     }
+
+
+def coverage_sentence(agg: pd.DataFrame, spec_path: Path) -> str:
+    """How many of the spec's runs the summary holds (a sweep stopped early is resumed by
+    running the spec again)."""
+    from experiments.train_sweep import load_spec
+
+    planned = len(load_spec(spec_path).runs())
+    done = int(agg.n_seeds.sum())
+    if done >= planned:
+        return f"The summary holds all {planned} runs of the spec."
+    return (
+        f"The summary holds {done} of the spec's {planned} runs (the sweep was stopped before the "
+        f"rest; running the spec again trains only those)."
+    )

@@ -8,7 +8,8 @@ has one row per run (sorted by seed) and one column per person (sorted by id).
 **The score.** ``normalized="law"`` (the default): ``mean_reward - law_mean_reward``, the
 run's eq. 8 episode-mean reward minus the paper's adaptive law's on the same person and
 episode seed, so 0 is the paper's law and a positive score beats it (units: eq. 8 reward
-per step). ``normalized="raw"``: ``mean_reward`` itself. Several rows of one (run, person)
+per step); where the sweep has runs with and without the passivity filter, the law is the
+published one (filter off) for every row (:func:`scores`). ``normalized="raw"``: ``mean_reward`` itself. Several rows of one (run, person)
 are averaged first.
 
 **The aggregates** (point estimates from rliable ``metrics``), each with a 95 % percentile
@@ -204,12 +205,24 @@ def _check_columns(df: pd.DataFrame, needed: Sequence[str], what: str) -> None:
 
 
 def scores(final_df: pd.DataFrame, normalized: Normalized = "law") -> pd.Series:
-    """Each row's score: ``mean_reward - law_mean_reward`` (``"law"``) or ``mean_reward``."""
+    """Each row's score: ``mean_reward - law_mean_reward`` (``"law"``) or ``mean_reward``.
+
+    One yardstick for every configuration: where the sweep evaluated runs both with and
+    without the passivity filter, each row's law is the paper's law as published (filter
+    off) on the same person and seed, so a filter-on configuration is not scored against a
+    different law than a filter-off one (its own paired law stays in ``law_mean_reward``)."""
     if normalized not in REQUIRED:
         raise ValueError(f"normalized={normalized!r} is not a score; use one of {list(REQUIRED)}")
     _check_columns(final_df, REQUIRED[normalized], "final_df")
     s = final_df["mean_reward"].astype(float)
-    return s - final_df["law_mean_reward"].astype(float) if normalized == "law" else s
+    if normalized != "law":
+        return s
+    law = final_df["law_mean_reward"].astype(float)
+    if "passivity_filter" in final_df and final_df["passivity_filter"].nunique() > 1:
+        plain = final_df[~final_df["passivity_filter"].astype(bool)]
+        published = plain.groupby("person")["law_mean_reward"].first()
+        law = final_df["person"].map(published).astype(float).fillna(law)
+    return s - law
 
 
 def configs(df: pd.DataFrame) -> list[str]:

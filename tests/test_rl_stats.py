@@ -311,3 +311,28 @@ def test_vectorised_profile_is_the_fraction_above_tau_of_each_resample():
     got = rl_stats.batch_profile(s, tau)
     np.testing.assert_array_equal(got, want)
     assert (np.diff(got, axis=1) <= 0).all()
+
+
+def test_every_configuration_is_scored_against_the_published_law():
+    """A filter-on run is paired with the law with the filter (law_mean_reward), but scored
+    against the law as published (filter off) on the same person, as the filter-off runs
+    are: equal rewards give equal scores whatever each row's own law."""
+    import pandas as pd
+
+    from experiments.rl_stats import scores
+
+    rows = pd.DataFrame(
+        {
+            "run_id": ["r0", "r0", "r1", "r1"],
+            "config_label": ["off", "off", "on", "on"],
+            "seed": [0, 0, 0, 0],
+            "person": ["a", "b", "a", "b"],
+            "passivity_filter": [False, False, True, True],
+            "mean_reward": [-0.2, -0.3, -0.2, -0.3],
+            "law_mean_reward": [-0.6, -0.5, -0.4, -0.45],
+        }
+    )
+    s = scores(rows)
+    assert s.tolist() == pytest.approx([0.4, 0.2, 0.4, 0.2])
+    only_on = rows[rows.passivity_filter].reset_index(drop=True)  # one setting: its own law
+    assert scores(only_on).tolist() == pytest.approx([0.2, 0.15])
