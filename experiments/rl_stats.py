@@ -9,8 +9,8 @@ has one row per run (sorted by seed) and one column per person (sorted by id).
 run's eq. 8 episode-mean reward minus the paper's adaptive law's on the same person and
 episode seed, so 0 is the paper's law and a positive score beats it (units: eq. 8 reward
 per step); where the sweep has runs with and without the passivity filter, the law is the
-published one (filter off) for every row (:func:`scores`). ``normalized="raw"``: ``mean_reward`` itself. Several rows of one (run, person)
-are averaged first.
+published one (filter off) for every row (:func:`scores`). ``normalized="raw"``:
+``mean_reward`` itself. Several rows of one (run, person) are averaged first.
 
 **The aggregates** (point estimates from rliable ``metrics``), each with a 95 % percentile
 stratified-bootstrap interval (:func:`stratified_bootstrap`: runs resampled with replacement
