@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from experiments import heldout
-from rehab_env.human import DISTRIBUTIONS, HumanProfile
+from rehab_env.human import DISTRIBUTIONS
 
 TEST_PATH = Path(__file__).resolve().parent / "data" / "test_people.json"
 #: The test people's stream tag: seeds [HELDOUT_SEED, TEST_TAG + group, 1 + i] (the
@@ -260,10 +260,7 @@ def load_test_people(path: Path = TEST_PATH) -> list[dict[str, Any]]:
     """The test people of ``test_people.json``, each profile validated."""
     if not path.exists():
         raise ValueError(f"{path} is missing; write it with `python -m experiments.suites`")
-    people = json.loads(path.read_text())
-    for p in people:
-        HumanProfile.from_dict(p["profile"])
-    return people
+    return heldout.load(path)  # the same file format and validation as the held-out people
 
 
 if __name__ == "__main__":
