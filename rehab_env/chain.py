@@ -10,7 +10,7 @@ as in the paper's identification experiment (section 3.1).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -21,6 +21,7 @@ from controllers.config import check_number
 from controllers.identification import ESTIMATORS
 from controllers.joint_control import DeflectionCompensator
 from controllers.kinematics import clamp_to_annulus, inverse_kinematics, reachable_annulus
+from controllers.safety import SafetyLimits
 from controllers.trajectory import AnyTask
 from rehab_env.plant import RehabPlant
 
@@ -54,6 +55,7 @@ class ChainConfig:
         encoder_std, force_std: sensor noise (rad, N).
         elbow: IK branch, +1 or -1.
         workspace_margin: X_r is kept this far inside the reachable annulus (m).
+        safety: the safety monitor's limits (:class:`~controllers.safety.SafetyLimits`).
     """
 
     control_dt: float
@@ -70,6 +72,7 @@ class ChainConfig:
     force_std: float
     elbow: int = 1
     workspace_margin: float = WORKSPACE_MARGIN
+    safety: SafetyLimits = field(default_factory=SafetyLimits)
 
     def __post_init__(self) -> None:
         check_number("control_dt (s)", self.control_dt, minimum=1e-9)

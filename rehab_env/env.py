@@ -23,8 +23,9 @@ from controllers.identification import estimator_probe
 from controllers.kinematics import reachable_annulus
 from controllers.observation import OBS_SIZE, build_observation
 from controllers.probe import ProbeConfig, probe_phases, probe_signal
+from controllers.safety import LIMITS, SafetyLimits
 from controllers.stiffness import action_to_stiffness
-from controllers.trajectory import AnyTask, check_in_workspace, get_task
+from controllers.trajectory import AnyTask, check_in_workspace, check_speed, get_task
 from rehab_env.chain import ChainConfig
 from rehab_env.hotpath import (
     NOISE_PER_STEP,
@@ -152,8 +153,23 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ## Episode end
     Truncated when the task's time is up, after ``task.total_time * action_rate`` steps
     (100 by default; the registered entry point wraps the env in a ``TimeLimit`` of that
-    many steps for whatever task and action rate it is made with). Terminated only if the
-    simulation produces non-finite values.
+    many steps for whatever task and action rate it is made with). Terminated when the
+    safety monitor stops the robot, or if the simulation produces non-finite values.
+
+    ## Safety monitor
+    On by default (``safety=False`` turns it off). Every control step it compares the true
+    interaction force, handle speed, the handle's distance from the shoulder, the link angles
+    and, with the passivity filter on, the energy tank with the limits of
+    :class:`~controllers.safety.SafetyLimits` (40 N, 0.25 m/s after ISO 10218-1's reduced
+    speed, the reachable annulus less 1 cm, no joint limits, 0 J; their sources are in
+    :mod:`controllers.safety`). The first crossing stops the episode at the end of that
+    action period as ``terminated``: the device halts, a terminal state of the task, not a
+    time limit, so a value function must not bootstrap through it. ``info["safety"]`` then
+    names the ``limit``, its ``value``, the ``threshold``, the ``unit`` and the ``time`` (s)
+    of the crossing, and the step's reward carries ``-penalty`` (``stop_penalty``, 10 per
+    action step left, so that stopping never pays). A task whose planned speed exceeds
+    ``max_speed`` is refused when the env is built. The monitor only reads: an episode it
+    does not stop is bit-identical with and without it.
 
     ## Arguments
     | argument | default | description |
@@ -175,6 +191,7 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     | filter_cutoff | 5.0 | state-variable filter cut-off (Hz) |
     | compensation_time_constant | 1.0 | deflection-compensation low-pass (s) |
     | passivity_filter | False | rate-bound and energy-tank filter on K_r (:mod:`controllers.passivity`) |
+    | safety | None | the safety monitor: None its defaults, False off, a dict of its limits (below) |
     | human_distribution | None | draw a person at each reset: a ``human.DISTRIBUTIONS`` key or a dict |
     | session | None | repeated trials of one person: a :class:`Session`, its dict, or a number of trials |
     | render_mode | None | "rgb_array" or "human" |
@@ -268,6 +285,7 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         filter_cutoff: float = 5.0,
         compensation_time_constant: float = 1.0,
         passivity_filter: bool = False,
+        safety: SafetyLimits | dict[str, Any] | bool | None = None,
         human_distribution: str | dict[str, Any] | None = None,
         session: Session | dict[str, Any] | int | None = None,
         render_mode: str | None = None,
@@ -308,10 +326,13 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             error_cost_weight=error_cost_weight,
             encoder_std=self._noise.encoder_std,
             force_std=self._noise.force_std,
+            safety=SafetyLimits.get(safety),
         )
         r_in, r_out = reachable_annulus(*self.plant.link_lengths)
         margin = self.chain_config.workspace_margin
         check_in_workspace(self.task, r_in + margin, r_out - margin)  # before anything is built on it
+        if self.safety.enabled:
+            check_speed(self.task, self.safety.max_speed)
         self.compiled = CompiledChain.from_config(self.chain_config, self.plant)
         self.probe_config = _probe(estimator, probe_amplitude)
         self.human_distribution = (
@@ -434,11 +455,21 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.elapsed_steps += 1
         power, error = float(st.reward[0, 0]), float(st.reward[0, 1])
         obs = self._observation()
-        terminated = bool(st.bad[0]) or not (np.all(np.isfinite(obs)) and math.isfinite(power + error))
+        stop = self._stop_report(0, self.n_steps - self.elapsed_steps)
+        terminated = (
+            bool(st.bad[0])
+            or stop is not None
+            or not (np.all(np.isfinite(obs)) and math.isfinite(power + error))
+        )
         truncated = self.elapsed_steps >= self.n_steps
         if self.render_mode == "human":
             self.render()
-        return obs, power + error, terminated, bool(truncated), self._info(power, error)
+        info = self._info(power, error)
+        reward = power + error
+        if stop is not None:
+            info["safety"] = stop
+            reward -= stop["penalty"]
+        return obs, reward, terminated, bool(truncated), info
 
     def render(self):
         if self.render_mode == "rgb_array":
@@ -524,6 +555,23 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._noise = noise
 
     @property
+    def safety(self) -> SafetyLimits:
+        """The safety monitor's limits (:class:`~controllers.safety.SafetyLimits`)."""
+        return self.chain_config.safety
+
+    def _stop_report(self, i: int, steps_left: int) -> dict[str, Any] | None:
+        """:func:`safety_report` of arm ``i`` of this env's chain state (None: no stop)."""
+        return self._stop_report_of(self.chain_state.safety[i], steps_left)
+
+    def _stop_report_of(self, row: Array, steps_left: int) -> dict[str, Any] | None:
+        """:func:`safety_report` of a monitor row ``[code, value, step]`` under this env's
+        limits (the batched arms report theirs through their first env)."""
+        if row[0] == 0:  # the common case, cheaply
+            return None
+        r_in, r_out = reachable_annulus(*self.plant.link_lengths)
+        return safety_report(row, self.safety, self.control_dt, r_in, r_out, steps_left)
+
+    @property
     def admittance_damping(self) -> float:
         """B_r of the admittance filter (N s/m), fixed at construction."""
         return self.chain_config.admittance_damping
@@ -595,6 +643,29 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         if self.session is not None:
             info["trial"], info["session"] = self.trial, self.session_index
         return info
+
+
+def safety_report(
+    row: Array, limits: SafetyLimits, dt: float, r_in: float, r_out: float, steps_left: int
+) -> dict[str, Any] | None:
+    """What stopped an arm: None if its monitor row ``[code, value, step]`` (``ChainState.safety``)
+    holds no violation, else ``{"limit", "value", "threshold", "unit", "time", "penalty"}``
+    (``time``: the control step of the first violation, s; ``penalty``: ``stop_penalty`` times
+    the ``steps_left`` action steps the episode had left)."""
+    code = int(row[0])
+    if code == 0:
+        return None
+    value = float(row[1])
+    name, unit = LIMITS[code - 1]
+    margin = limits.workspace_margin
+    return {
+        "limit": name,
+        "value": value,
+        "threshold": limits.threshold(code, value, r_in + margin, r_out - margin),
+        "unit": unit,
+        "time": float(row[2]) * dt,
+        "penalty": limits.stop_penalty * max(int(steps_left), 0),
+    }
 
 
 def chain_observation(st: ChainState, plan: Array, dt: float, total_time: float) -> NDArray[np.float32]:

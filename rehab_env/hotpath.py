@@ -46,6 +46,7 @@ from controllers.identification import HandImpedanceIdentifier
 from controllers.joint_control import DeflectionCompensator
 from controllers.kinematics import reachable_annulus
 from controllers.passivity import StiffnessRateLimiter
+from controllers.safety import first_violation
 from rehab_env.human import ACCUMULATORS, HumanProfile, PersonDynamics
 
 if TYPE_CHECKING:
@@ -53,6 +54,8 @@ if TYPE_CHECKING:
 
 Array = NDArray[np.float64]
 jit = numba.njit(cache=True, nogil=True)
+#: controllers.safety.first_violation, compiled (the numpy reference calls it as written)
+check_safety = jit(first_violation)
 
 # ---------------------------------------------------------------- parameters
 EST_LS, EST_RLS, EST_ROBUST = 0, 1, 2  # the estimator kinds of the kernel
@@ -120,6 +123,19 @@ PARAMS: tuple[tuple[str, str, Callable[[ParamSources], float]], ...] = (
     ("hp_b2", "high-pass numerator", lambda s: s.highpass[2]),
     ("hp_a1", "high-pass denominator", lambda s: s.highpass[3]),
     ("hp_a2", "high-pass denominator", lambda s: s.highpass[4]),
+    ("safety_on", "1: the safety monitor checks every control step", lambda s: s.config.safety.enabled),
+    ("safety_force", "monitor: highest |F_h| (N)", lambda s: s.config.safety.max_force),
+    ("safety_speed", "monitor: highest handle speed (m/s)", lambda s: s.config.safety.max_speed),
+    ("safety_r_min", "monitor: lowest distance from the shoulder (m)",
+     lambda s: s.annulus[0] + s.config.safety.workspace_margin),
+    ("safety_r_max", "monitor: highest distance from the shoulder (m)",
+     lambda s: s.annulus[1] - s.config.safety.workspace_margin),
+    ("safety_q1_min", "monitor: link 1 angle, lowest (rad)", lambda s: s.config.safety.joint_bounds()[0]),
+    ("safety_q1_max", "monitor: link 1 angle, highest (rad)", lambda s: s.config.safety.joint_bounds()[1]),
+    ("safety_q2_min", "monitor: link 2 angle, lowest (rad)", lambda s: s.config.safety.joint_bounds()[2]),
+    ("safety_q2_max", "monitor: link 2 angle, highest (rad)", lambda s: s.config.safety.joint_bounds()[3]),
+    ("safety_energy", "monitor: lowest tank energy with the passivity filter on (J)",
+     lambda s: s.config.safety.min_energy),
 )  # fmt: skip
 PARAM_DTYPE = np.dtype([(name, np.float64) for name, _, _ in PARAMS])
 PARAM_NAMES = tuple(name for name, _, _ in PARAMS)
@@ -270,6 +286,8 @@ class ChainState:
         step: control-grid index m of each arm (t = m dt), (N,).
         bad: 1 once a sensor read was not finite in this episode (that sample changed
             nothing: measurement, reward, filters and estimate kept their values), (N,).
+        safety: the safety monitor's first violation in this episode: [code (1 + index in
+            ``controllers.safety.LIMITS``, 0 none), value (SI), control step m], (N, 3).
         person_params: each arm's person parameters, columns :class:`PersonParam`.
         person_state: each arm's reactive person state, columns :class:`PersonVar`.
     """
@@ -291,6 +309,7 @@ class ChainState:
     reward: Array
     step: NDArray[np.int64]
     bad: NDArray[np.int64]
+    safety: Array
     person_params: Array
     person_state: Array
 
@@ -314,6 +333,7 @@ class ChainState:
             reward=np.zeros((n, 2)),
             step=np.zeros(n, dtype=np.int64),
             bad=np.zeros(n, dtype=np.int64),
+            safety=np.zeros((n, 3)),
             person_params=np.zeros((n, len(PersonParam))),
             person_state=np.zeros((n, len(PersonVar))),
         )
@@ -436,8 +456,8 @@ class BoundChain:
                          st.measured, st.step, st.person_params, st.person_state)  # fmt: skip
         self._sense = (flat, chain.vectors, lay, chain.svf)
         self._state = (st.step, st.filters, st.highpass, st.velocity, st.theta, st.cov, st.rhs,
-                       st.work, st.measured, st.reward, st.bad, st.person_params,
-                       st.person_state)  # fmt: skip
+                       st.work, st.measured, st.reward, st.bad, st.tank, st.safety,
+                       st.person_params, st.person_state)  # fmt: skip
 
     _command_fn: Any = None
     _command_key: tuple[Any, ...] = (None,) * 5
@@ -814,8 +834,8 @@ def command(P, L, dx, dv, torque, stiffness, requested, tank, measured, step, pe
 
 @jit
 def sense(P, vectors, L, svf, sensordata, noise, j, plan, probe, step, filters, highpass, velocity,
-          theta, cov, rhs, work, measured, reward, bad, person_params, person_state, advance,
-          reset):  # fmt: skip
+          theta, cov, rhs, work, measured, reward, bad, tank, safety, person_params, person_state,
+          advance, reset):  # fmt: skip
     """rehab_env.reference.ReferenceEpisode.control_step after the physics: sensors,
     identification and reward for every arm. See module docstring."""
     dt = P[Param.dt]
@@ -850,6 +870,16 @@ def sense(P, vectors, L, svf, sensordata, noise, j, plan, probe, step, filters, 
         ):  # a broken sample (the physics diverged): keep every state as it was, flag the arm
             bad[i] = 1
             continue
+        if P[Param.safety_on] != 0.0 and safety[i, 0] == 0.0:  # the monitor: the first violation
+            code, value = check_safety(
+                P[Param.safety_force], P[Param.safety_speed], P[Param.safety_r_min], P[Param.safety_r_max],
+                P[Param.safety_q1_min], P[Param.safety_q1_max], P[Param.safety_q2_min],
+                P[Param.safety_q2_max], P[Param.safety_energy], P[Param.passivity_filter] != 0.0,
+                fx, fy, s[L[Lay.s_vel]], s[L[Lay.s_vel] + 1], s[L[Lay.s_pos]], s[L[Lay.s_pos] + 1],
+                motor0 + s[L[Lay.s_defl_1]], motor1 + s[L[Lay.s_defl_2]], tank[i],
+            )  # fmt: skip
+            if code != 0:
+                safety[i, 0], safety[i, 1], safety[i, 2] = code, value, m
         # the person reacts to the period just ended (true force, velocity, error)
         person_observe(person_params[i], person_state[i], fx, fy, s[L[Lay.s_vel]], s[L[Lay.s_vel] + 1],
                        e0, e1, plan[m, PlanCol.dir_x], plan[m, PlanCol.dir_y], advance)  # fmt: skip

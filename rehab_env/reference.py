@@ -27,10 +27,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from controllers.identification import HandImpedanceIdentifier
-from controllers.kinematics import forward_kinematics
+from controllers.kinematics import forward_kinematics, reachable_annulus
 from controllers.observation import build_observation
 from controllers.passivity import StiffnessRateLimiter
 from controllers.probe import probe_phases, probe_signal
+from controllers.safety import first_violation
 from controllers.stiffness import action_to_stiffness
 from rehab_env.chain import ControlChain
 from rehab_env.env import RehabArmEnv
@@ -70,6 +71,8 @@ class ReferenceEpisode:
         self.m, self.dt = 0, dt
         self.stiffness = np.full(2, env.k_max)
         self.person = PersonDynamics(profile, self.task.direction(0.0), dt, person_state)
+        self.safety = np.zeros(3)  # the monitor's first violation [code, value, control step]
+        self.steps = 0  # actions taken
         self.intent0 = self.human.state(0.0).intent  # x_h(0) of the equilibrium-point shift
         self.position, self.force, self.torque = self.measure()
         x_d = self.task.evaluate(0.0)[0]
@@ -112,7 +115,24 @@ class ReferenceEpisode:
         power = env.power_reward_weight * float(plant.interaction_force() @ plant.handle_velocity())
         error = -float(np.sum((env.error_cost_weight * (x_d - plant.handle_position())) ** 2))
         self.estimate = self.identifier.update(x_d, self.position, self.force, self.probe(self.m))
+        self.monitor()
         return power, error
+
+    def monitor(self) -> None:
+        """The safety monitor on the plant's true signals now: record the first violation."""
+        limits, plant = self.env.safety, self.plant
+        if not limits.enabled or self.safety[0] != 0:
+            return
+        r_in, r_out = reachable_annulus(*plant.link_lengths)
+        f, v, x = plant.interaction_force(), plant.handle_velocity(), plant.handle_position()
+        q, margin = plant.link_angles(), limits.workspace_margin
+        code, value = first_violation(
+            limits.max_force, limits.max_speed, r_in + margin, r_out - margin,
+            *limits.joint_bounds(), limits.min_energy, self.env.passivity_filter,
+            f[0], f[1], v[0], v[1], x[0], x[1], q[0], q[1], float(self.limiter.tank),
+        )  # fmt: skip
+        if code:
+            self.safety[:] = code, value, self.m
 
     def observe_person(self, x_d: Array, advance: bool = True) -> None:
         """The person's reaction to the true signals now (the plan's position ``x_d``, m;
@@ -134,6 +154,9 @@ class ReferenceEpisode:
         for _ in range(env.n_ctrl):
             p, e = self.control_step(requested)
             power, error = power + p / env.n_ctrl, error + e / env.n_ctrl
+        self.steps += 1
+        if self.safety[0] != 0:  # a stop: stop_penalty for every action step left
+            error -= env.safety.stop_penalty * max(env.n_steps - self.steps, 0)
         x_d, v_d, _ = self.task.evaluate(self.m * self.dt)
         obs = build_observation(
             self.position,

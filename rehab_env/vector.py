@@ -338,9 +338,16 @@ class BatchedArms:
             for info, i in zip(infos, range(self.num_envs) if rows is None else rows, strict=True):
                 info["trial"], info["session"] = self.envs[i].trial, self.envs[i].session_index
         power, error = reward[:, 0].copy(), reward[:, 1].copy()
-        terminated = (bad != 0) | ~np.all(np.isfinite(obs), axis=1) | ~np.isfinite(power + error)
+        total = power + error
+        stopped = np.zeros(len(total), dtype=bool)
+        for k, i in enumerate(range(self.num_envs) if rows is None else rows):
+            stop = e0._stop_report_of(st.safety[i], self.n_steps - int(elapsed[k]))
+            if stop is not None:  # the safety monitor stopped arm i: as the single env reports it
+                infos[k]["safety"], stopped[k] = stop, True
+                total[k] -= stop["penalty"]
+        terminated = (bad != 0) | stopped | ~np.all(np.isfinite(obs), axis=1) | ~np.isfinite(power + error)
         truncated = elapsed >= self.n_steps
-        return obs, power + error, terminated, truncated, infos
+        return obs, total, terminated, truncated, infos
 
     def _subgroup(self, g: _Group, rows: np.ndarray) -> _Group:
         """The arms ``rows`` of group ``g`` in copies of their rows of the batch's arrays (the

@@ -316,6 +316,12 @@ def test_every_kernel_names_its_numpy_twin_and_is_tested_against_it():
     kernels = {n: f for n, f in vars(hotpath).items() if isinstance(f, CPUDispatcher)}
     assert len(kernels) >= 14
     for name, kernel in kernels.items():
+        if kernel.py_func.__module__ != hotpath.__name__:  # written once elsewhere, compiled here:
+            # its twin is the plain function itself, and a test calls both
+            plain = kernel.py_func.__name__
+            assert kernel.py_func.__module__.startswith("controllers."), name
+            assert any(name in calls and plain in names for calls, names in functions), name
+            continue
         twin = inspect.getdoc(kernel.py_func).split()[0].split("(")[0].rstrip(":,")
         module, _, attr = twin.rpartition(".")
         target = None

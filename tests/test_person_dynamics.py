@@ -129,7 +129,8 @@ def test_a_stiff_anisotropic_person_stays_stable_in_the_env():
         "damping": {"magnitude": 60.0, "anisotropy": 3.0, "orientation": 20.0},
         "spasticity": {"damping": 50.0, "threshold": 0.05},
     }
-    infos = run(RehabArmEnv(), {"human": person}, action=1.0)
+    # the physics' claim, with the monitor off: a person this stiff against K_max passes 40 N
+    infos = run(RehabArmEnv(safety=False), {"human": person}, action=1.0)
     assert np.all(np.isfinite(series(infos, "interaction_force")))
     assert np.abs(series(infos, "tracking_error")).max() < 0.05
 
@@ -282,7 +283,8 @@ def test_robot_work_is_minus_the_rewards_power_and_the_integrals_add_up():
 
 
 def test_a_passive_limb_does_no_active_work_and_a_steady_effort_is_its_mean():
-    env = RehabArmEnv(action_rate=100.0)
+    # a limb held at the start against K_max passes 40 N: the accounting's claim, monitor off
+    env = RehabArmEnv(action_rate=100.0, safety=False)
     passive = run(env, {"human": {"intent_gain": 0.0, "effort": 0.0}}, action=1.0)
     assert all(i["person_work"] == 0.0 and i["person_work_fraction"] == 0.0 for i in passive)
     assert passive[-1]["robot_work_positive"] > 0.0  # the robot moved the limb
@@ -607,7 +609,10 @@ def test_random_profiles_raise_value_error_or_run_finite(short_env, data):
     assert np.all(np.isfinite(obs))
     for _ in range(env.n_steps):
         obs, reward, terminated, _, info = env.step(np.zeros(2, np.float32))
-        assert np.all(np.isfinite(obs)) and math.isfinite(reward) and not terminated
+        assert np.all(np.isfinite(obs)) and math.isfinite(reward)
+        if terminated:  # only the safety monitor may end it early, and it says why
+            event(f"stopped: {info['safety']['limit']}")
+            break
     assert 0.0 <= info["slack"] <= 1.0 and 0.0 <= info["fatigue"] <= 1.0
 
 

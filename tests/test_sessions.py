@@ -161,7 +161,9 @@ def test_every_gallery_person_runs_every_policy_without_nan():
                 obs, reward, terminated, truncated, info = e.step(pol.act(obs))
                 rewards.append(reward)
                 done = terminated or truncated
-            assert not terminated, (policy, name)
+            # only the safety monitor may end one early (the probe against a sidestepping
+            # person; sac_passive, trained with the passivity filter, run here without it)
+            assert not terminated or info["safety"]["limit"] in ("force", "speed"), (policy, name)
             assert np.all(np.isfinite(obs)) and np.all(np.isfinite(rewards)), (policy, name)
 
 
@@ -234,7 +236,8 @@ def test_an_unmoving_task_refuses_forces_along_its_direction():
 def test_a_task_that_returns_to_its_start_pushes_along_each_leg():
     """Out and back: the effort is along the segment active at t (d(t)), so it flips sign."""
     loop = {"waypoints": [[0.5, 0.0], [0.35, 0.0], [0.5, 0.0]], "durations": [1.0, 1.0]}
-    env = RehabArmEnv(task=loop, human={"effort": 2.0}, action_rate=100.0)
+    # 0.15 m in 1 s peaks at 0.28 m/s: above the safety monitor's default 0.25 m/s
+    env = RehabArmEnv(task=loop, human={"effort": 2.0}, action_rate=100.0, safety={"max_speed": 0.5})
     env.reset(seed=0)
     vol = np.array([_step_info(env)["voluntary_force"] for _ in range(env.n_steps)])
     np.testing.assert_array_equal(vol[:100], np.tile([-2.0, 0.0], (100, 1)))  # f_vol of t = k dt, k < 100

@@ -12,9 +12,11 @@ from rehab_env.vector import RehabArmVectorEnv
 N = 3
 MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP, AutoresetMode.DISABLED)
 #: A 0.8 s reach: 8 agent steps an episode (the default task has 100); a new person each reset.
+#: It peaks at 0.28 m/s, above the safety monitor's default 0.25 m/s: the limit is raised.
 SHORT = {
     "task": {"waypoints": [[0.5, 0.0], [0.38, 0.0]], "durations": [0.8]},
     "human_distribution": "train",
+    "safety": {"max_speed": 0.5},
 }
 STEPS = 8
 
