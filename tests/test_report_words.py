@@ -6,12 +6,15 @@ flips when the numbers it reads flip: each test feeds a function a table (a comm
 for its shape, or one built in the test) with the deciding numbers set one way and the
 other, and asserts the word appears only where the claim holds.
 
-Second, the prose outside the generated blocks, on README and the docs pages (``docs/**/*.md``):
-for each paragraph that reads results, found by its first words on whichever page holds it,
-the list of every number in it is compared with the numbers computed from ``results/`` (with
-the pages' rounding) or, for the paper's values, constants of the method and design
-parameters, with their source named beside them. A paragraph that gains, loses or changes a
-number, or a result that moves, fails its test.
+The paragraphs of README and the docs pages that read ``results/`` are generated blocks
+(``experiments/reporting/prose.py`` and the topical modules): tests/test_results.py checks
+that every block on every page equals what the code gives from ``results/``, and the tests
+here feed their functions tables built to flip each comparison word.
+
+Second, what is still typed by hand outside the blocks: a constant of the method or a design
+parameter (the gallery's size, the passivity bound, the regret goal, the probe's M ω², the
+benchmark goals). Each such paragraph, found by its first words on whichever page holds it,
+has its numbers compared with the code's constants.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ from experiments.reporting import bench as report_bench
 from experiments.reporting import optimum as report_optimum
 from experiments.reporting import pages as report_pages
 from experiments.reporting import people as report_people
+from experiments.reporting import prose as report_prose
 from experiments.reporting import report
 from experiments.reporting import table3 as report_table3
 from experiments.reporting import training as report_training
@@ -476,8 +480,276 @@ def test_regret_goal_met_only_as_the_table_says():
     )
 
 
-# ------------------------------------------ typed numbers of README and the docs pages
-BLOCK = re.compile(r"<!-- (\w+) -->\n.*?\n<!-- /\1 -->", re.S)
+# ------------------------------ the paragraphs that were typed by hand, now generated
+# README's findings and the pages' protocols and readings (experiments/reporting/prose.py and
+# the topical modules): tests/test_results.py checks that every block equals what these
+# functions give from results/; here each comparison word flips with the numbers it reads.
+def test_table2_finding_words_follow_the_numbers():
+    committed = report_prose.table2_finding(csv("table2.csv"))
+    assert committed.startswith("errors of the paper's order (1-4 N/m on a 50 N/m band)")
+    ls_first = report_prose.table2_finding(_t2_with({"FFRLS": 3.0, "RLS": 2.0, "LS": 1.0}))
+    ffrls_first = report_prose.table2_finding(_t2_with({"FFRLS": 1.0, "RLS": 2.0, "LS": 3.0}))
+    assert "but for a constant stiffness LS beats FFRLS" in ls_first and "FFRLS beats LS" in ffrls_first
+    assert "LS beats FFRLS" not in ffrls_first
+    far = report_prose.table2_finding(_t2_with({"FFRLS": 40.0, "RLS": 2.0, "LS": 1.0}))
+    assert far.startswith("errors not of the paper's order (1-40 N/m")  # beyond 10x the paper's 2.07
+    steps = _t2_with({"FFRLS": 1.0, "LS": 2.0, "RLS": 3.0}, "step", "tracking_rms")
+    both = _t2_with({"FFRLS": 1.0, "LS": 2.0, "RLS": 3.0}, "ramp", "tracking_rms")
+    both.loc[:, "tracking_rms"] = np.where(
+        (both.scenario == "step") & (both.estimator == "FFRLS"), 0.5, both.tracking_rms
+    )
+    assert "FFRLS wins when the stiffness steps, not when it ramps" in report_prose.table2_finding(steps)
+    assert "FFRLS wins when the stiffness steps and when it ramps" in report_prose.table2_finding(both)
+    never = _t2_with({"FFRLS": 99.0}, "step", "tracking_rms")
+    assert "FFRLS wins neither when the stiffness steps nor" in report_prose.table2_finding(never)
+    still = _t2_with({"FFRLS": 10.0}, "hold", "hold_max_trace_p")  # trace(P) below 100 P(0)
+    assert report_prose.table2_finding(still).endswith("eq. 7 does not wind up when the limb is still.")
+    assert committed.endswith("eq. 7 winds up when the limb is still.")
+
+
+def test_table2_agreement_words_follow_the_numbers():
+    lost = report_prose.table2_agrees(_t2_with({"FFRLS": 3.0, "RLS": 1.5, "LS": 1.0}))
+    assert "is **not** reproduced" in lost and "LS and RLS average more data and are 2-3× more" in lost
+    assert "That is what estimation theory predicts" in lost
+    one = report_prose.table2_agrees(_t2_with({"FFRLS": 3.0, "RLS": 4.0, "LS": 1.0}))
+    assert "LS averages more data and is 3× more accurate" in one
+    kept = report_prose.table2_agrees(_t2_with({"FFRLS": 1.0, "RLS": 1.5, "LS": 2.0}))
+    assert "(FFRLS best) is reproduced" in kept and "**not**" not in kept and "theory" not in kept
+    early = _t2_with({"FFRLS": 1.0, "LS": 2.0, "RLS": 2.0}, column="convergence_time")
+    assert "which converges (1.0 s against 2.0 s)" in report_prose.table2_agrees(early)
+    late = _t2_with({"FFRLS": 6.0, "LS": 2.0, "RLS": 3.0}, column="convergence_time")
+    assert "which also converges later (6.0 s against 2.0 s)" in report_prose.table2_agrees(late)
+    quiet = report_prose.table2_agrees(_t2_with({"FFRLS-20ms": 4.0}))
+    assert "mostly noise" not in quiet and "RMS error is 4.0 N/m" in quiet
+    assert "mostly noise" in report_prose.table2_agrees(_t2_with({"FFRLS-20ms": 100.0}))
+
+
+def test_admittance_choice_names_what_oscillates_and_what_is_steadiest():
+    stab = csv("admittance_stability.csv")
+    light = (stab.admittance_mass == 2) & (stab.admittance_damping == 20)
+    text = report_prose.stability_choice(stab.assign(force_oscillation=np.where(light, 5.0, 0.1)))
+    assert "With M_r = 2 kg, B_r = 20 N s/m the admittance loop" in text and "oscillates;" in text
+    calm = report_prose.stability_choice(stab.assign(force_oscillation=np.where(light, 0.2, 0.1)))
+    assert "oscillate" not in calm  # no admittance ten times worse than every other
+    mid = (stab.admittance_mass == 2) & (stab.admittance_damping == 50)
+    other = report_prose.stability_choice(stab.assign(force_oscillation=np.where(mid, 0.1, 0.3)))
+    assert "M_r = 2 kg, B_r = 50 N s/m has the smallest" in other
+    assert "These are the defaults" not in other and "The defaults are M_r = 5 kg, B_r = 50 N s/m" in other
+    steady = report_prose.stability_choice(
+        stab.assign(force_oscillation=np.where(stab.admittance_mass == 5, 0.1, 0.3))
+    )
+    assert "M_r = 5 kg, B_r = 50 N s/m has the smallest" in steady and "These are the defaults" in steady
+
+
+def test_table3_reading_says_reproduced_only_with_the_headline():
+    t3 = csv("table3.csv")
+    ahead = report_prose.table3_reading(t3, _law_paired((0.01, 0.2)))
+    assert "(0.85 against 0.015) is reproduced" in ahead
+    for ci in ((-0.2, -0.01), (-0.1, 0.1)):
+        assert "(0.85 against 0.015) is not reproduced" in report_prose.table3_reading(t3, _law_paired(ci))
+
+
+def test_the_kmax_row_scores_highest_only_when_it_does():
+    t3 = csv("table3.csv")
+    assert "the second scores highest of its rows" in report_prose.table3_kmax_row(t3)
+    row = (t3.source == "simulation") & (t3.policy == "constant K=100")
+    beaten = report_prose.table3_kmax_row(t3.assign(mean_reward=np.where(row, 9.0, t3.mean_reward)))
+    assert "highest" not in beaten and "below constant K=100 (9.00)" in beaten
+
+
+def test_k_min_finding_only_where_the_prediction_is_confirmed():
+    t3, eq15 = _t3_at_k_min(1.0, 0.5), report.env_defaults()
+    holds = report.kmin_facts(t3, _oracle_at_k_min(1.0, 0.0), eq15)["holds"]
+    fails = report.kmin_facts(t3, _oracle_at_k_min(1.0, 1.0), eq15)["holds"]
+    assert holds and not fails
+    assert (
+        report_prose.kmin_finding(holds, 3.07)
+        == "Eq. 15 in SI units asks for K_min for every K_h above 3.07 N/m"
+    )
+    assert report_prose.kmin_finding(fails, 3.07).endswith("is not confirmed by the oracle's runs")
+
+
+def _closed_loop_inputs() -> tuple[pd.DataFrame, pd.DataFrame, dict[str, float]]:
+    sim = csv("table3.csv").query("source == 'simulation'").set_index("policy")
+    return (
+        csv("closed_loop_identification_summary.csv"),
+        sim,
+        {"amplitude": 0.002, "f_low": 0.8, "f_high": 2.0},
+    )
+
+
+def test_closed_loop_finding_follows_the_cells_and_the_oracle():
+    ident, sim, probe = _closed_loop_inputs()
+    sim.loc["oracle (privileged)", "at_k_min"] = 1.0
+    sim.loc["adaptive (closed_loop)", "at_k_min"] = 0.95
+    text = report_prose.closed_loop_finding(ident, "HEADLINE", sim, probe)
+    assert text.startswith("A small known probe of the robot's reference (2 mm RMS, 0.8-2 Hz)")
+    assert "instrumental variables fix that: HEADLINE." in text and text.endswith("at K_min.")
+    sim.loc["adaptive (closed_loop)", "at_k_min"] = 0.5
+    text = report_prose.closed_loop_finding(ident, "HEADLINE", sim, probe)
+    assert "does not sit where eq. 15 puts it (at K_min 50% of the time" in text
+    missed = ident.assign(k_err_counted=np.where(ident.estimator == "closed_loop", 1.0, ident.k_err_counted))
+    assert "do not fix that" in report_prose.closed_loop_finding(missed, "HEADLINE", sim, probe)
+
+
+def test_probe_choice_words_follow_the_rows():
+    choice, config = (
+        csv("closed_loop_probe_choice.csv"),
+        {"people": [["follower", 30.0]], "robot": ["10"], "seeds": 2},
+    )
+    probe = {"amplitude": 0.002, "f_low": 0.8, "f_high": 2.0}
+    t = choice.set_index("variant")
+
+    def text(median: float, worst: float, reward: float, tracking: float) -> str:
+        u = t.copy()
+        u.loc["2 mm, 0.8-2 Hz", ["k_err_median", "k_err_worst_cell", "mean_reward", "tracking_rms_mm"]] = (
+            0.1, 0.3, 0.0, 5.0
+        )  # fmt: skip
+        u.loc["2 mm, 1-2.2 Hz", ["k_err_median", "k_err_worst_cell", "mean_reward", "tracking_rms_mm"]] = (
+            median, worst, reward, tracking
+        )  # fmt: skip
+        return report_prose.probe_choice_protocol(u.reset_index(), config, probe)
+
+    better = text(0.05, 0.2, -0.1, 6.0)
+    assert "1-2.2 Hz identifies somewhat better than the default (median and worst cell)" in better
+    assert "at a larger probe cost" in better and "for its lower cost" in better
+    assert "on the median, not on the worst cell" in text(0.05, 0.4, -0.1, 6.0)
+    worse = text(0.2, 0.4, 0.1, 4.0)
+    assert "does not identify better" in worse and "at no larger probe cost" in worse
+    assert "for its lower cost" not in worse
+
+
+def test_shipped_training_time_in_words():
+    assert report_training.training_time([78.5, 107.7]) == "in one to two minutes"
+    assert report_training.training_time([130.0, 170.0]) == "in two to three minutes"
+    assert report_training.training_time([20.0, 50.0]) == "in under one minute"
+
+
+def test_the_paper_bound_cannot_fail_only_when_every_run_meets_it():
+    check = csv("variable_impedance_check.csv").assign(within_paper_bound=True)
+    assert "cannot fail here: it is met by every run below" in report_prose.variable_check_protocol(check)
+    failing = check.copy()
+    failing.loc[failing.index[0], "within_paper_bound"] = False
+    text = report_prose.variable_check_protocol(failing)
+    assert "cannot fail" not in text and "is met by 9 of 10 runs below" in text
+
+
+def test_the_check_confirms_stiff_impedances_only_where_the_right_prediction_fits():
+    check = csv("variable_impedance_check.csv")
+    right = check.expected.astype(bool)
+    stiff = right & (check.simulated_stiffness == "constant 400 N/m")
+    both = check.assign(fits=np.where(right, True, check.fits))
+    text = report_prose.variable_check_right(both)
+    assert (
+        "and the right prediction fits there too: the check confirms compliant impedances and stiff ones."
+        in text
+    )
+    misses = check.assign(fits=np.where(stiff, False, np.where(right, True, check.fits)))
+    text = report_prose.variable_check_right(misses)
+    assert "so even the right prediction misses the tolerance there" in text and text.endswith(
+        ", not stiff ones."
+    )
+    compliant = right & ~stiff & (check.admittance == "light B_r")
+    none = misses.assign(fits=np.where(compliant, False, misses.fits))
+    assert "the check confirms not every compliant impedance" in report_prose.variable_check_right(none)
+
+
+def _advantage_set(sens: pd.DataFrame, behaviour: str, values: dict[float, float]) -> pd.DataFrame:
+    """sensitivity.csv with the law's reward in ``behaviour``'s cells set to constant K = 100's
+    plus ``values[K_h]`` (so the map's mean difference there is that value)."""
+    out = sens.copy()
+    base = (
+        out[(out.behaviour == behaviour) & (out.policy == "constant K=100")]
+        .set_index(["human_stiffness", "seed"])
+        .mean_reward
+    )
+    law = (out.behaviour == behaviour) & (out.policy == "adaptive")
+    keys = list(zip(out.loc[law, "human_stiffness"], out.loc[law, "seed"], strict=True))
+    out.loc[law, "mean_reward"] = [base[k] + values[k[0]] for k in keys]
+    return out
+
+
+def test_sensitivity_reading_follows_the_signs_of_the_map():
+    sens = csv("sensitivity.csv")
+    ks = sorted(set(sens.human_stiffness))
+    text = report_prose.sensitivity_behaviours(sens)
+    assert "where the person lags the plan (K_h ≥ 3 N/m, up to +0.5)" in text
+    assert "with a soft passive limb (K_h ≤ 30 N/m)" in text and "with a person who pushes." in text
+    assert "the differences are small (< 0.03)" in text and "the oracle is best in every cell" in text
+    late = _advantage_set(sens, "lagging", {k: (0.2 if k >= 100 else -0.1) for k in ks})
+    assert (
+        "where the person lags the plan (K_h ≥ 100 N/m, up to +0.2)"
+        in report_prose.sensitivity_behaviours(late)
+    )
+    mixed = report_prose.sensitivity_behaviours(
+        _advantage_set(sens, "lagging", {k: (-1) ** i for i, k in enumerate(ks)})
+    )
+    assert "lags the plan" not in mixed and "for lagging it ranges from −1.00 to +1.00" in mixed
+    helps = report_prose.sensitivity_behaviours(_advantage_set(sens, "effort", dict.fromkeys(ks, 0.1)))
+    assert (
+        "is positive where the person lags the plan (K_h ≥ 3 N/m, up to +0.5), with a soft passive limb"
+        in helps
+    )
+    assert (
+        helps.count("with a person who pushes") == 1
+        and "and with a stiffer passive limb (down to −1.2)." in helps
+    )
+    spread = report_prose.sensitivity_behaviours(_advantage_set(sens, "follower", dict.fromkeys(ks, 0.2)))
+    assert "small" not in spread and "For a follower the differences reach 0.20" in spread
+    follower = (sens.behaviour == "follower") & (sens.policy == "constant K=100")
+    beaten = report_prose.sensitivity_behaviours(
+        sens.assign(mean_reward=np.where(follower, 9.0, sens.mean_reward))
+    )
+    assert "the oracle is best in 0 of 7 cells" in beaten
+
+
+def test_comparison_says_level_with_the_oracle_only_when_the_oracle_sits_at_k_min():
+    runs, config = csv("compare_runs.csv"), {"best_constant": 10.0, "training_people": 20}
+    both = report_training.compare_oracle_sentence(runs, config, 10.0)
+    assert (
+        both.startswith("In this simulation the oracle sits at K_min = 10 N/m (")
+        and '"close to K_min' in both
+    )
+    other = report_training.compare_oracle_sentence(runs, config | {"best_constant": 30.0}, 10.0)
+    assert "the best constant on the training people is K = 30 N/m." in other and "close to" not in other
+    oracle = runs.policy == "oracle (privileged)"
+    off = report_training.compare_oracle_sentence(
+        runs.assign(at_k_min=np.where(oracle, 0.5, 1.0)), config, 10.0
+    )
+    assert "sits at K_min = 10 N/m only 50% of the time" in off and "close to" not in off
+
+
+def test_optimum_says_a_fraction_only_where_the_ablation_shows_it():
+    runs, config, ablation = (
+        csv("optimum_runs.csv"),
+        json.loads((RESULTS / "optimum_runs.meta.json").read_text())["config"],
+        csv("optimum_ablation.csv"),
+    )
+    assert "the search finds a fraction of the gain" in report_optimum.optimum_protocol(
+        runs, config, ablation
+    )
+    episode = (ablation.variant == "credit episode") & (ablation.budget == "default")
+    more = ablation.assign(gain=np.where(episode, 9.0, ablation.gain))
+    text = report_optimum.optimum_protocol(runs, config, more)
+    assert "the search does not find less of the gain" in text and "a fraction" not in text
+
+
+def test_bench_says_more_of_its_physics_only_when_it_keeps_more():
+    bench = csv("bench.csv")
+    reacher = bench.environment == "Reacher-v5"
+    assert "keeps more of its physics" in report_bench.bench_versus_reacher(
+        bench.assign(env_over_raw=np.where(reacher, 0.1, 0.7))
+    )
+    assert "keeps less of its physics" in report_bench.bench_versus_reacher(
+        bench.assign(env_over_raw=np.where(reacher, 0.9, 0.7))
+    )
+
+
+# ---------------------------------- constants typed in hand-written paragraphs
+# What stays typed by hand is a constant of the method or a design parameter; each test
+# compares the paragraph's number with the code's constant it names. Readings of results/
+# are generated blocks instead (above, and tests/test_results.py).
+BLOCK = re.compile(r"<!-- (\w+) -->\n.*?\n[ \t]*<!-- /\1 -->", re.S)
 FENCE = re.compile(r"^[ \t]*```.*?^[ \t]*```", re.S | re.M)  # fenced code, fences at line starts
 CODE = re.compile(r"`[^`]*`")
 #: References that hold digits but are no numbers: equations, figures, tables, sections.
@@ -485,11 +757,6 @@ REF = re.compile(r"(?:[Ee]qs?\.|Figs?\.|Table|§|section)\s?\d+(?:\.\d+)*(?:[-�
 #: Citations: an author (or et al.) and a year.
 YEAR = re.compile(r"(?:[A-Z][a-z]+|et al\.)(?:,| (?:&|and) [A-Z][a-z]+)*,? (?:19|20)\d\d\b")
 TOKEN = re.compile(r"(?<![\w.])\d+\.\d+\.\d+|(?<![\w.])[+−-]?\d+(?:\.\d+)?(?:e[+−-]?\d+)?(?:-\d+(?:\.\d+)?)?")
-
-
-def _pages() -> str:
-    """README and every docs page, one after the other (a blank line between pages)."""
-    return "\n\n".join(page.read_text() for page in report_pages.block_pages(ROOT))
 
 
 def _prose() -> str:
@@ -527,13 +794,6 @@ def sci(x: float) -> str:
     return f"{mantissa}e{int(exponent)}"
 
 
-def span(lo: float, hi: float, digits: int = 0, how: str = "round") -> str:
-    """A range as README writes it: 1-4, 1.8-3.5."""
-    if how == "outward":
-        return f"{math.floor(lo)}-{math.ceil(hi)}"
-    return f"{lo:.{digits}f}-{hi:.{digits}f}" if digits else f"{round(lo)}-{round(hi)}"
-
-
 def test_the_number_extractor_reads_what_a_reader_reads():
     assert numbers("errors (1-4 N/m on a 50 N/m band) of eq. 7 and Table 2, §3.2 (Tsuji et al. 1995)") == [
         "1-4",
@@ -546,6 +806,17 @@ def test_the_number_extractor_reads_what_a_reader_reads():
         "4.0.1",
         "10",
     ]
+    assert numbers("K_min above <kmin_finding> and 3 N") == ["3"]  # a generated block is no typed number
+
+
+def test_the_site_renders_a_block_inside_its_paragraph():
+    page = (
+        "- a bullet:\n  <!-- x -->\n  generated\n  <!-- /x -->, and more\n\n<!-- t -->\n| a |\n<!-- /t -->\n"
+    )
+    assert report_pages.without_markers(page) == "- a bullet:\n  generated, and more\n\n| a |\n"
+    filled = report_pages.fill_blocks(page, {"x": "new\ntwo", "t": "| b |"})
+    assert filled.startswith("- a bullet:\n  <!-- x -->\n  new\n  two\n  <!-- /x -->, and more")
+    assert report_pages.page_blocks(filled) == {"x": ["new\ntwo"], "t": ["| b |"]}
 
 
 def _table2() -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
@@ -553,43 +824,6 @@ def _table2() -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     sim = t2[t2.source == "simulation"]
     paper = sim[sim.scenario == "paper"].set_index("estimator")
     return t2, sim, paper
-
-
-BAND = "50"  # the paper's elastic band, 2 x 25 N/m (DESIGN.md section 1)
-LAMBDA = "0.95"  # the paper's forgetting factor
-CONTROL_HZ = "100"  # the chain's rate (the env's control_rate)
-
-
-def test_readme_identification_headline_and_what_agrees():
-    t2, sim, paper = _table2()
-    rms = paper.rms_error.loc[["LS", "RLS", "FFRLS"]]
-    errors = span(rms.min(), rms.max(), how="outward")
-    text = paragraph("- Identification (Table 2):")
-    assert numbers(text) == [errors, BAND, LAMBDA, CONTROL_HZ]
-    assert "LS beats FFRLS" in text and rms["LS"] < rms["FFRLS"]
-    step = sim[sim.scenario == "step"].set_index("estimator").tracking_rms.loc[["LS", "RLS", "FFRLS"]]
-    ramp = sim[sim.scenario == "ramp"].set_index("estimator").tracking_rms.loc[["LS", "RLS", "FFRLS"]]
-    assert "FFRLS wins when the stiffness steps, not when it ramps" in text
-    assert step.idxmin() == "FFRLS" and ramp.idxmin() != "FFRLS"
-    hold = sim[sim.scenario == "hold"].set_index("estimator").hold_max_trace_p
-    assert "eq. 7 winds up when the limb is still" in text and hold["FFRLS"] > 1e6  # P(0) = 1e4 I
-
-    text = paragraph("**What agrees and what does not.**")
-    ratio = rms["FFRLS"] / rms[["LS", "RLS"]]
-    conv = paper.convergence_time
-    memory = "0.2"  # 1 / (1 - 0.95) samples at 100 Hz
-    assert numbers(text) == [
-        errors,
-        BAND,
-        span(ratio.min(), ratio.max()),
-        memory,
-        f(conv["FFRLS"]),
-        f(conv["LS"]),
-        LAMBDA,
-    ]
-    assert "is **not** reproduced" in text and "is not reproduced" in report._sentence_table2(t2)
-    assert "converges later" in text and conv["FFRLS"] > conv[["LS", "RLS"]].max()
-    assert "the estimate is mostly noise" in text and paper.rms_error["FFRLS-20ms"] > 5 * rms.max()
 
 
 def _scenario_bullets(t2: pd.DataFrame) -> dict[str, str]:
@@ -635,7 +869,6 @@ def test_table2_scenario_bullets_number_what_the_csv_holds():
     bias = {k: s[k].bias for k in ("closed_loop_k10", "closed_loop_k400")}
     pairs = [f(bias[k][e]) for e in ("LS", "RLS", "FFRLS") for k in bias]
     assert numbers(bullets["Closed loop"]) == ["10", "400", "1", *pairs]
-    assert "<!-- table2_scenarios_bullets -->" in (ROOT / "docs" / "reproduction" / "table2.md").read_text()
 
 
 def test_table2_scenario_words_follow_the_numbers():
@@ -662,176 +895,13 @@ def test_table2_scenario_words_follow_the_numbers():
     assert "within about" not in text
 
 
-def test_readme_table3_reading_and_its_headline():
-    t3 = csv("table3.csv")
-    paper = t3[t3.source != "simulation"].set_index("policy").mean_reward
-    sim = t3[t3.source == "simulation"].set_index("policy")
-    runs = csv("table3_runs.csv")
-    n = runs.seed.nunique()
-    text = paragraph("**Reading.** The paper's large advantage")
-    assert numbers(text) == [
-        f(paper["adaptive"], 2),
-        f(paper["constant K=100"], 3),
-        str(n),
-        "95",
-        "100",
-        "95",
-    ]
-    headline = report.table3_headline(t3, csv("table3_paired.csv"))
-    assert "is not reproduced" in text and headline.startswith("not reproduced")
-    eq15 = report.env_defaults()
-    text = paragraph("- Adaptive law (Table 3):")
-    assert numbers(text) == []  # the threshold is a generated block now (kmin_threshold)
-    assert report.readme_blocks(RESULTS)["kmin_threshold"] == f(eq15["threshold"], 2)
-    assert "K_min for every K_h above" in text and "confirmed" in report.kmin_sentence(
-        t3, csv("sensitivity.csv"), eq15
-    )
-    intro = paragraph("Task A → C in 10 s;")
-    assert numbers(intro)[1] == str(n) and numbers(intro)[-2] == str(n)
-    text = paragraph("2. *The online estimate is not the person's stiffness")
-    assert numbers(text) == ["2", f(sim.loc["adaptive (K_hat<=0 -> k_max)", "mean_reward"], 2)]  # 2 N: effort
-    assert "scores highest of its rows" in text and sim.mean_reward.idxmax() == "adaptive (K_hat<=0 -> k_max)"
-
-
-def test_readme_closed_loop_claims():
-    from controllers.probe import ProbeConfig
-
-    probe = ProbeConfig()
-    text = paragraph("- Identification in closed loop")
-    assert numbers(text) == [f"{probe.amplitude * 1000:g}", f"{probe.f_low:g}-{probe.f_high:g}"]
-    sim = csv("table3.csv").query("source == 'simulation'").set_index("policy")
-    assert "the paper's law sits where eq. 15 puts it, at K_min" in text
-    assert "does what eq. 15 asks" in report._sentence_table3_closed_loop(sim)
-    choice = csv("closed_loop_probe_choice.csv").set_index("variant")
-    text = paragraph("**How the probe was chosen**")
-    assert "1-2.2 Hz identifies somewhat better than the default (median and worst cell)" in text
-    alt, default = choice.loc["2 mm, 1-2.2 Hz"], choice.loc["2 mm, 0.8-2 Hz"]
-    assert alt.k_err_median < default.k_err_median and alt.k_err_worst_cell < default.k_err_worst_cell
-    assert "at a larger probe cost" in text
-    assert alt.mean_reward < default.mean_reward and alt.tracking_rms_mm > default.tracking_rms_mm
-    meta = json.loads((RESULTS / "closed_loop_probe_choice.meta.json").read_text())["config"]
-    assert f"× {meta['seeds']} seeds of its own" in text
-
-
-def test_readme_learned_bullet_and_gallery_count():
+def test_readme_gallery_count():
     from rehab_env.human import gallery
 
-    walls = [
-        json.loads(p.read_text())["wall_seconds"] for p in (ROOT / "agents" / "models").glob("*/config.json")
-    ]
-    assert "trained on batched arms in one to two minutes" in paragraph("- Learned stiffness:")
-    assert walls and all(60 <= w <= 120 for w in walls)
     assert "a gallery of nine named people" in paragraph("- The person reacts:") and len(gallery()) == 9
 
 
-def test_readme_deflection_compensation_row():
-    comp = csv("deflection_compensation.csv").set_index("compensation_time_constant")
-    row = next(line for line in _pages().splitlines() if line.startswith("| deflection"))
-    m = re.search(
-        r"T = 0\.2 s rings \((\S+) mm\), no compensation sags \((\S+) mm\), "
-        r"T = 1\.0 s tracks within (\S+) mm under (\S+) N",
-        row,
-    )
-    assert m, row
-    assert m.groups() == (
-        f(comp.loc[0.2, "max_error_mm"]), f(comp.loc[0.0, "max_error_mm"]), f(comp.loc[1.0, "max_error_mm"]),
-        f(comp.loc[1.0, "max_force_n"], 0),
-    )  # fmt: skip
-
-
-def test_readme_variable_impedance_check():
-    check = csv("variable_impedance_check.csv")
-    runs = check.drop_duplicates(["admittance", "simulated_stiffness"])
-    light = check[check.admittance == "light B_r"].iloc[0]
-    text = paragraph("The paper's check of §3.2")
-    bound, tol, omega = runs.paper_error_bound.max(), check.tolerance.max(), 2.0  # eq. 17's 2 rad/s
-    assert numbers(text) == [
-        f"{bound:g}",
-        f"{omega:g}",
-        f"{report.env_defaults()['b_r'] * omega:g}",
-        "0",
-        "20",
-        "2",
-        f"{tol:g}",
-        f"{light.admittance_mass:g}",
-        f"{light.admittance_damping:g}",
-        f"{light.admittance_damping * omega:g}",
-        "0",
-        "2",
-        "10",
-        "400",
-    ]  # K_d in [0, 20] N/m: eq. 17; t >= 2 s; the wrong stiffnesses the check commands
-    assert "cannot fail here: it is met by every run" in text and runs.within_paper_bound.all()
-    right = check[check.expected.astype(bool)]
-    loop_mm = right.prediction_nrmse * right.deviation_rms_m * 1000
-    stiff = right[right.simulated_stiffness == "constant 400 N/m"]
-    text = paragraph("A prediction's error for the right stiffness")
-    dev = stiff.deviation_rms_m * 1000
-    assert numbers(text) == [span(loop_mm.min(), loop_mm.max(), 1), "400", span(dev.min(), dev.max(), 1)]
-    assert "even the right prediction misses the tolerance there" in text and not stiff.fits.any()
-    assert "the check confirms compliant impedances" in text
-    assert right[right.simulated_stiffness != "constant 400 N/m"].fits.all()
-
-
-def test_readme_sensitivity_prose():
-    sens = csv("sensitivity.csv")
-    seeds = sens.groupby(["behaviour", "human_stiffness", "policy"]).seed.nunique()
-    assert seeds.nunique() == 1
-    n = str(int(seeds.iloc[0]))
-    assert numbers(paragraph("Mean reward of the adaptive law minus that of constant K = 100 N/m")) == [
-        "100",
-        n,
-        "0.05",
-        "2",
-        "0.5",
-    ]  # B_h = 0.05 K_h; 2 N effort; 0.5 s lead: the behaviour models
-    from scipy import stats
-
-    smallest = stats.wilcoxon(np.arange(1.0, int(n) + 1)).pvalue  # the smallest two-sided p
-    assert numbers(paragraph("Paired over each cell's")) == [n, "95", f"{smallest:g}"]
-    from experiments.paper.sensitivity import advantage
-
-    adv = advantage(sens)
-    text = paragraph("Among the first five behaviours")
-    lag, lead, passive = adv.loc["lagging"], adv.loc["leading"], adv.loc["passive"]
-    assert numbers(text) == [
-        "3",
-        f(lag.max(), 1, sign=True),
-        "30",
-        "10",
-        f(lead.min(), 2),
-        f(passive[passive.index > 30].min(), 1),
-        "0.03",
-    ]  # the K_h bounds of each sign, checked below; 0.03: the follower's bound, checked below
-    assert (lag[lag.index >= 3] > 0).all() and (lag[lag.index < 3] <= 0).all()
-    assert (passive[passive.index <= 30] > 0).all() and (passive[passive.index > 30] < 0).all()
-    assert (lead[lead.index >= 10] < 0).all() and (lead[lead.index < 10] >= 0).all()
-    assert (adv.loc["effort"] < 0).all() and adv.loc["follower"].abs().max() < 0.03
-    follower = sens[sens.behaviour == "follower"].groupby(["human_stiffness", "policy"]).mean_reward.mean()
-    assert (follower.unstack().idxmax(axis=1) == "oracle (privileged)").all()  # "best in every cell"
-    text = paragraph("The reacting behaviours")
-    assert numbers(text) == ["2", "2", "4", "100", n]  # 2 N effort; a 4-trial session
-
-
-def test_readme_learned_prose():
-    meta = json.loads((RESULTS / "compare.meta.json").read_text())["config"]
-    compare, runs = csv("compare.csv"), csv("compare_runs.csv")
-    best = compare[compare.best_constant_on_training.astype(bool)].policy.unique()
-    heldout = runs[~runs.group.str.startswith("gallery:")].person.nunique()
-    text = paragraph("**Comparison** (`rehab compare`)")
-    assert numbers(text) == [
-        str(heldout),
-        "10",
-        "95",
-        str(meta["training_people"]),
-        f"{meta['best_constant']:g}",
-    ]
-    assert list(best) == [f"constant K={meta['best_constant']:g}"] and heldout == meta["people"]
-    k_min = report.env_defaults()["k_min"]
-    text = paragraph("In this simulation the oracle sits at K_min")
-    assert numbers(text) == [f"{k_min:g}"] and meta["best_constant"] == k_min
-    oracle = runs[(runs.policy == "oracle (privileged)") & ~runs.group.str.startswith("gallery:")]
-    assert (oracle.at_k_min == 1.0).all()
+def test_held_out_people_counts_are_the_shipped_set():
     people = json.loads((ROOT / "experiments" / "data" / "heldout_humans.json").read_text())
     groups = pd.Series([p["group"] for p in people]).value_counts()
     text = paragraph("**Held-out people**")
@@ -856,131 +926,22 @@ def test_readme_passivity_constants():
     ]
 
 
-def test_readme_optimum_prose():
-    meta = json.loads((RESULTS / "optimum_runs.meta.json").read_text())["config"]
-    runs = csv("optimum_runs.csv")
-    sets = runs.groupby("set").agg(people=("person", "nunique"), rate=("action_rate", "first"))
-    planner = meta["planner"]
-    text = paragraph("**The optimum and every policy's regret**")
-    t3, held = sets.loc["table3"], sets.loc["heldout"]
-    assert numbers(text) == [
-        str(planner["population"]),
-        "1e-12",
-        *(f"{k:g}" for k in meta["constant_grid"]),
-        str(planner["knots"]),
-        str(t3.people),
-        "1",
-        f"{t3.rate:g}",
-        f"{10 * t3.rate:g}",
-        str(held.people),
-        f"{held.rate:g}",
-    ]  # 1e-12: the replay test's tolerance; p = 1; 10 s of actions
-    ablation = csv("optimum_ablation.csv")
-    gain = ablation.groupby(["set", "variant", "budget"]).gain.mean()
-    assert "the search finds a fraction of the gain" in text
-    for s in ("table3", "heldout"):
-        assert 0 < gain[(s, "credit episode", "default")] < gain[(s, "default", "default")]
-    text = paragraph("What each of the planner's choices buys")
-    assert numbers(text)[0] == str(ablation.groupby("set").person.nunique().unique().item())
+def test_regret_goal_is_the_codes():
     from experiments.evaluation.optimum import GOAL
 
     assert numbers(paragraph("The goal set for the learned policies")) == [f"{GOAL * 100:g}"]
 
 
-def test_readme_budget_prose():
-    table = pd.concat([csv("train_benchmark_ppo.csv"), csv("train_benchmark_sac.csv")], ignore_index=True)
-    text = paragraph("**Budget** (training on the batched arms)")
-    arms = sorted(set(table.n_envs))
-    assert numbers(text) == [
-        *(str(a) for a in arms),
-        "2048",
-        "0.5",
-        str(table.people.unique().item()),
-        f"{report_training.GOALS['ppo']:g}",
-        f"{report_training.GOALS['sac']:g}",
-        "2",
-    ]  # PPO's rollout, SAC's gradient steps per transition; a 2-core machine
-    assert table.groupby("algo").timesteps.first().to_dict() == {"ppo": 49152, "sac": 10000}
-    assert "--timesteps 49152" in text and "--timesteps 10000" in text
-
-
-def test_readme_sweep_and_bench_prose():
-    sweep = pd.read_csv(RESULTS / "sweeps" / "participation" / "summary.csv")
-    seeds = str(sweep.n_seeds.unique().item())
-    runs = sweep.policy.nunique() * sweep.participation.nunique() * int(seeds)
-    assert numbers(paragraph("The shipped example answers")) == [str(runs), seeds]
-    assert numbers(paragraph("These are means of")) == [seeds]
-    from scipy import stats
-
-    smallest = stats.wilcoxon(np.arange(1.0, int(seeds) + 1)).pvalue  # the smallest two-sided p
-    assert numbers(paragraph("Paired over the 3 seeds against constant K = 100")) == [
-        seeds,
-        "100",
-        "95",
-        seeds,
-        f"{smallest:g}",
-    ]
-    bench = json.loads((RESULTS / "sweep_bench.meta.json").read_text())["config"]
-    assert numbers(paragraph("**Parallel efficiency**")) == ["2", str(bench["runs"])]
-    meta = json.loads((RESULTS / "bench.meta.json").read_text())
-    text = paragraph("`rehab bench` measures")
-    from importlib.metadata import version
-
-    python = ".".join(meta["versions"]["python"].split(".")[:2])
-    numba = ".".join(version("numba").split(".")[:2])
-    repeats = str(meta["config"]["repeats"])
-    assert numbers(text) == ["2", python, meta["versions"]["mujoco"], numba, "0.8", repeats, "5"]
-    assert f"`mj_step(nstep={meta['config']['physics_steps']})`" in text  # 0.8 m: the MJCF's grip stretch
-    ratio = csv("bench.csv").set_index("environment").env_over_raw
-    assert "RehabArm-v0 keeps more of its physics than Reacher-v5 does" in paragraph(
-        "The rates are unchanged"
-    )
-    assert ratio["RehabArm-v0"] > ratio["Reacher-v5"]
-
-
-def test_readme_identification_protocols():
-    t2 = csv("table2.csv")
-    text = paragraph("**Protocol** (the paper's §3.1 in MuJoCo)")
-    seeds = t2[t2.source == "simulation"].n_seeds.unique()
-    assert f"{int(seeds.item())} noise seeds, mean and 95 % CI" in text
-    meta = json.loads((RESULTS / "closed_loop_identification_summary.meta.json").read_text())["config"]
-    ident = csv("closed_loop_identification_summary.csv")
-    text = paragraph("**The measurement** (`results/closed_loop_identification.csv`")
-    assert numbers(text) == [
-        "2",
-        "0.3",
-        "2-8",
-        "3",  # pushes 2 N; leads and lags by 0.3 s; a fatigue ramp over 2-8 s; K_x / 3
-        *(f"{k:g}" for k in meta["stiffnesses"]),
-        "0.05",
-        "1.5",  # B_h = 0.05 K_h, M_h = 1.5 kg
-        *(r for r in meta["robot"] if r != "adaptive"),
-        str(meta["seeds"]),
-        "3",
-        "30",
-        str(int(ident.groupby(["behaviour", "estimator"]).size().unique().item())),
-    ]  # t >= 3 s: the settle time; K_h >= 30 N/m: the counted axes
-    assert meta["settle_time"] == 3.0 and ident.behaviour.nunique() == 7 and ident.estimator.nunique() == 4
-    assert meta["behaviours"]["pushes"]["effort"] == 2.0 and meta["behaviours"]["leads"]["intent_lead"] == 0.3
+def test_probe_mass_term_is_the_probes_band():
     from controllers.probe import ProbeConfig
+    from experiments.paper.identification import MASS
 
-    probe, mass = ProbeConfig(), 1.5  # the simulated people's hand mass (kg)
-    low, high = (mass * (2 * math.pi * f) ** 2 for f in (probe.f_low, probe.f_high))
+    probe = ProbeConfig()
+    low, high = (MASS * (2 * math.pi * f) ** 2 for f in (probe.f_low, probe.f_high))
     assert f"M ω² is {low:.0f}-{high:.0f} N/m" in paragraph("3. **Recursive instrumental variables")
 
 
-def test_readme_admittance_choice_and_goals():
-    stab = csv("admittance_stability.csv")
-    worst = stab.groupby(["admittance_mass", "admittance_damping"]).force_oscillation.max()
-    text = paragraph("The paper gives no M_r, B_r.")
-    assert "M_r = 5 kg, B_r = 50 N s/m has the smallest worst-case force oscillation" in text
-    assert (
-        worst.idxmin() == (5.0, 50.0) and worst[(2.0, 20.0)] > 10 * worst.drop((2.0, 20.0)).max()
-    )  # oscillates
-    ks = f"K_h = {stab.human_stiffness.min():g}-{stab.human_stiffness.max():g} N/m at K_r = "
-    assert ks + " and ".join(f"{k:g}" for k in sorted(set(stab.robot_stiffness))) + " N/m" in text
+def test_bench_goals_are_the_codes():
     goals = report_bench.BENCH_GOALS
     assert f"(goal: ≥ {goals['env_over_raw']:g} of raw physics" in paragraph("**Single environment**")
     assert f"(goal: 64 arms ≥ {goals['batched64_rollout_over_raw']:g} of" in paragraph("**Batched arms**")
-    size = sum(p.stat().st_size for p in (ROOT / "agents" / "models").rglob("*") if p.is_file())
-    assert f"`agents/models/` ({size / 1e6:.1f} MB)" in paragraph("A run saves its final and its best model")

@@ -6,9 +6,10 @@ Modules:
     table3     blocks of Table 3: the table, its headline, variants, the a2 sweep, what decides it
     bench      blocks of the performance page: rehab bench's goals and readings
     report     results/REPORT.md, the paper's tables and readings, README's generated blocks
-    training   blocks on training: the budget benchmark, the shipped models
+    prose      the paragraphs that read results: Table 2, Table 3, identification, §3.2, sensitivity, sweeps
+    training   blocks on training and the comparison: the budget benchmark, the shipped models
     people     blocks on the reacting person: sessions, reactive rows, gallery
-    optimum    blocks on the optimum: regret per policy, the planner's cost
+    optimum    blocks on the optimum: what it is, regret per policy, the planner's cost
     scorecard  blocks on the score card: every policy on every suite, the regret goal
     sweeps     blocks on the shipped training study
 """

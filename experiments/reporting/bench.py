@@ -3,6 +3,9 @@ the goals of `rehab bench` and the readings against them."""
 
 from __future__ import annotations
 
+from importlib.metadata import PackageNotFoundError, version
+from typing import Any
+
 import pandas as pd
 
 from experiments.reporting.markdown import markdown_table
@@ -123,3 +126,48 @@ def bench_batched_markdown(bench: pd.DataFrame) -> str:
         },
     ]
     return markdown_table(pd.DataFrame(rows), digits=2)
+
+
+def _numba(versions: dict[str, str]) -> str:
+    """numba's version as major.minor: the run's, where its ``.meta.json`` records it; else
+    the installed one (``experiments.io.versions`` does not record numba)."""
+    try:
+        full = versions.get("numba") or version("numba")
+    except PackageNotFoundError:
+        return ""
+    return ".".join(full.split(".")[:2])
+
+
+def bench_protocol(meta: dict[str, Any]) -> str:
+    """What `rehab bench` measures and how, from bench.csv's ``.meta.json``: the versions,
+    the physics steps of the raw measurement, the repeats."""
+    v, c = meta["versions"], meta["config"]
+    numba = _numba(v)
+    return (
+        "`rehab bench` measures, in one run on this machine (2 cores, Python "
+        f"{'.'.join(v['python'].split('.')[:2])}, "
+        f"MuJoCo {v['mujoco']}" + (f", numba {numba}" if numba else "") + "): (a) raw physics, "
+        f"`mj_step(nstep={c['physics_steps']})` on the project's MJCF from the environment's reset state "
+        "(arm on "
+        "the task's start, hand gripping the handle; the MJCF's default qpos stretches the grip by 0.8 m, a "
+        "state "
+        "the environment never runs); (b) `rehab_env/RehabArm-v0` through `gymnasium.make` with its default "
+        "wrappers and random actions; (c) Gymnasium's `Reacher-v5` the same way; (d) raw `mj_step` on "
+        "Reacher's "
+        f"model. Each ratio is the median over {c['repeats']} repeats; within a repeat env and raw "
+        "alternate in 5 "
+        "short chunks whose times are summed, so a slow spell of this shared machine (raw physics alone "
+        "varies "
+        "from one short window to the next here) falls on both sides; `results/bench.csv`."
+    )
+
+
+def bench_versus_reacher(bench: pd.DataFrame) -> str:
+    """RehabArm-v0's share of raw physics against Reacher-v5's, from bench.csv."""
+    ratio = bench.set_index("environment").env_over_raw
+    more = "more" if ratio["RehabArm-v0"] > ratio["Reacher-v5"] else "less"
+    return (
+        f"RehabArm-v0 keeps {more} of its physics than Reacher-v5 does, while running the paper's whole "
+        "chain, "
+        "a noisy sensor model and an online estimator every 10 ms."
+    )

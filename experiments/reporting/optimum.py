@@ -14,6 +14,7 @@ from typing import Any
 
 import pandas as pd
 
+from controllers.trajectory import TASKS
 from experiments.io import read_meta
 from experiments.stats import interval, number
 
@@ -160,9 +161,92 @@ def ablation_sentence(runs: pd.DataFrame) -> str:
     return "Mean gains over the best constant: " + "; ".join(parts) + "."
 
 
+def _rates(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per set of people: how many, and the action rate of K_r (Hz)."""
+    return runs.groupby("set").agg(people=("person", "nunique"), rate=("action_rate", "first"))
+
+
+def _actions(rate: float) -> str:
+    """The actions of one episode of the task at ``rate`` Hz."""
+    return f"{round(TASKS['reach_ac'].total_time * rate)}"
+
+
+def optimum_protocol(runs: pd.DataFrame, config: dict[str, Any], ablation: pd.DataFrame | None = None) -> str:
+    """What the optimum is and how it is planned: the planner's arms and knots, the constant
+    grid (``config``: the run's ``.meta.json``), the people and rates of each set; where the
+    ablation ran, whether crediting each knot with the whole episode finds less of the gain."""
+    planner, sets = config["planner"], _rates(runs)
+    t3, held = sets.loc["table3"], sets.loc["heldout"]
+    shape = "linearly interpolated" if planner["shape"] == "linear" else "each held"
+    finds = "the search finds a fraction of the gain"
+    if ablation is not None:
+        gain = ablation.groupby(["set", "variant", "budget"]).gain.mean()
+        fraction = all(
+            0 < gain[(s, "credit episode", "default")] < gain[(s, "default", "default")] for s in SET_LABELS
+        )
+        finds = finds if fraction else "the search does not find less of the gain"
+    return (
+        "**The optimum and every policy's regret** (`rehab optimum`, `experiments/evaluation/optimum.py`). "
+        "The "
+        "oracle is eq. 15 fed the true impedance, not an optimum. The optimum is a privileged planner that "
+        "searches the stiffness schedule through the simulator itself. For one person and one episode seed "
+        "it "
+        f"knows the person and the sensor-noise realisation: {planner['population']} arms of "
+        "`BatchedRehabArm`, "
+        "all given that person and that seed, share the noise and differ only by their actions, so each "
+        "candidate schedule is scored on exactly the episode a policy meets (a test replays the optimum's "
+        "actions in a plain `RehabArmEnv` and gets its reward to 1e-12). It first runs the constant grid "
+        f"({', '.join(f'{k:g}' for k in config['constant_grid'])} N/m), the paper's law and the oracle as "
+        "themselves, records their action sequences and puts the law's and the oracle's in the first "
+        "population: the optimum is never worse than any of them (a test), and the best of the grid is a "
+        'baseline of its own, "best constant (per person)". Then the cross-entropy method over K_r in action '
+        f"space, both axes, as {planner['knots']} knots per axis (one a second, {shape}; the mean starts at "
+        "the "
+        "person's best constant): each knot's elites are ranked by the reward over the steps that knot acts "
+        "on, "
+        "so a sample's harmful change late in the movement does not count against its good change early "
+        f"(ranked by the whole episode instead, {finds}; see the ablation below). On one deterministic "
+        "episode "
+        "every policy, whatever it observes, produces one action sequence, so the best open-loop schedule "
+        "bounds every policy's reward from above (closed loop or receding horizon add nothing once the "
+        "noise is "
+        "known); the optimum the planner finds is a lower bound of that bound, and the regrets (optimum − "
+        "policy, per person) are lower bounds of the true regrets. A policy above the optimum would show as "
+        "a "
+        "negative regret (`beats_optimum` in `results/regret.csv`). People: Table 3's "
+        f"{t3.people} (p = 1, K_r at {t3.rate:g} Hz: {_actions(t3.rate)} actions) and the {held.people} "
+        f"in-distribution held-out people ({held.rate:g} Hz, filter off, compare's seeds). Per person, "
+        "`results/optimum_runs.csv` holds the optimum's reward and terms, the person's power and tracking, "
+        "the "
+        "best constant and its reward, the law's and the oracle's rewards, the planner's wall seconds and "
+        "episodes; the schedules are in `results/optimum_schedules.csv`, the regrets per person and policy "
+        "in "
+        "`results/regret_runs.csv`. Regret is only taken against tables of the same episodes: the law's, the "
+        "oracle's and the best constant's rewards in `table3_runs.csv` / `compare_runs.csv` must equal the "
+        "planner's own runs of them (`consistent`; the reading warns otherwise). Mean and median regret, and "
+        "the ratio of mean regrets to the paper's law's (`results/regret.csv`):"
+    )
+
+
+def ablation_protocol(ablation: pd.DataFrame, runs: pd.DataFrame) -> str:
+    """The ablation's protocol: the people per set it ran on, and how many values the full
+    rate has per axis at each set's action rate (``runs``: the optimum's runs)."""
+    people = ablation.groupby("set").person.nunique().unique().item()
+    rates = sorted(set(_rates(runs).rate))
+    return (
+        "What each of the planner's choices buys (`python -m experiments.evaluation.optimum ablation "
+        "--people "
+        f"{people}`: each variant on the first {people} people of each set; `results/optimum_ablation.csv`). "
+        "The full rate is one value per action ("
+        + ", ".join(f"{_actions(r)} at {r:g} Hz" for r in rates)
+        + " per axis); it can express every knot schedule, so where it scores lower the difference is the "
+        "search's dimension, not what the schedule can say:"
+    )
+
+
 def optimum_blocks(results: Path) -> dict[str, str]:
-    """README blocks ``optimum_regret``, ``optimum_reading`` and ``optimum_ablation`` (those
-    whose tables exist)."""
+    """README blocks ``optimum_regret``, ``optimum_reading``, ``optimum_protocol``,
+    ``optimum_ablation`` and ``optimum_ablation_protocol`` (those whose tables exist)."""
     out: dict[str, str] = {}
     if not (results / "regret.csv").exists() or not (results / "optimum_runs.csv").exists():
         return out
@@ -173,7 +257,10 @@ def optimum_blocks(results: Path) -> dict[str, str]:
     out["optimum_reading"] = (
         cost_sentence(runs, config["planner"], config) + " " + outcome_sentence(runs, summary)
     )
+    ablation = None
     if (results / "optimum_ablation.csv").exists():
         ablation = pd.read_csv(results / "optimum_ablation.csv")
         out["optimum_ablation"] = ablation_markdown(ablation) + "\n\n" + ablation_sentence(ablation)
+        out["optimum_ablation_protocol"] = ablation_protocol(ablation, runs)
+    out["optimum_protocol"] = optimum_protocol(runs, config, ablation)
     return out

@@ -1,8 +1,9 @@
 """The pages that carry generated blocks (README.md and docs/**/*.md) and the blocks that come
 from the code rather than from ``results/``.
 
-A generated block is the text between ``<!-- name -->`` and ``<!-- /name -->``, each marker on
-a line of its own; :func:`experiments.reporting.report.readme_blocks` renders every block by
+A generated block is the text between ``<!-- name -->`` and ``<!-- /name -->``, the opening
+marker on a line of its own (indented inside a list item: the content and the closing marker
+are then indented alike); :func:`experiments.reporting.report.readme_blocks` renders every block by
 name, :func:`fill_blocks` writes them into a page, and ``rehab report`` (through
 :func:`experiments.reporting.report.update_readme`) rewrites every page that carries one.
 
@@ -27,8 +28,11 @@ from rehab_env.env import RehabArmEnv
 #: The estimators' initial covariance, P(0) = 1e4 I: a trace a hundred times its entry is wound up.
 P0 = 1e4
 
-#: ``<!-- name -->`` ... ``<!-- /name -->``: a generated block and its name.
-BLOCK = re.compile(r"<!-- (\w+) -->\n(?:(.*?)\n)?<!-- /\1 -->", re.S)
+#: ``<!-- name -->`` ... ``<!-- /name -->``: a generated block, its name and the indentation of
+#: its opening marker (a block inside a list item is indented as the item's text is).
+BLOCK = re.compile(
+    r"^(?P<indent>[ \t]*)<!-- (?P<name>\w+) -->\n(?:(?P<body>.*?)\n)?[ \t]*<!-- /(?P=name) -->", re.S | re.M
+)
 
 #: Sphinx roles of the docstrings (``:class:`~a.b.C```), written as code in Markdown.
 _ROLE = re.compile(r":(?:mod|class|func|meth|attr|data|obj):`~?([^`]+)`")
@@ -41,25 +45,63 @@ def block_pages(root: Path) -> list[Path]:
     return ([readme] if readme.exists() else []) + pages
 
 
+def _indented(content: str, indent: str) -> str:
+    """``content`` with ``indent`` before each of its non-empty lines."""
+    return "\n".join(indent + line if line else line for line in content.split("\n"))
+
+
+def _dedented(body: str, indent: str) -> str:
+    """A block's ``body`` as written on the page, less its marker's ``indent`` on each line."""
+    return "\n".join(line.removeprefix(indent) for line in body.split("\n"))
+
+
 def fill_blocks(text: str, blocks: Mapping[str, str]) -> str:
     """``text`` with every block whose name is in ``blocks`` replaced by its content; a page may
-    carry a block more than once (each copy is filled), and unknown names are left alone."""
+    carry a block more than once (each copy is filled), and unknown names are left alone. The
+    content and the closing marker take the opening marker's indentation, so a block inside a
+    list item stays in the item."""
 
     def fill(match: re.Match[str]) -> str:
-        name = match.group(1)
+        name, indent = match.group("name"), match.group("indent")
         if name not in blocks:
             return match.group(0)
-        return f"<!-- {name} -->\n{blocks[name]}\n<!-- /{name} -->"
+        return f"{indent}<!-- {name} -->\n{_indented(blocks[name], indent)}\n{indent}<!-- /{name} -->"
 
     return BLOCK.sub(fill, text)
 
 
 def page_blocks(text: str) -> dict[str, list[str]]:
-    """The blocks a page carries: name -> the content of each copy, in order."""
+    """The blocks a page carries: name -> the content of each copy, in order (less the
+    indentation of its opening marker)."""
     found: dict[str, list[str]] = {}
     for match in BLOCK.finditer(text):
-        found.setdefault(match.group(1), []).append(match.group(2) or "")
+        body = _dedented(match.group("body") or "", match.group("indent"))
+        found.setdefault(match.group("name"), []).append(body)
     return found
+
+
+_OPENING = re.compile(r"^[ \t]*<!-- \w+ -->[ \t]*$")
+_CLOSING = re.compile(r"^[ \t]*<!-- /\w+ -->(?P<rest>.*)$")
+
+
+def without_markers(text: str) -> str:
+    """``text`` as the documentation site renders it: the blocks' markers taken out, the text
+    after a closing marker joined to the block's last line (``...10 people\n<!-- /x -->.``
+    reads ``...10 people.``), so a block inside a paragraph or a list item stays in it
+    (Markdown would end the paragraph at an HTML comment that starts a line)."""
+    lines: list[str] = []
+    for line in text.split("\n"):
+        if _OPENING.match(line):
+            continue
+        if closing := _CLOSING.match(line):
+            rest = closing.group("rest")
+            if rest.strip() and lines:
+                lines[-1] += rest
+            elif rest.strip():
+                lines.append(rest)
+            continue
+        lines.append(line)
+    return "\n".join(lines)
 
 
 def update_pages(root: Path, blocks: Mapping[str, str]) -> list[Path]:

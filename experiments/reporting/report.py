@@ -1,7 +1,9 @@
 """results/REPORT.md and every generated block of README and the docs (:func:`readme_blocks`).
 
 The readings of Table 3 live in :mod:`experiments.reporting.table3`, those of ``rehab bench``
-in :mod:`experiments.reporting.bench`, the table helpers in :mod:`experiments.reporting.markdown`."""
+in :mod:`experiments.reporting.bench`, the paragraphs of README and the reproduction pages that
+read results in :mod:`experiments.reporting.prose`, the table helpers in
+:mod:`experiments.reporting.markdown`."""
 
 from __future__ import annotations
 
@@ -31,18 +33,22 @@ from experiments.reporting.bench import (
     bench_breakdown_blocks,
     bench_e2e_sentence,
     bench_markdown,
+    bench_protocol,
     bench_sentence,
+    bench_versus_reacher,
 )
 from experiments.reporting.markdown import _fmt, markdown_table, paired_wide, with_ci
 from experiments.reporting.optimum import optimum_blocks
 from experiments.reporting.people import people_blocks, sensitivity_counts_sentence
+from experiments.reporting.prose import closed_loop_finding, kmin_finding, prose_blocks
 from experiments.reporting.scorecard import scorecard_blocks
 from experiments.reporting.sweeps import sweep_blocks
 from experiments.reporting.table3 import (
-    AT_K_MIN,
     _sentence_table3,
     _sentence_table3_closed_loop,
     env_defaults,
+    kmin_facts,
+    kmin_sentence,
     table3_a2_markdown,
     table3_decides_sentence,
     table3_headline,
@@ -84,8 +90,6 @@ def scenarios_markdown(summary: pd.DataFrame) -> str:
             "hold: max trace(P)",
         ],
     )
-
-
 
 
 def write_report(results: Path) -> Path:
@@ -331,41 +335,6 @@ def _sentence_participation(part: pd.DataFrame, k_min: float = 10.0) -> str:
     return " ".join(sentences)
 
 
-#: DESIGN.md section 2: eq. 15 in SI units exceeds 10 N/m "only for K_h below about 1.4-5 N/m".
-DESIGN_K_MIN_BAND = (1.4, 5.0)
-
-
-
-
-def kmin_sentence(table3: pd.DataFrame, sens: pd.DataFrame, eq15: dict[str, float]) -> str:
-    """DESIGN.md section 2's prediction (eq. 15 in SI units asks for K_min above a few N/m)
-    against the oracle's time at K_min in Table 3 and in every sensitivity cell: "confirmed"
-    only when the closed-form threshold lies in DESIGN's band, the oracle sits at K_min in
-    Table 3 and in every cell above the threshold, and in none below it."""
-    t = eq15["threshold"]
-    cells = (
-        sens[sens.policy == "oracle (privileged)"]
-        .groupby(["behaviour", "human_stiffness"])
-        .at_k_min.mean()
-        .reset_index()
-    )
-    above, below = cells[cells.human_stiffness > t], cells[cells.human_stiffness < t]
-    n_above, n_below = int((above.at_k_min >= AT_K_MIN).sum()), int((below.at_k_min >= AT_K_MIN).sum())
-    sim = table3[table3.source == "simulation"].set_index("policy")
-    o3 = float(sim.loc["oracle (privileged)", "at_k_min"])
-    lo, hi = DESIGN_K_MIN_BAND
-    holds = lo <= t <= hi and o3 >= AT_K_MIN and n_above == len(above) and n_below == 0
-    return (
-        f"DESIGN.md section 2 predicts that eq. 15 in SI units asks for K_min for any K_h above a few N/m "
-        f"(about {lo:g}-{hi:g} N/m). With a1 = {eq15['a1']:g}, a2 = {eq15['a2']:g}, "
-        f"B_r = {eq15['b_r']:g} N s/m and B_h = {eq15['ratio']:g} K_h it exceeds "
-        f"K_min = {eq15['k_min']:g} N/m only for K_h < {t:.2f} N/m (closed form). The oracle, fed the "
-        f"true impedance, sits at K_min {o3:.0%} of the time in Table 3, "
-        f"in {n_above} of {len(above)} sensitivity cells with K_h above the threshold and in {n_below} of "
-        f"{len(below)} below it: " + ("confirmed." if holds else "not confirmed.")
-    )
-
-
 def _sentence_sensitivity(sens: pd.DataFrame, table3: pd.DataFrame, eq15: dict[str, float]) -> str:
 
     return sensitivity_counts_sentence(paired(sens)) + " " + kmin_sentence(table3, sens, eq15)
@@ -598,6 +567,8 @@ def readme_blocks(results: Path) -> dict[str, str]:
         extra["bench_reading"] = bench_sentence(bench)
         extra["bench_batched_reading"] = bench_batched_sentence(bench)
         extra["bench_e2e"] = bench_e2e_sentence(bench)
+        extra["bench_versus_reacher"] = bench_versus_reacher(bench)
+        extra["bench_protocol"] = bench_protocol(read_meta(results / "bench.csv"))
     if (results / "bench_breakdown.csv").exists():
         breakdown = pd.read_csv(results / "bench_breakdown.csv")
         extra["bench_breakdown"] = markdown_table(
@@ -611,15 +582,19 @@ def readme_blocks(results: Path) -> dict[str, str]:
         choice = pd.read_csv(results / "closed_loop_probe_choice.csv")
         extra["probe_choice"] = probe_choice_markdown(choice)
         extra["probe_choice_reading"] = probe_choice_sentence(choice, _probe_seeds(results))
-        extra["identification_headline"] = identification_headline(ident)
     t3 = pd.read_csv(results / "table3.csv")
     t3_sim = t3.query("source == 'simulation'").set_index("policy")
+    if (results / "closed_loop_identification_summary.csv").exists():
+        probe = read_meta(results / "closed_loop_identification_summary.csv")["config"]["estimators"]
+        extra["closed_loop_finding"] = closed_loop_finding(
+            ident, identification_headline(ident), t3_sim, probe["closed_loop"]["probe"]
+        )
     extra["table3_closed_loop"] = _sentence_table3_closed_loop(t3_sim).strip()
     extra["participation_reading"] = _sentence_participation(
         pd.read_csv(results / "participation.csv"), defaults["k_min"]
     )
     extra["kmin_reading"] = kmin_sentence(t3, sens, defaults)
-    extra["kmin_threshold"] = f"{defaults['threshold']:.2f}"  # eq. 15's closed form, README's findings
+    extra["kmin_finding"] = kmin_finding(kmin_facts(t3, sens, defaults)["holds"], defaults["threshold"])
     if (results / "sweep_bench.csv").exists():
         extra["sweep_bench"] = markdown_table(pd.read_csv(results / "sweep_bench.csv"), digits=2)
     if (results / "sweeps" / "participation" / "summary.csv").exists():
@@ -627,6 +602,7 @@ def readme_blocks(results: Path) -> dict[str, str]:
 
     return (
         extra
+        | prose_blocks(results)
         | issue13_blocks(results)
         | training_blocks(results)
         | sweep_blocks(results)
@@ -723,7 +699,6 @@ def _learned_section(results: Path) -> list[str]:
     """Beyond the paper: learned policies on held-out people, and the participation sweep."""
     lines: list[str] = []
     if (results / "compare.csv").exists():
-
         summary = pd.read_csv(results / "compare.csv")
         lines += [
             "",

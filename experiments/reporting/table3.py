@@ -343,3 +343,49 @@ def _decides_a2(ranking: pd.DataFrame, a2_paper: float) -> str:
         )
         + f"; the best policy is {where}."
     )
+
+
+#: DESIGN.md section 2: eq. 15 in SI units exceeds 10 N/m "only for K_h below about 1.4-5 N/m".
+DESIGN_K_MIN_BAND = (1.4, 5.0)
+
+
+def kmin_facts(table3: pd.DataFrame, sens: pd.DataFrame, eq15: dict[str, float]) -> dict[str, Any]:
+    """What decides DESIGN.md section 2's prediction (:func:`kmin_sentence`): the oracle's time
+    at K_min in Table 3 (``table3``), the sensitivity cells above and below eq. 15's closed-form
+    threshold and how many of each sit at K_min, and whether the prediction ``holds``."""
+    t = eq15["threshold"]
+    cells = (
+        sens[sens.policy == "oracle (privileged)"]
+        .groupby(["behaviour", "human_stiffness"])
+        .at_k_min.mean()
+        .reset_index()
+    )
+    above, below = cells[cells.human_stiffness > t], cells[cells.human_stiffness < t]
+    n_above, n_below = int((above.at_k_min >= AT_K_MIN).sum()), int((below.at_k_min >= AT_K_MIN).sum())
+    sim = table3[table3.source == "simulation"].set_index("policy")
+    o3 = float(sim.loc["oracle (privileged)", "at_k_min"])
+    lo, hi = DESIGN_K_MIN_BAND
+    holds = lo <= t <= hi and o3 >= AT_K_MIN and n_above == len(above) and n_below == 0
+    return {
+        "threshold": t, "oracle_table3": o3, "above": len(above), "at_k_min_above": n_above,
+        "below": len(below), "at_k_min_below": n_below, "holds": holds,
+    }  # fmt: skip
+
+
+def kmin_sentence(table3: pd.DataFrame, sens: pd.DataFrame, eq15: dict[str, float]) -> str:
+    """DESIGN.md section 2's prediction (eq. 15 in SI units asks for K_min above a few N/m)
+    against the oracle's time at K_min in Table 3 and in every sensitivity cell: "confirmed"
+    only when the closed-form threshold lies in DESIGN's band, the oracle sits at K_min in
+    Table 3 and in every cell above the threshold, and in none below it."""
+    f = kmin_facts(table3, sens, eq15)
+    lo, hi = DESIGN_K_MIN_BAND
+    return (
+        f"DESIGN.md section 2 predicts that eq. 15 in SI units asks for K_min for any K_h above a few N/m "
+        f"(about {lo:g}-{hi:g} N/m). With a1 = {eq15['a1']:g}, a2 = {eq15['a2']:g}, "
+        f"B_r = {eq15['b_r']:g} N s/m and B_h = {eq15['ratio']:g} K_h it exceeds "
+        f"K_min = {eq15['k_min']:g} N/m only for K_h < {f['threshold']:.2f} N/m (closed form). The oracle, "
+        f"fed the true impedance, sits at K_min {f['oracle_table3']:.0%} of the time in Table 3, "
+        f"in {f['at_k_min_above']} of {f['above']} sensitivity cells with K_h above the threshold and in "
+        f"{f['at_k_min_below']} of {f['below']} below it: "
+        + ("confirmed." if f["holds"] else "not confirmed.")
+    )

@@ -9,13 +9,17 @@ shipped runs in ``agents/models/``; :func:`training_blocks` is merged into
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
 from experiments import REPO
+from experiments.io import read_meta
+from experiments.reporting.table3 import AT_K_MIN
 from experiments.stats import interval, side
+from rehab_env.env import RehabArmEnv
 
 MODELS = REPO / "agents" / "models"
 #: The wall-time goals of the issue on training speed (s): beat the paper's law within them.
@@ -95,21 +99,140 @@ def shipped_markdown(models: Path = MODELS) -> str:
     return "\n".join([head, *rows])
 
 
+def _settings(table: pd.DataFrame, algo: str) -> list[dict[str, Any]]:
+    """Each benchmark row's ``algo_kwargs`` (the YAML's settings scaled to its arms) with its arms."""
+    rows = table[table.algo == algo]
+    return [json.loads(r.algo_kwargs) | {"n_envs": int(r.n_envs)} for r in rows.itertuples()]
+
+
+def budget_protocol(table: pd.DataFrame) -> str:
+    """The budget benchmark's protocol: the commands (their step counts), the arms, what the
+    YAML's settings become at N arms (PPO's rollout, SAC's gradient steps per transition, from
+    each row's ``algo_kwargs``), the held-out people and the goals (:data:`GOALS`)."""
+    steps = table.groupby("algo").timesteps.first()
+    rollout = sorted({s["n_steps"] * s["n_envs"] for s in _settings(table, "ppo")})
+    ratio = sorted({s["gradient_steps"] / (s["train_freq"] * s["n_envs"]) for s in _settings(table, "sac")})
+    arms = sorted(set(table.n_envs.astype(int)))
+    return (
+        "**Budget** (training on the batched arms). `python -m experiments.benchmarks.train_benchmark --algo "
+        f"ppo --timesteps {steps['ppo']} --out results/train_benchmark_ppo.csv` and `--algo sac --timesteps "
+        f"{steps['sac']} --out results/train_benchmark_sac.csv` train at N = "
+        f"{', '.join(str(a) for a in arms[:-1])} and {arms[-1]} arms (the YAML's settings scaled to N: PPO's "
+        f"rollout of {' / '.join(str(r) for r in rollout)} steps, SAC's "
+        f"{' / '.join(f'{r:g}' for r in ratio)} "
+        "gradient steps per transition; the periodic evaluation of `rehab train` on), each run timed and "
+        "split "
+        "into stepping the arms, evaluating and the algorithm, then score the final model and the paper's "
+        "law "
+        f"on the {table.people.unique().item()} in-distribution held-out people, paired. The goals: PPO "
+        "beats "
+        f"the law in ≤ {GOALS['ppo']:g} s of wall time, SAC in ≤ {GOALS['sac']:g} s, on this 2-core machine. "
+        "The committed run (its timings depend on what else the shared machine runs; see the reading):"
+    )
+
+
+#: Small counts as words.
+_WORDS = dict(
+    enumerate(["no", "one", "two", "three", "four", "five", "six", "seven", "eight", "nine", "ten"])
+)
+
+
+def training_time(walls: list[float]) -> str:
+    """How long the shipped models trained, in whole minutes, from their wall seconds:
+    'in one to two minutes' (the shortest rounded down, the longest up)."""
+    lo, hi = math.floor(min(walls) / 60), math.ceil(max(walls) / 60)
+    if lo == 0:
+        return f"in under {_WORDS.get(hi, str(hi))} minute{'s' if hi > 1 else ''}"
+    if lo == hi:
+        return f"in about {_WORDS.get(lo, str(lo))} minutes"
+    return f"in {_WORDS.get(lo, str(lo))} to {_WORDS.get(hi, str(hi))} minutes"
+
+
+def shipped_sentence(models: Path = MODELS) -> str:
+    """How many models are shipped and the size of their folder, every file in it (MB)."""
+    size = sum(p.stat().st_size for p in models.rglob("*") if p.is_file()) / 1e6
+    n = len(list(models.glob("*/config.json")))
+    return (
+        f"The {_WORDS.get(n, str(n))} models `compare` uses are shipped in `agents/models/` ({size:.1f} "
+        "MB), so "
+        "`rehab compare` runs without training."
+    )
+
+
+def compare_protocol(runs: pd.DataFrame, config: dict[str, Any], action_rate: float) -> str:
+    """The comparison's protocol: how many held-out people (the gallery apart), the action
+    rate (Hz), the training people the best constant is chosen on (``config``: compare's
+    ``.meta.json``) and that constant."""
+    heldout = runs[~runs.group.str.startswith("gallery:")].person.nunique()
+    return (
+        f"**Comparison** (`rehab compare`): every policy on the {heldout} held-out people, filter off and "
+        "on, "
+        f"in the training setting ({action_rate:g} Hz actions), with each learned run's final `model.zip` "
+        "and its "
+        "VecNormalize statistics; episode-mean reward with 95 % CI (`results/compare.csv`; per-person rows "
+        "in "
+        f"`results/compare_runs.csv`). The best constant is chosen on {config['training_people']} training "
+        f"people (it is K = {config['best_constant']:g} N/m)."
+    )
+
+
+def compare_oracle_sentence(
+    runs: pd.DataFrame, config: dict[str, Any], k_min: float, at: float = AT_K_MIN
+) -> str:
+    """What "level with the oracle" means here: whether the oracle sits at K_min (a share of
+    the time of at least ``at`` on every held-out person) and whether K_min is the best
+    constant on the training people."""
+    oracle = runs[(runs.policy == "oracle (privileged)") & ~runs.group.str.startswith("gallery:")].at_k_min
+    best = float(config["best_constant"])
+    sits = (
+        f"sits at K_min = {k_min:g} N/m"
+        if (oracle >= at).all()
+        else (f"sits at K_min = {k_min:g} N/m only {oracle.mean():.0%} of the time")
+    )
+    text = f"In this simulation the oracle {sits} (eq. 15 with realistic people, see Table 3), "
+    if best == k_min and (oracle >= at).all():
+        text += (
+            'and K_min is also the best constant on the training people, so "level with the oracle" means '
+            '"close to K_min everywhere".'
+        )
+    elif best == k_min:
+        text += "and K_min is the best constant on the training people."
+    else:
+        text += f"and the best constant on the training people is K = {best:g} N/m."
+    return (
+        text + " Whether any policy is near the best achievable schedule is what [the optimum](optimum.md) "
+        "measures."
+    )
+
+
 def training_blocks(results: Path, models: Path = MODELS) -> dict[str, str]:
-    """The blocks ``budget``, ``budget_reading``, ``shipped_models``, ``learned_reading`` and
-    ``learned_plainly`` (when their inputs exist)."""
+    """The blocks ``budget``, ``budget_reading``, ``budget_protocol``, ``shipped_models``,
+    ``shipped_training_time``, ``shipped_models_note``, ``learned_reading``, ``learned_plainly``,
+    ``compare_protocol`` and ``compare_oracle`` (when their inputs exist)."""
     out: dict[str, str] = {}
     tables = [pd.read_csv(p) for p in sorted(results.glob("train_benchmark_*.csv"))]
     if tables:
         table = pd.concat(tables, ignore_index=True)
         out["budget"] = budget_markdown(table)
         out["budget_reading"] = budget_sentence(table)
-    if any(models.glob("*/config.json")):
+        out["budget_protocol"] = budget_protocol(table)
+    if configs := sorted(models.glob("*/config.json")):
         out["shipped_models"] = shipped_markdown(models)
+        out["shipped_training_time"] = training_time(
+            [json.loads(p.read_text())["wall_seconds"] for p in configs]
+        )
+        out["shipped_models_note"] = shipped_sentence(models)
     if (results / "compare.csv").exists() and (results / "compare_paired.csv").exists():
         paired = pd.read_csv(results / "compare_paired.csv")
         out["learned_reading"] = learned_sentence(pd.read_csv(results / "compare.csv"), paired)
         out["learned_plainly"] = learned_plainly(paired)
+    if (results / "compare_runs.csv").exists():
+        runs, config = pd.read_csv(results / "compare_runs.csv"), read_meta(results / "compare.csv")["config"]
+        env = RehabArmEnv()
+        rate, k_min = 1.0 / env.action_dt, float(env.k_min)
+        env.close()
+        out["compare_protocol"] = compare_protocol(runs, config, rate)
+        out["compare_oracle"] = compare_oracle_sentence(runs, config, k_min)
     return out
 
 
