@@ -177,7 +177,6 @@ class RLSConfig(FromDict):
         """Config with ``lam = exp(-dt / memory_time)`` (both in seconds)."""
         return cls(lam=forgetting_factor(dt, memory_time), preset=preset, **kwargs)
 
-
     def to_dict(self) -> dict[str, Any]:
         """Plain dict of the fields (tuples become lists, JSON-friendly)."""
         out = dataclasses.asdict(self)
@@ -253,22 +252,29 @@ class RecursiveLeastSquares:
         self.P = np.broadcast_to(eye, (*self.batch_shape, self.n_params, self.n_params)).copy()
         self.n_updates = 0
 
-    def update(self, phi: ArrayLike, y: ArrayLike, instrument: ArrayLike | None = None) -> FloatArray:
+    def update(
+        self, phi: ArrayLike, y: ArrayLike, instrument: ArrayLike | None = None, lam: float | None = None
+    ) -> FloatArray:
         """Fold in one sample ``y = phi^T theta`` and return a copy of the new theta.
 
         With an ``instrument`` z (shape of phi) the step is recursive instrumental
-        variables (:func:`iv_update`) instead of least squares.
+        variables (:func:`iv_update`) instead of least squares. ``lam`` overrides the
+        forgetting factor for this sample (a vector observation as scalar updates: the
+        first with ``config.lam``, the others with 1, forgets once per sample).
         """
         phi_a, y_a = _check_sample(phi, y, self.batch_shape, self.n_params)
         z = None if instrument is None else _check_sample(instrument, y, self.batch_shape, self.n_params)[0]
         c = self.config
+        lam = c.lam if lam is None else lam
+        if not 0.0 < lam <= 1.0:
+            raise ValueError(f"lam={lam!r} must be in (0, 1]")
         if c.preset == "robust":
             self.theta, self.P = robust_rls_update(
                 self.theta,
                 self.P,
                 phi_a,
                 y_a,
-                c.lam,
+                lam,
                 excitation_threshold=c.excitation_threshold,
                 trace_max=c.trace_max,
                 lower=c.lower,
@@ -276,9 +282,9 @@ class RecursiveLeastSquares:
                 instrument=z,
             )
         elif z is None:
-            self.theta, self.P = rls_update(self.theta, self.P, phi_a, y_a, c.lam)
+            self.theta, self.P = rls_update(self.theta, self.P, phi_a, y_a, lam)
         else:
-            self.theta, self.P = iv_update(self.theta, self.P, phi_a, z, y_a, c.lam)
+            self.theta, self.P = iv_update(self.theta, self.P, phi_a, z, y_a, lam)
         self.n_updates += 1
         return self.theta.copy()
 

@@ -16,6 +16,22 @@ axis taking the even and the y axis the odd grid lines (so the two axes' probes 
 orthogonal over a period ``1 / resolution``), seeded uniform phases ``phi_k`` and a
 half-cosine fade-in ``w(t)`` over ``fade_in`` s (no step in X_r at t = 0). ``A`` is the RMS
 per axis (m) once faded in; a random-phase multisine peaks at about 3 A. Plain numpy.
+
+**A probe that cannot destabilise** (``gated``, docs/identification.md, "The probe and the
+loop's safety"). The probe's own demand on the shoulder motor grows as 1 / r toward the
+shoulder and as w^2 A with its frequency, and on top of a person's sudden push it can drive
+the shoulder's 19 N m servo into saturation, from which the loop runs away. The gated
+probe, per control step m, applies
+
+    p_applied(t_m+1) = g_geo(m+1) * g_safe(m) * p(t_m+1)
+    g_geo = min(1, |X_d(t_m+1)| / r_ref)                 (the plan's radius: exogenous)
+    g_safe = min(ramp(|v_f|, v_lo, v_hi), ramp(|F|, f_lo, f_hi)),
+    ramp(s, lo, hi) = clip((hi - s) / (hi - lo), 0, 1)
+
+with v_f the chain's filtered handle velocity and F the measured force at step m; while
+g_safe < 1, and for ``freeze`` s after, the estimator does not update (its filters run), so
+that a gain that depends on the person's own force never enters the regression.
+:func:`gate_gains` is written once and compiled for the env (:mod:`rehab_env.hotpath`).
 """
 
 from __future__ import annotations
@@ -39,22 +55,52 @@ class ProbeConfig(FromDict):
 
     Attributes:
         amplitude: RMS per axis (m); 0 turns the probe off.
-        f_low, f_high: band of the probe (Hz): above the movement, below the arm's 2.7 Hz
-            link mode.
+        f_low, f_high: band of the probe (Hz): above the movement (the 0.4 Hz high-pass of the
+            closed-loop estimator sets the floor), low enough that the probe's demand on the
+            shoulder motor (which grows as w^2 A) leaves a margin for the person's pushes;
+            0.8-2 Hz, the band before issue 22, drove the servo into saturation (module
+            docstring; docs/identification.md).
         resolution: spacing of the frequency grid (Hz); the probe repeats every
             ``1 / resolution`` s.
         fade_in: half-cosine fade-in time (s).
+        gated: scale the probe with the plan's distance from the shoulder and fade it out
+            when the handle is fast or the force high, freezing the estimator meanwhile
+            (module docstring); False: the probe is added as it is.
+        r_ref: the plan radius (m) from which the probe has its full amplitude.
+        speed_gate: (v_lo, v_hi), the filtered handle speed (m/s) over which the probe fades
+            out (0.4-0.6 of the safety monitor's 0.25 m/s).
+        force_gate: (f_lo, f_hi), the measured force (N) over which it fades out (0.375-0.625
+            of the monitor's 40 N).
+        freeze: how long (s) the estimator stays frozen after the probe was last faded.
     """
 
     what: ClassVar[str] = "probe"
 
     amplitude: float = 0.002
-    f_low: float = 0.8
-    f_high: float = 2.0
+    f_low: float = 0.6
+    f_high: float = 1.4
     resolution: float = 0.1
     fade_in: float = 0.5
+    gated: bool = True
+    r_ref: float = 0.4
+    speed_gate: tuple[float, float] = (0.10, 0.15)
+    force_gate: tuple[float, float] = (15.0, 25.0)
+    freeze: float = 1.0
 
     def __post_init__(self) -> None:
+        if not isinstance(self.gated, bool):
+            raise ValueError(f"probe gated must be True or False, got {self.gated!r}")
+        check_number("probe r_ref (m)", self.r_ref, minimum=1e-6)
+        check_number("probe freeze (s)", self.freeze, minimum=0.0)
+        for name, unit in (("speed_gate", "m/s"), ("force_gate", "N")):
+            pair = getattr(self, name)
+            if not isinstance(pair, list | tuple) or len(pair) != 2:
+                raise ValueError(f"probe {name} must be (low, high) in {unit}, got {pair!r}")
+            check_number(f"probe {name} low ({unit})", pair[0], minimum=0.0)
+            check_number(f"probe {name} high ({unit})", pair[1], minimum=0.0)
+            if not pair[0] < pair[1]:
+                raise ValueError(f"probe {name} needs low < high ({unit}), got {tuple(pair)!r}")
+            object.__setattr__(self, name, (float(pair[0]), float(pair[1])))
         check_number("probe amplitude", self.amplitude, minimum=0.0)
         check_number("probe resolution", self.resolution, minimum=1e-3)
         check_number("probe fade_in", self.fade_in, minimum=0.0)
@@ -104,3 +150,23 @@ def probe_signal(config: ProbeConfig, phases: tuple[Array, Array], times: ArrayL
         waves = np.sin(2 * math.pi * freqs[None, :] * t[:, None] + phi[None, :])
         out[:, axis] = w * gain * waves.sum(axis=1)
     return out
+
+
+def gate_gains(
+    plan_radius: float,
+    speed: float,
+    force: float,
+    r_ref: float,
+    v_lo: float,
+    v_hi: float,
+    f_lo: float,
+    f_hi: float,
+) -> tuple[float, float]:
+    """The gated probe's gains (module docstring): ``g_geo`` from the plan's distance from the
+    shoulder ``plan_radius`` (m) and ``g_safe`` from the filtered handle speed (m/s) and the
+    measured force (N), each in [0, 1]. Plain scalar Python: compiled as it is by
+    :mod:`rehab_env.hotpath`."""
+    g_geo = min(1.0, plan_radius / r_ref)
+    g_speed = min(max((v_hi - speed) / (v_hi - v_lo), 0.0), 1.0)
+    g_force = min(max((f_hi - force) / (f_hi - f_lo), 0.0), 1.0)
+    return g_geo, min(g_speed, g_force)

@@ -46,6 +46,16 @@ LIMITS: tuple[tuple[str, str], ...] = (
     ("energy", "J"),
 )
 NO_VIOLATION = 0
+#: Each limit's field of :class:`SafetyLimits` and where its default comes from (the module
+#: docstring says why); the docs' table is generated from this and the defaults.
+SOURCES: tuple[tuple[str, str, str], ...] = (
+    ("force", "max_force", "assumption: about 0.3 of ISO/TS 15066:2016 Table A.2's 140 N for the hand"),
+    ("speed", "max_speed", "ISO 10218-1:2011 5.6, reduced speed (250 mm/s)"),
+    ("workspace", "workspace_margin", "assumption: 1 cm of compliance beyond the chain's 2 cm margin"),
+    ("joint_1", "joint_limits", "none by default: the model has no mechanical stops"),
+    ("joint_2", "joint_limits", "none by default: the model has no mechanical stops"),
+    ("energy", "min_energy", "Ferraguti, Secchi & Fantuzzi, ICRA 2013: an empty tank ends passivity"),
+)
 
 
 @dataclass(frozen=True)

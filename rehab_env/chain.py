@@ -21,6 +21,7 @@ from controllers.config import check_number
 from controllers.identification import ESTIMATORS
 from controllers.joint_control import DeflectionCompensator
 from controllers.kinematics import clamp_to_annulus, inverse_kinematics, reachable_annulus
+from controllers.probe import ProbeConfig
 from controllers.safety import SafetyLimits
 from controllers.trajectory import AnyTask
 from rehab_env.plant import RehabPlant
@@ -56,6 +57,8 @@ class ChainConfig:
         elbow: IK branch, +1 or -1.
         workspace_margin: X_r is kept this far inside the reachable annulus (m).
         safety: the safety monitor's limits (:class:`~controllers.safety.SafetyLimits`).
+        probe: the probe added to the reference (:class:`~controllers.probe.ProbeConfig`;
+            amplitude 0: none), whose gate the compiled chain runs.
     """
 
     control_dt: float
@@ -73,6 +76,7 @@ class ChainConfig:
     elbow: int = 1
     workspace_margin: float = WORKSPACE_MARGIN
     safety: SafetyLimits = field(default_factory=SafetyLimits)
+    probe: ProbeConfig = field(default_factory=lambda: ProbeConfig(amplitude=0.0))
 
     def __post_init__(self) -> None:
         check_number("control_dt (s)", self.control_dt, minimum=1e-9)

@@ -203,7 +203,8 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     a dict (:func:`~controllers.trajectory.get_task`: a Task's fields, or ``"kind":
     "circle"`` and a :class:`~controllers.trajectory.Circle`'s) or a task object.
 
-    ``estimator="closed_loop"`` adds a known multisine probe (2 mm RMS, 0.8-2 Hz) to the
+    ``estimator="closed_loop"`` adds a known multisine probe (2 mm RMS, 0.6-1.4 Hz, gated:
+    scaled down near the shoulder, faded out when the handle is fast or the force high) to the
     robot's reference and identifies [K_h, B_h, M_h] by instrumental variables, which stay
     unbiased in closed loop (:mod:`controllers.identification`); the paper's estimators
     (eq. 9 by least squares) have no probe unless ``probe_amplitude`` asks for one.
@@ -313,6 +314,7 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.metadata = {**type(self).metadata, "render_fps": _frame_rate(self.action_dt)}
         self.n_steps = int(round(self.task.total_time / self.action_dt))
         # the chain's settings, validated once; the compiled hot path is built from them
+        self.probe_config = _probe(estimator, probe_amplitude)
         self.chain_config = ChainConfig(
             control_dt=self.control_dt,
             n_ctrl=self.n_ctrl,
@@ -327,6 +329,7 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             encoder_std=self._noise.encoder_std,
             force_std=self._noise.force_std,
             safety=SafetyLimits.get(safety),
+            probe=self.probe_config,
         )
         r_in, r_out = reachable_annulus(*self.plant.link_lengths)
         margin = self.chain_config.workspace_margin
@@ -334,7 +337,6 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         if self.safety.enabled:
             check_speed(self.task, self.safety.max_speed)
         self.compiled = CompiledChain.from_config(self.chain_config, self.plant)
-        self.probe_config = _probe(estimator, probe_amplitude)
         self.human_distribution = (
             None if human_distribution is None else PersonDistribution.get(human_distribution)
         )
@@ -698,6 +700,11 @@ def arm_info(
     m = int(st.step[i])
     kx, ky, kxy, bx, by, bxy = person[i, m, _IMPEDANCE].tolist()  # controls (a - b, d - b, b)
     k, b = (kx + kxy, ky + kxy), (bx + bxy, by + bxy)  # the diagonals (a, d)
+    (k_xx, b_xx), (k_yy, b_yy) = st.theta[i, :, 0:2].tolist()
+    # the estimate's off-diagonal, symmetrised: the mean of axis x's K_xy and axis y's K_yx
+    # (controllers.identification.estimated_matrix); 0 for a diagonal estimator
+    (k_xy, b_xy), (k_yx, b_yx) = st.coupling[i].tolist()
+    k_off, b_off = 0.5 * (k_xy + k_yx), 0.5 * (b_xy + b_yx)
     return {
         "time": m * dt,
         "reward_power": power,
@@ -708,6 +715,8 @@ def arm_info(
         "human_damping_matrix": np.array([[b[0], bxy], [bxy, b[1]]]),
         "estimated_stiffness": st.theta[i, :, 0].copy(),
         "estimated_damping": st.theta[i, :, 1].copy(),
+        "estimated_stiffness_matrix": np.array([[k_xx, k_off], [k_off, k_yy]]),
+        "estimated_damping_matrix": np.array([[b_xx, b_off], [b_off, b_yy]]),
         "robot_stiffness": st.stiffness[i].copy(),
         "requested_stiffness": st.requested[i].copy(),
         "tracking_error": plan[m, 0:2] - signals.position[i],

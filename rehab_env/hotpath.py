@@ -46,6 +46,7 @@ from controllers.identification import HandImpedanceIdentifier
 from controllers.joint_control import DeflectionCompensator
 from controllers.kinematics import reachable_annulus
 from controllers.passivity import StiffnessRateLimiter
+from controllers.probe import gate_gains
 from controllers.safety import first_violation
 from rehab_env.human import ACCUMULATORS, HumanProfile, PersonDynamics
 
@@ -56,6 +57,8 @@ Array = NDArray[np.float64]
 jit = numba.njit(cache=True, nogil=True)
 #: controllers.safety.first_violation, compiled (the numpy reference calls it as written)
 check_safety = jit(first_violation)
+#: controllers.probe.gate_gains, compiled (the numpy reference calls it as written)
+probe_gains = jit(gate_gains)
 
 # ---------------------------------------------------------------- parameters
 EST_LS, EST_RLS, EST_ROBUST = 0, 1, 2  # the estimator kinds of the kernel
@@ -112,9 +115,15 @@ PARAMS: tuple[tuple[str, str, Callable[[ParamSources], float]], ...] = (
     ("lam", "forgetting factor", lambda s: s.estimator["lam"]),
     ("excitation", "robust: gate on |phi|^2 (|z|^2 for IV)", lambda s: s.estimator["excitation_threshold"]),
     ("trace_max", "robust: bound on trace(P)", lambda s: s.estimator["trace_max"]),
-    ("n_theta", "parameters per axis: [K, B(, M)(, F0)]", lambda s: s.identifier.n_params),
+    ("n_theta", "parameters per axis: [K, B(, M)(, F0)(, K_ab, B_ab)]", lambda s: s.identifier.n_params),
     ("with_mass", "1: the regressor has the -x'' column", lambda s: s.identifier.with_mass),
     ("offset", "1: the regressor has the constant column", lambda s: s.identifier.offset),
+    ("coupled", "1: the regressor ends with the other axis's [e_b, -x'_b] (the full 2x2 K, B)",
+     lambda s: s.identifier.coupled),
+    ("joint", "1: one estimator for both axes, the off-diagonal shared (ChainState.joint_theta)",
+     lambda s: s.identifier.joint),
+    ("n_estimated", "the estimator's parameters: n_theta, or both axes' when joint",
+     lambda s: s.identifier.n_estimated),
     ("instrumental", "1: recursive IV with the probe's regressor as instrument",
      lambda s: s.identifier.instrumental),
     ("highpass", "1: every regression signal high-passed", lambda s: s.identifier.highpass is not None),
@@ -123,6 +132,15 @@ PARAMS: tuple[tuple[str, str, Callable[[ParamSources], float]], ...] = (
     ("hp_b2", "high-pass numerator", lambda s: s.highpass[2]),
     ("hp_a1", "high-pass denominator", lambda s: s.highpass[3]),
     ("hp_a2", "high-pass denominator", lambda s: s.highpass[4]),
+    ("probe_gate", "1: the probe is gated (controllers.probe: plan radius, speed, force, freeze)",
+     lambda s: s.config.probe.enabled and s.config.probe.gated),
+    ("probe_r_ref", "gated probe: full amplitude from this plan radius (m)", lambda s: s.config.probe.r_ref),
+    ("probe_v_lo", "gated probe: fades out from this speed (m/s)", lambda s: s.config.probe.speed_gate[0]),
+    ("probe_v_hi", "gated probe: gone at this handle speed (m/s)", lambda s: s.config.probe.speed_gate[1]),
+    ("probe_f_lo", "gated probe: fades out from this force (N)", lambda s: s.config.probe.force_gate[0]),
+    ("probe_f_hi", "gated probe: gone at this force (N)", lambda s: s.config.probe.force_gate[1]),
+    ("probe_freeze", "gated probe: control steps the estimator stays frozen after a fade",
+     lambda s: round(s.config.probe.freeze / s.config.control_dt)),
     ("safety_on", "1: the safety monitor checks every control step", lambda s: s.config.safety.enabled),
     ("safety_force", "monitor: highest |F_h| (N)", lambda s: s.config.safety.max_force),
     ("safety_speed", "monitor: highest handle speed (m/s)", lambda s: s.config.safety.max_speed),
@@ -141,8 +159,9 @@ PARAM_DTYPE = np.dtype([(name, np.float64) for name, _, _ in PARAMS])
 PARAM_NAMES = tuple(name for name, _, _ in PARAMS)
 #: Parameters a user may change after construction (CompiledChain.set), ChainConfig's names.
 SETTABLE = ("passivity_filter", "power_reward_weight", "error_cost_weight", "encoder_std", "force_std")
-#: Most parameters per axis the compiled estimators hold: [K, B, M, F0].
-N_THETA_MAX = 4
+#: Most parameters one compiled estimator holds: per axis [K, B, M, F0, K_ab, B_ab] (6), or a
+#: joint estimator's [own x columns, own y columns, K_xy, B_xy] (up to 2 * 4 + 2).
+N_THETA_MAX = 10
 
 
 class Vec(IntEnum):
@@ -256,9 +275,9 @@ NOISE_PER_STEP = 6
 MEAS_POSITION, MEAS_FORCE, MEAS_TORQUE = 0, 1, 2
 #: Rows of ``ChainState.filters``: the error, reference, force and probe state-variable filters.
 FILTER_ERROR, FILTER_REF, FILTER_FORCE, FILTER_PROBE = 0, 1, 2, 3
-#: Rows of ``ChainState.work`` (per arm and axis): regressor phi, instrument z, and the
-#: update's scratch P z, phi^T P and gain.
-WORK_PHI, WORK_Z, WORK_PZ, WORK_PHIP, WORK_GAIN = 0, 1, 2, 3, 4
+#: Rows of ``ChainState.work`` (per arm and axis): regressor phi, instrument z, the update's
+#: scratch P z, phi^T P and gain, and the axis's phi and z in a joint estimator's layout.
+WORK_PHI, WORK_Z, WORK_PZ, WORK_PHIP, WORK_GAIN, WORK_JPHI, WORK_JZ = 0, 1, 2, 3, 4, 5, 6
 
 
 @dataclass
@@ -272,14 +291,20 @@ class ChainState:
         tank: energy tank of the passivity filter (J), (N,).
         filters: state-variable filters [error, reference, force, probe] per axis, states
             [u_f, u_f', u_f'', u_prev], (N, 4, 2, 4).
-        highpass: high-pass states [s1, s2] of the regression signals [F, phi_0..3, z_0..3]
-            per axis, (N, 2, 9, 2).
+        highpass: high-pass states [s1, s2] of the regression signals [F, phi_0.., z_0..]
+            per axis, (N, 2, 21, 2).
         velocity: filtered handle velocity (m/s), (N, 2).
-        theta: estimate [K_h, B_h(, M_h)(, F0)] per axis, (N, 2, 4) (the first ``n_theta``
-            columns are used).
+        theta: estimate [K_h, B_h(, M_h)(, F0)(, K_ab, B_ab)] per axis a, (N, 2, 10) (the first
+            ``n_theta`` columns are used; b is the other axis; a joint estimator's, copied).
+        coupling: the off-diagonal estimate [K_ab, B_ab] per axis a (the last two of theta's
+            columns for a coupled estimator, zeros otherwise), (N, 2, 2).
+        joint_theta, joint_cov: a joint estimator's theta (both axes, the off-diagonal shared,
+            ``controllers.identification.HandImpedanceIdentifier.joint_index``) and its P,
+            (N, 10) and (N, 10, 10); unused otherwise.
         cov: RLS / IV matrix P, or LS's sum of phi phi^T, (N, 2, 4, 4). rhs: LS's sum of
             phi y, (N, 2, 4).
-        work: the last regressor, instrument and the update's scratch, (N, 2, 5, 4).
+        work: the last regressor, instrument, the update's scratch and a joint estimator's
+            regressor and instrument, (N, 2, 7, 10).
         measured: noisy handle position (m), interaction force (N), joint torque (N m),
             (N, 3, 2).
         reward: running eq. 8 terms [power, error] of the current action, (N, 2).
@@ -288,6 +313,9 @@ class ChainState:
             nothing: measurement, reward, filters and estimate kept their values), (N,).
         safety: the safety monitor's first violation in this episode: [code (1 + index in
             ``controllers.safety.LIMITS``, 0 none), value (SI), control step m], (N, 3).
+        gate: the gated probe (``controllers.probe``): [gain g_geo g_safe of the coming row,
+            control steps the estimator stays frozen, applied probe x, y of the current row
+            (m)], (N, 4); without a gate the gain is 1 and the applied probe the table's.
         person_params: each arm's person parameters, columns :class:`PersonParam`.
         person_state: each arm's reactive person state, columns :class:`PersonVar`.
     """
@@ -302,6 +330,9 @@ class ChainState:
     highpass: Array
     velocity: Array
     theta: Array
+    coupling: Array
+    joint_theta: Array
+    joint_cov: Array
     cov: Array
     rhs: Array
     work: Array
@@ -310,6 +341,7 @@ class ChainState:
     step: NDArray[np.int64]
     bad: NDArray[np.int64]
     safety: Array
+    gate: Array
     person_params: Array
     person_state: Array
 
@@ -326,14 +358,18 @@ class ChainState:
             highpass=np.zeros((n, 2, 1 + 2 * N_THETA_MAX, 2)),
             velocity=np.zeros((n, 2)),
             theta=np.zeros((n, 2, N_THETA_MAX)),
+            coupling=np.zeros((n, 2, 2)),
+            joint_theta=np.zeros((n, N_THETA_MAX)),
+            joint_cov=np.zeros((n, N_THETA_MAX, N_THETA_MAX)),
             cov=np.zeros((n, 2, N_THETA_MAX, N_THETA_MAX)),
             rhs=np.zeros((n, 2, N_THETA_MAX)),
-            work=np.zeros((n, 2, 5, N_THETA_MAX)),
+            work=np.zeros((n, 2, 7, N_THETA_MAX)),
             measured=np.zeros((n, 3, 2)),
             reward=np.zeros((n, 2)),
             step=np.zeros(n, dtype=np.int64),
             bad=np.zeros(n, dtype=np.int64),
             safety=np.zeros((n, 3)),
+            gate=np.zeros((n, 4)),
             person_params=np.zeros((n, len(PersonParam))),
             person_state=np.zeros((n, len(PersonVar))),
         )
@@ -379,11 +415,11 @@ class CompiledChain:
         compensator = DeflectionCompensator(plant.spring_stiffness, dt, config.compensation_time_constant)
         limiter = StiffnessRateLimiter(config.admittance_mass, config.admittance_damping, dt)
         identifier = HandImpedanceIdentifier(config.estimator, dt, config.filter_cutoff)
-        est, n = identifier.estimator_settings(), identifier.n_params
+        est, n = identifier.estimator_settings(), identifier.n_estimated
         if est["kind"] == "ls" and n != 2:
             raise ValueError(
-                "the compiled LS estimates [K, B] only; use an RLS / FFRLS preset for the mass or "
-                "offset columns"
+                "the compiled LS estimates [K, B] only; use an RLS / FFRLS preset for the mass, "
+                "offset or coupled columns"
             )
         hp = identifier.highpass
         sources = ParamSources(
@@ -404,11 +440,11 @@ class CompiledChain:
         vectors[Vec.P0] = 1.0
         vectors[Vec.LOWER], vectors[Vec.UPPER] = -np.inf, np.inf
         vectors[Vec.P0, :n] = est["p0"]
-        vectors[Vec.THETA0, :n] = identifier.theta0
+        vectors[Vec.THETA0, :n] = est["theta0"]
         vectors[Vec.LOWER, :n], vectors[Vec.UPPER, :n] = est["lower"], est["upper"]
         f = identifier.error_filter
         svf = np.column_stack([f.Ad, f.G0, f.G1])  # (3, 5): z' = Ad z + G0 u + G1 slope
-        return cls(params, vectors, plant_layout(plant), svf, limiter.tank_initial, n)
+        return cls(params, vectors, plant_layout(plant), svf, limiter.tank_initial, identifier.n_params)
 
     def set(self, **values: float) -> None:
         """Change the :data:`SETTABLE` parameters by name; they take effect at the next call."""
@@ -429,6 +465,7 @@ class CompiledChain:
         state.stiffness[rows] = stiffness
         state.requested[rows] = stiffness
         state.tank[rows] = self.tank_initial
+        state.gate[rows, 0] = 1.0  # the probe's gain until the first sample says otherwise
         state.person_params[rows], state.person_state[rows] = self.default_person
 
     def bind(self, state: ChainState) -> BoundChain:
@@ -453,10 +490,11 @@ class BoundChain:
         self._chain, self._st = chain, st
         flat, lay = chain.params.view(np.float64), chain.layout.view(np.int64)  # views: set() shows
         self._command = (flat, lay, st.dx, st.dv, st.torque, st.stiffness, st.requested, st.tank,
-                         st.measured, st.step, st.person_params, st.person_state)  # fmt: skip
+                         st.measured, st.step, st.gate, st.person_params, st.person_state)  # fmt: skip
         self._sense = (flat, chain.vectors, lay, chain.svf)
-        self._state = (st.step, st.filters, st.highpass, st.velocity, st.theta, st.cov, st.rhs,
-                       st.work, st.measured, st.reward, st.bad, st.tank, st.safety,
+        self._state = (st.step, st.filters, st.highpass, st.velocity, st.theta, st.coupling, st.joint_theta,
+                       st.joint_cov, st.cov, st.rhs,
+                       st.work, st.measured, st.reward, st.bad, st.tank, st.safety, st.gate,
                        st.person_params, st.person_state)  # fmt: skip
 
     _command_fn: Any = None
@@ -787,7 +825,7 @@ def person_observe(pp, ps, fx, fy, vx, vy, e0, e1, d0, d1, advance):
 
 
 @jit
-def command(P, L, dx, dv, torque, stiffness, requested, tank, measured, step, person_params,
+def command(P, L, dx, dv, torque, stiffness, requested, tank, measured, step, gate, person_params,
             person_state, plan, person, probe, act, ctrl):  # fmt: skip
     """rehab_env.reference.ReferenceEpisode.control_step up to the physics (the chain of Fig. 3)
     for every arm; writes ctrl (N, nu). See module docstring."""
@@ -800,10 +838,13 @@ def command(P, L, dx, dv, torque, stiffness, requested, tank, measured, step, pe
         mx, my, bx, by = P[Param.mass_x], P[Param.mass_y], P[Param.damping_x], P[Param.damping_y]
         dx[i, 0], dv[i, 0] = admittance_step(mx, bx, k0, dt, dx[i, 0], dv[i, 0], f0)
         dx[i, 1], dv[i, 1] = admittance_step(my, by, k1, dt, dx[i, 1], dv[i, 1], f1)
-        # X_r = X_d(t + dt) + dx + probe(t + dt), kept inside the workspace, then IK
+        # X_r = X_d(t + dt) + dx + probe(t + dt), kept inside the workspace, then IK; the probe
+        # applied (times the gate's gain when gated) is what the estimator reads next
+        g = gate[i, 0] if P[Param.probe_gate] != 0.0 else 1.0
+        gate[i, 2], gate[i, 3] = g * probe[i, m + 1, 0], g * probe[i, m + 1, 1]
         x, y = clamp_to_annulus(
-            plan[m + 1, 0] + dx[i, 0] + probe[i, m + 1, 0],
-            plan[m + 1, 1] + dx[i, 1] + probe[i, m + 1, 1],
+            plan[m + 1, 0] + dx[i, 0] + gate[i, 2],
+            plan[m + 1, 1] + dx[i, 1] + gate[i, 3],
             P[Param.r_min],
             P[Param.r_max],
         )
@@ -834,8 +875,8 @@ def command(P, L, dx, dv, torque, stiffness, requested, tank, measured, step, pe
 
 @jit
 def sense(P, vectors, L, svf, sensordata, noise, j, plan, probe, step, filters, highpass, velocity,
-          theta, cov, rhs, work, measured, reward, bad, tank, safety, person_params, person_state,
-          advance, reset):  # fmt: skip
+          theta, coupling, joint_theta, joint_cov, cov, rhs, work, measured, reward, bad, tank, safety,
+          gate, person_params, person_state, advance, reset):  # fmt: skip
     """rehab_env.reference.ReferenceEpisode.control_step after the physics: sensors,
     identification and reward for every arm. See module docstring."""
     dt = P[Param.dt]
@@ -844,6 +885,9 @@ def sense(P, vectors, L, svf, sensordata, noise, j, plan, probe, step, filters, 
     kind, instrumental = P[Param.estimator], P[Param.instrumental] != 0.0
     with_mass = P[Param.with_mass] != 0.0
     offset, hp = P[Param.offset] != 0.0, P[Param.highpass] != 0.0
+    coupled, joint = P[Param.coupled] != 0.0, P[Param.joint] != 0.0
+    n_est = int(P[Param.n_estimated])
+    own = n - 2 if coupled else n  # each axis's own columns; a joint estimator's axis a: a * own + c
     n_filters = 4 if instrumental else 3
     for i in range(sensordata.shape[0]):
         if advance:
@@ -893,15 +937,29 @@ def sense(P, vectors, L, svf, sensordata, noise, j, plan, probe, step, filters, 
             reward[i, 1] += error / P[Param.n_ctrl]
         xs, fs = (x0, x1), (f0, f1)
         zf = filters[i]
-        for a in range(2):
+        gated = P[Param.probe_gate] != 0.0
+        if reset:  # the first sample's probe: the table's, times the plan radius's gain
+            g = 1.0
+            if gated:
+                g, _ = probe_gains(math.sqrt(plan[m, 0] ** 2 + plan[m, 1] ** 2), 0.0, 0.0,
+                                   P[Param.probe_r_ref], P[Param.probe_v_lo], P[Param.probe_v_hi],
+                                   P[Param.probe_f_lo], P[Param.probe_f_hi])  # fmt: skip
+            gate[i, 2], gate[i, 3] = g * probe[i, m, 0], g * probe[i, m, 1]
+        frozen = gated and gate[i, 1] > 0.0 and not reset  # a faded probe: the estimate holds
+        for a in range(2):  # both axes' filters first: a coupled regression reads the other's
             x_ref = plan[m, a]
-            inputs = (x_ref - xs[a], x_ref, fs[a], probe[i, m, a])  # [error, reference, force, probe]
+            inputs = (x_ref - xs[a], x_ref, fs[a], gate[i, 2 + a])  # [error, reference, force, probe applied]
             if reset:  # filters at rest on the first sample, estimate at zero
                 for flt in range(4):
                     zf[flt, a, 0] = zf[flt, a, 3] = inputs[flt]
                     zf[flt, a, 1] = zf[flt, a, 2] = 0.0
                 theta[i, a, :] = 0.0
-                for r in range(n):
+                if joint and a == 0:  # one estimator for both axes: its prior mean and P(0)
+                    joint_theta[i, :] = 0.0
+                    joint_cov[i, :, :] = 0.0
+                    for r in range(n_est):
+                        joint_theta[i, r], joint_cov[i, r, r] = vectors[Vec.THETA0, r], vectors[Vec.P0, r]
+                for r in range(n if not joint else 0):
                     theta[i, a, r] = vectors[Vec.THETA0, r]  # the prior's mean (0 unless the preset says)
                 rhs[i, a, :] = 0.0
                 cov[i, a, :, :] = 0.0
@@ -909,20 +967,30 @@ def sense(P, vectors, L, svf, sensordata, noise, j, plan, probe, step, filters, 
                     for r in range(n):
                         cov[i, a, r, r] = vectors[Vec.P0, r]  # P(0) = diag(p0), p0 I for a scalar p0
                 velocity[i, a] = 0.0
-                if hp:  # at rest on [F, e, -0(, -0)(, 1), -p, -0(, -0)]
-                    rest = work[i, a, WORK_PHI]
-                    rest[:] = 0.0
-                    rest[0] = inputs[0]
-                    if offset:
-                        rest[n - 1] = 1.0
-                    highpass_rest(P, highpass[i, a, 0], inputs[2])
-                    for c in range(n):
-                        highpass_rest(P, highpass[i, a, 1 + c], rest[c])
-                        highpass_rest(P, highpass[i, a, 1 + n + c], -inputs[3] if c == 0 else 0.0)
             for flt in range(n_filters):  # the probe's filter only where it is the instrument
                 svf_update(svf, zf[flt, a], inputs[flt], dt)
             velocity[i, a] = zf[FILTER_REF, a, 1] - zf[FILTER_ERROR, a, 1]  # x'_f = x_ref'_f - e'_f
-            # regressor [e_f, -x'_f(, -x''_f)(, 1)] and instrument [-p_f, -p'_f(, -p''_f)]
+        for a in range(2):
+            b = 1 - a  # the other axis
+            if reset and hp:  # at rest on [F, e, -0(, -0)(, 1)(, e_b, -0), -p, -0(, -0)(, -p_b, -0)]
+                rest = work[i, a, WORK_PHI]
+                rest[:] = 0.0
+                rest[0] = plan[m, a] - xs[a]
+                if offset:
+                    rest[n - 3 if coupled else n - 1] = 1.0
+                if coupled:
+                    rest[n - 2] = plan[m, b] - xs[b]
+                highpass_rest(P, highpass[i, a, 0], fs[a])
+                for c in range(n):
+                    highpass_rest(P, highpass[i, a, 1 + c], rest[c])
+                    p_rest = 0.0  # the instrument's rest: -p, and -p_b in a coupled one
+                    if c == 0:
+                        p_rest = -gate[i, 2 + a]
+                    elif coupled and c == n - 2:
+                        p_rest = -gate[i, 2 + b]
+                    highpass_rest(P, highpass[i, a, 1 + n + c], p_rest)
+            # regressor [e_f, -x'_f(, -x''_f)(, 1)(, e_b,f, -x'_b,f)] and instrument
+            # [-p_f, -p'_f(, -p''_f)(, 1)(, -p_b,f, -p'_b,f)]
             phi, z = work[i, a, WORK_PHI], work[i, a, WORK_Z]
             phi[0], phi[1] = zf[FILTER_ERROR, a, 0], -velocity[i, a]
             z[0], z[1] = -zf[FILTER_PROBE, a, 0], -zf[FILTER_PROBE, a, 1]
@@ -934,6 +1002,10 @@ def sense(P, vectors, L, svf, sensordata, noise, j, plan, probe, step, filters, 
             if offset:
                 phi[c] = 1.0
                 z[c] = 1.0
+                c += 1
+            if coupled:  # F_a = ... + K_ab e_b - B_ab x'_b
+                phi[c], phi[c + 1] = zf[FILTER_ERROR, b, 0], -velocity[i, b]
+                z[c], z[c + 1] = -zf[FILTER_PROBE, b, 0], -zf[FILTER_PROBE, b, 1]
             y = zf[FILTER_FORCE, a, 0]
             if hp:  # the same high-pass on every signal of the regression
                 y = highpass_update(P, highpass[i, a, 0], y)
@@ -941,10 +1013,47 @@ def sense(P, vectors, L, svf, sensordata, noise, j, plan, probe, step, filters, 
                     phi[c] = highpass_update(P, highpass[i, a, 1 + c], phi[c])
                     z[c] = highpass_update(P, highpass[i, a, 1 + n + c], z[c])
             inst = z if instrumental else phi
-            if kind == EST_LS:
+            if joint:  # axis a's equation in the joint layout; forgetting once per sample (axis x)
+                jphi, jz = work[i, a, WORK_JPHI], work[i, a, WORK_JZ]
+                jphi[:] = 0.0
+                jz[:] = 0.0
+                for c in range(n):
+                    r = a * own + c if c < own else 2 * own + c - own
+                    jphi[r], jz[r] = phi[c], inst[c]
+                lam_a = P[Param.lam] if a == 0 else 1.0
+                if frozen:
+                    pass
+                elif kind == EST_RLS:
+                    iv_update(joint_theta[i], joint_cov[i], jphi, jz, n_est, y, lam_a, work[i, a])
+                else:
+                    robust_update(joint_theta[i], joint_cov[i], jphi, jz, n_est, y, lam_a,
+                                  P[Param.excitation], P[Param.trace_max], lower, upper, not instrumental,
+                                  work[i, a])  # fmt: skip
+            elif frozen:  # filters ran; estimate and covariance stay
+                pass
+            elif kind == EST_LS:
                 ls_update(theta[i, a], cov[i, a], rhs[i, a], phi[0], phi[1], y)
             elif kind == EST_RLS:
                 iv_update(theta[i, a], cov[i, a], phi, inst, n, y, P[Param.lam], work[i, a])
             else:
                 robust_update(theta[i, a], cov[i, a], phi, inst, n, y, P[Param.lam], P[Param.excitation],
                               P[Param.trace_max], lower, upper, not instrumental, work[i, a])  # fmt: skip
+            if coupled and not joint:
+                coupling[i, a, 0], coupling[i, a, 1] = theta[i, a, n - 2], theta[i, a, n - 1]
+        if joint:  # each axis's view of the joint estimate: [own columns, K_xy, B_xy]
+            for a in range(2):
+                for c in range(n):
+                    theta[i, a, c] = joint_theta[i, a * own + c if c < own else 2 * own + c - own]
+                coupling[i, a, 0], coupling[i, a, 1] = joint_theta[i, 2 * own], joint_theta[i, 2 * own + 1]
+        if gated:  # the coming row's gain and the freeze, from this sample (controllers.probe)
+            g_geo, g_safe = probe_gains(
+                math.sqrt(plan[m + 1, 0] ** 2 + plan[m + 1, 1] ** 2),
+                math.sqrt(velocity[i, 0] ** 2 + velocity[i, 1] ** 2), math.sqrt(f0 * f0 + f1 * f1),
+                P[Param.probe_r_ref], P[Param.probe_v_lo], P[Param.probe_v_hi], P[Param.probe_f_lo],
+                P[Param.probe_f_hi],
+            )  # fmt: skip
+            gate[i, 0] = g_geo * g_safe
+            if g_safe < 1.0:
+                gate[i, 1] = P[Param.probe_freeze]
+            elif gate[i, 1] > 0.0:
+                gate[i, 1] -= 1.0

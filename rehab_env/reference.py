@@ -21,6 +21,7 @@ direction d(t) of that instant (:meth:`~rehab_env.human.Human.direction`).
 
 from __future__ import annotations
 
+import copy
 from typing import Any
 
 import numpy as np
@@ -30,7 +31,7 @@ from controllers.identification import HandImpedanceIdentifier
 from controllers.kinematics import forward_kinematics, reachable_annulus
 from controllers.observation import build_observation
 from controllers.passivity import StiffnessRateLimiter
-from controllers.probe import probe_phases, probe_signal
+from controllers.probe import gate_gains, probe_phases, probe_signal
 from controllers.safety import first_violation
 from controllers.stiffness import action_to_stiffness
 from rehab_env.chain import ControlChain
@@ -72,13 +73,44 @@ class ReferenceEpisode:
         self.stiffness = np.full(2, env.k_max)
         self.person = PersonDynamics(profile, self.task.direction(0.0), dt, person_state)
         self.safety = np.zeros(3)  # the monitor's first violation [code, value, control step]
+        # the gated probe (controllers.probe): the coming row's gain, frozen steps left, and
+        # the probe applied to the current row
+        self.gain, self.hold = 1.0, 0
         self.steps = 0  # actions taken
         self.intent0 = self.human.state(0.0).intent  # x_h(0) of the equilibrium-point shift
         self.position, self.force, self.torque = self.measure()
         x_d = self.task.evaluate(0.0)[0]
         self.observe_person(x_d, advance=False)
-        self.identifier.reset(x_d, self.position, self.force, self.probe(0))
-        self.estimate = self.identifier.update(x_d, self.position, self.force, self.probe(0))
+        self.applied = self.probe(0) * self.geometric_gain(0)
+        self.identifier.reset(x_d, self.position, self.force, self.applied)
+        self.estimate = self.identifier.update(x_d, self.position, self.force, self.applied)
+        self.gate()
+
+    def geometric_gain(self, m: int) -> float:
+        """The gated probe's g_geo at control step m (1 without a gate)."""
+        return self.gains(m, 0.0, 0.0)[0]
+
+    def gains(self, m: int, speed: float, force: float) -> tuple[float, float]:
+        """:func:`controllers.probe.gate_gains` of the plan at step m and the given filtered
+        speed (m/s) and measured force (N); (1, 1) without a gate."""
+        cfg = self.env.probe_config
+        if not (cfg.enabled and cfg.gated):
+            return 1.0, 1.0
+        radius = float(np.hypot(*self.task.evaluate(m * self.dt)[0]))
+        return gate_gains(radius, speed, force, cfg.r_ref, *cfg.speed_gate, *cfg.force_gate)
+
+    def gate(self) -> None:
+        """After a sample: the coming row's gain and the estimator's freeze."""
+        cfg = self.env.probe_config
+        if not (cfg.enabled and cfg.gated):
+            return
+        speed = float(np.hypot(*self.identifier.velocity))
+        g_geo, g_safe = self.gains(self.m + 1, speed, float(np.hypot(*self.force)))
+        self.gain = g_geo * g_safe
+        if g_safe < 1.0:
+            self.hold = round(cfg.freeze / self.dt)
+        elif self.hold > 0:
+            self.hold -= 1
 
     def probe(self, m: int) -> Array:
         """The probe p (m) added to the reference at control step m (zeros without one)."""
@@ -100,7 +132,8 @@ class ReferenceEpisode:
         chain = self.chain
         k = self.limiter(requested, chain.admittance.dx, chain.admittance.dv, env.passivity_filter)
         self.stiffness = k
-        chain.step(self.m * dt, self.force, self.torque, k, self.probe(self.m + 1))
+        self.applied = self.gain * self.probe(self.m + 1)  # what X_r gets, and the instrument reads
+        chain.step(self.m * dt, self.force, self.torque, k, self.applied)
         hs = self.human.state(self.m * dt)
         stiffness = hs.stiffness_matrix
         direction = self.human.direction(self.m * dt)  # the task's d(t) at the period's start
@@ -114,7 +147,13 @@ class ReferenceEpisode:
         self.observe_person(x_d)
         power = env.power_reward_weight * float(plant.interaction_force() @ plant.handle_velocity())
         error = -float(np.sum((env.error_cost_weight * (x_d - plant.handle_position())) ** 2))
-        self.estimate = self.identifier.update(x_d, self.position, self.force, self.probe(self.m))
+        frozen = self.hold > 0
+        held = copy.deepcopy(self.identifier.estimator) if frozen else None
+        self.estimate = self.identifier.update(x_d, self.position, self.force, self.applied)
+        if held is not None:  # a faded probe: the filters ran, the estimator stays as it was
+            self.identifier.estimator = held
+            self.estimate = self.identifier.theta
+        self.gate()
         self.monitor()
         return power, error
 

@@ -182,14 +182,18 @@ def _closed_loop_estimate(
 @pytest.mark.parametrize("k_r", [10.0, 400.0])
 @pytest.mark.parametrize("k_h", [100.0, 300.0, 1000.0])
 def test_closed_loop_recovers_the_persons_impedance_in_the_loop(behaviour, k_r, k_h):
-    """Over t >= 6 s (the prior has faded): K_h and B_h within 8 %, the mass (hand plus the
-    0.1 kg handle) within 10 % where the probe moves the hand (K_h <= 300 N/m; a 1000 N/m
-    hand barely moves and M_hat is 5-17 % low)."""
+    """Over t >= 6 s (the prior has faded): K_h and B_h within 15 %, the mass (hand plus the
+    0.1 kg handle) within 25 % where the probe moves the hand (K_h <= 300 N/m); a 1000 N/m
+    hand that leads the plan, which the probe barely moves, within 25 %. Measured with the
+    gated 0.6-1.4 Hz probe: at most 13 % (K), 13 % (B), 20 % (M), 21 % (the stiff leader);
+    the ungated 0.8-2 Hz probe, which could destabilise the loop (issue 22), gave 8 % and
+    10 %: a lower band has less w^2 to tell the mass from the stiffness and less power."""
     theta = _closed_loop_estimate("closed_loop", behaviour, k_r, k_h=k_h, since=6.0)
-    np.testing.assert_allclose(theta[:, 0], k_h, rtol=0.08)
-    np.testing.assert_allclose(theta[:, 1], 0.05 * k_h, rtol=0.08)
+    stiff_leader = behaviour == "leads" and k_h >= 1000.0
+    np.testing.assert_allclose(theta[:, 0], k_h, rtol=0.25 if stiff_leader else 0.15)
+    np.testing.assert_allclose(theta[:, 1], 0.05 * k_h, rtol=0.15)
     if k_h <= 300.0:
-        np.testing.assert_allclose(theta[:, 2], M_H + 0.1, rtol=0.10)
+        np.testing.assert_allclose(theta[:, 2], M_H + 0.1, rtol=0.25)
 
 
 def test_closed_loop_needs_its_mass_column():

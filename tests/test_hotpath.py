@@ -193,6 +193,7 @@ PERSON = HumanProfile(
         {"estimator": "closed_loop"},
         {"estimator": "closed_loop", "passivity_filter": True, "probe_amplitude": 0.004},
         {"estimator": "FFRLS", "probe_amplitude": 0.003},
+        {"estimator": "closed_loop_full"},
     ],
 )
 def test_episode_equals_the_numpy_reference_chain(env_kwargs):
@@ -216,7 +217,12 @@ def test_episode_equals_the_numpy_reference_chain(env_kwargs):
 
 @pytest.mark.parametrize(
     "env_kwargs",
-    [{}, {"estimator": "closed_loop", "passivity_filter": True}, {"estimator": "LS", "action_rate": 20.0}],
+    [
+        {},
+        {"estimator": "closed_loop", "passivity_filter": True},
+        {"estimator": "LS", "action_rate": 20.0},
+        {"estimator": "closed_loop_full"},
+    ],
 )
 def test_episode_with_every_person_feature_equals_the_numpy_reference_chain(env_kwargs):
     """Impedance matrices (tendon controls), a windowed lateral intent, effort vector,

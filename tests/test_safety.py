@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from agents.vec_env import BatchedRehabArm
+from controllers.identification import ESTIMATORS
 from controllers.safety import LIMITS, SafetyLimits, first_violation
 from rehab_env import hotpath
 from rehab_env.env import RehabArmEnv
@@ -21,6 +22,11 @@ SOFT = np.full(2, -1.0, np.float32)  # K_r = k_min
 SIDESTEP = {
     "intent_offset": [0, 0.03],
     "intent_offset_schedule": {"kind": "window", "value": 0, "end_value": 1, "t_start": 3, "t_end": 7},
+}
+#: the probe before issue 22's fix: 0.8-2 Hz, not gated (controllers.probe)
+UNGATED = {
+    **ESTIMATORS["closed_loop"],
+    "probe": {"amplitude": 0.002, "f_low": 0.8, "f_high": 2.0, "gated": False},
 }
 #: (max_force, max_speed, r_min, r_max, q1_min, q1_max, q2_min, q2_max, min_energy)
 LOOSE = (40.0, 0.25, 0.01, 0.79, -3.0, 3.0, -3.0, 3.0, 0.0)
@@ -85,8 +91,9 @@ def test_random_signals_give_the_same_verdict_compiled_and_in_python():
 
 # ------------------------------------------------------------------ in the environment
 def test_the_unstable_sidestep_is_stopped_and_says_why():
-    stopped = run(RehabArmEnv(estimator="closed_loop"), {"human": SIDESTEP})
-    free = run(RehabArmEnv(estimator="closed_loop", safety=False), {"human": SIDESTEP})
+    """Issue 22's episode: the ungated probe against K_min and a sidestepping person."""
+    stopped = run(RehabArmEnv(estimator=UNGATED), {"human": SIDESTEP})
+    free = run(RehabArmEnv(estimator=UNGATED, safety=False), {"human": SIDESTEP})
     *_, term, trunc, info = stopped[-1]
     assert term and not trunc and len(stopped) < len(free) == 100
     stop = info["safety"]
@@ -104,9 +111,13 @@ def test_the_unstable_sidestep_is_stopped_and_says_why():
     assert peak > 40.0 or speed > 0.25  # sampled at the action rate, the unmonitored run goes past
 
 
-def test_the_same_episode_without_the_probe_is_not_stopped():
-    out = run(RehabArmEnv(estimator="closed_loop", probe_amplitude=0.0), {"human": SIDESTEP})
-    assert len(out) == 100 and "safety" not in out[-1][4] and not out[-1][2]
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_the_same_episode_without_the_probe_or_with_the_gated_one_is_not_stopped(seed):
+    without = RehabArmEnv(estimator="closed_loop", probe_amplitude=0.0)
+    gated = RehabArmEnv(estimator="closed_loop")
+    for env in (without, gated):
+        out = run(env, {"human": SIDESTEP}, seed=seed)
+        assert len(out) == 100 and "safety" not in out[-1][4] and not out[-1][2]
 
 
 @pytest.mark.parametrize("action", [-1.0, 0.0, 1.0])
