@@ -150,6 +150,9 @@ UNITS: dict[str, tuple[str, float]] = {
     "steady_state_max_abs_error_rad": ("rad", 1.0),
     "paper_error_bound": ("rad", 1.0),
     "max_abs_torque_nm": ("N m", 1.0),
+    "safety_stops": ("episodes stopped by the safety monitor", 1.0),
+    "stop_time": ("s", 1.0),
+    "mean_stop_penalty": ("reward per step", 1.0),
 }
 
 

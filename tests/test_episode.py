@@ -54,15 +54,16 @@ def test_run_writes_a_finite_table_and_a_figure(tmp_path):
     env = RehabArmEnv()
     assert len(df) == env.n_steps == 100
     assert df.time.iloc[-1] == pytest.approx(env.task.total_time)
-    assert np.isfinite(df.to_numpy(float)).all()
+    assert (df.safety_stop == "").all() and (df.stop_penalty == 0).all()  # the monitor did not stop it
+    assert np.isfinite(df.drop(columns="safety_stop").to_numpy(float)).all()
     assert np.allclose(df.robot_stiffness_x, 100.0) and np.allclose(
-        df.reward, df.reward_power + df.reward_error
+        df.reward, df.reward_power + df.reward_error - df.stop_penalty
     )
     meta = json.loads(paths["meta"].read_text())
     assert meta["rows"] == 100 and meta["config"]["units"]["interaction_force"].startswith("N")
     assert paths["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and paths["png"].stat().st_size > 20_000
     s = episode.summary(df)
-    assert len(s) == 1 and np.isfinite(s.to_numpy(float)).all()
+    assert len(s) == 1 and np.isfinite(s.to_numpy(float)).all() and s.safety_stops[0] == 0
     rms = 1000 * np.sqrt((df.tracking_error_x**2 + df.tracking_error_y**2).mean())
     assert (
         s.tracking_rms_mm[0] == pytest.approx(rms)

@@ -18,7 +18,7 @@ from experiments.evaluation import suites
 from experiments.evaluation.compare import METRICS
 from experiments.io import LEARNED_RTOL, RESULTS_RTOL, table_difference
 from experiments.reporting.scorecard import scorecard_blocks
-from experiments.stats import PAIRED_COLUMNS
+from experiments.stats import PAIRED_COLUMNS, STOP_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = {"population": 2, "iterations": 1}  # the planner's budget here: 2 x 1 + the baselines
@@ -82,10 +82,13 @@ def test_evaluate_writes_every_file_with_the_expected_columns(card):
     assert list(dict.fromkeys(runs.policy)) == ["constant:100", "adaptive", "optimum"]
     assert len(runs) == 3 * 2
     summary = pd.read_csv(out / "scorecard.csv")
-    assert list(summary.columns) == ["suite", "policy", "metric", "si_unit", "n", "mean", "ci_low", "ci_high"]
+    assert list(summary.columns) == ["suite", "policy", "metric", "si_unit", "n", "mean", "ci_low", "ci_high",
+                                     "safety_stops"]  # fmt: skip
     assert {*METRICS, "regret", "regret_ratio"} <= set(summary.metric)
+    stops = runs.groupby("policy").safety_stops.sum()  # the summary's count is the runs' own
+    assert (summary.safety_stops == summary.policy.map(stops)).all()
     paired = pd.read_csv(out / "scorecard_paired.csv")
-    assert list(paired.columns) == ["suite", "policy", "baseline", "metric", *PAIRED_COLUMNS]
+    assert list(paired.columns) == ["suite", "policy", "baseline", "metric", *PAIRED_COLUMNS, *STOP_COLUMNS]
     assert {"adaptive", "optimum"} == set(paired.baseline)
     md = (out / "scorecard.md").read_text()
     assert "## heldout: 2 episodes" in md and "`constant:100`" in md

@@ -28,7 +28,10 @@ def test_every_panel_has_a_legend_and_the_regret_row_needs_the_optimum(with_opti
             assert legend is not None, ax.get_title()
             labels = [t.get_text() for t in legend.get_texts()]
             assert "equal to the law" in labels
-            assert len(labels) == runs.policy.nunique()  # the law: the x axis
+            suite = ax.get_title().removesuffix(": per episode")
+            stopped = "safety_stops" in runs and runs[runs.suite == suite].safety_stops.fillna(0).any()
+            assert ("stopped by the safety monitor" in labels) == bool(stopped)
+            assert len(labels) == runs.policy.nunique() + bool(stopped)  # the law: the x axis
             notes = {t.get_text() for t in ax.texts}
             assert {"ahead of the law", "behind the law"} <= notes
         assert all(ax.get_title() for ax in fig.axes)  # every panel says what it shows

@@ -9,15 +9,19 @@ and the others; each a group ``gallery:<name>`` of 3 noise seeds, not pooled int
 ``ood_all``) with the passivity filter off and on, in the default environment (10 Hz
 actions, the training setting). Writes ``compare_runs.csv`` (one row
 per policy, filter, person), ``compare.csv`` (mean, std, 95 % CI per policy, filter and
-group; eq. 8's power and error terms beside the reward), ``compare_paired.csv`` (every
+group; eq. 8's power and error terms beside the reward; ``safety_stops``: how many of the
+group's episodes the safety monitor stopped), ``compare_paired.csv`` (every
 policy against the paper's law and the oracle, paired over the same people: mean
-difference, 95 % CI, wins, Wilcoxon p), ``compare.png`` and the Pareto figure
-(:func:`experiments.evaluation.pareto.write_pareto`).
+difference, 95 % CI, wins, Wilcoxon p, each side's stopped episodes), ``compare.png`` and the
+Pareto figure (:func:`experiments.evaluation.pareto.write_pareto`). A stopped episode's mean
+reward includes the stop penalty; :func:`verdict` gives no verdict where either side of a
+comparison has one.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -29,7 +33,7 @@ from experiments.evaluation.episodes import episode_metrics, run_policy_episode
 from experiments.evaluation.pareto import write_pareto
 from experiments.io import plt, save_figure, write_table
 from experiments.parallel import run_jobs
-from experiments.stats import bootstrap_ci, mean_ci, paired_table
+from experiments.stats import STOPS, bootstrap_ci, mean_ci, paired_table, row_reading, row_stopped_said
 from rehab_env.env import RehabArmEnv
 from rehab_env.human import gallery
 
@@ -152,7 +156,9 @@ def with_ood_all(runs: pd.DataFrame) -> pd.DataFrame:
 
 
 def summarize(runs: pd.DataFrame) -> pd.DataFrame:
-    """Mean, std and 95 % CI per policy, filter and group ('in_distribution', OOD groups, 'ood_all')."""
+    """Mean, std and 95 % CI per policy, filter and group ('in_distribution', OOD groups,
+    'ood_all'), and ``safety_stops``: how many of the group's episodes the safety monitor
+    stopped (0 for runs written before it)."""
     rows = []
     for (pol, filt, group), g in with_ood_all(runs).groupby(
         ["policy", "passivity_filter", "group"], sort=False
@@ -163,6 +169,7 @@ def summarize(runs: pd.DataFrame) -> pd.DataFrame:
             "group": group,
             "n_people": len(g),
             "best_constant_on_training": bool(g.best_constant_on_training.any()),
+            STOPS: stop_count(g),
         }
         for col in METRICS:
             m, lo, hi = mean_ci(g[col].to_numpy())
@@ -171,6 +178,12 @@ def summarize(runs: pd.DataFrame) -> pd.DataFrame:
             )
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def stop_count(runs: pd.DataFrame) -> int:
+    """How many of ``runs``' episodes the safety monitor stopped (its ``safety_stops``
+    column; 0 where it has none)."""
+    return int(runs[STOPS].fillna(0).sum()) if STOPS in runs else 0
 
 
 def paired(runs: pd.DataFrame) -> pd.DataFrame:
@@ -186,11 +199,17 @@ def paired(runs: pd.DataFrame) -> pd.DataFrame:
     )
 
 
+#: A learned policy against a reference, by :func:`experiments.stats.reading` (not "stopped").
+VERDICT_WORDS = {"ahead": "beats", "behind": "loses to", "undecided": "does not beat"}
+
+
 def verdict(paired: pd.DataFrame, group: str, filtered: bool = False) -> dict[str, str]:
     """For each learned policy: does it beat the paper's law and the oracle on mean reward,
     paired over the same people? It beats a reference when the 95 % CI of the paired
-    difference is above zero, loses to it when below, and does not beat it otherwise.
-    ``paired`` is :func:`paired`'s table (``compare_paired.csv``)."""
+    difference is above zero, loses to it when below, and does not beat it otherwise; where
+    the safety monitor stopped an episode of either (:func:`experiments.stats.reading`), no
+    verdict: it says by how many episodes instead. ``paired`` is :func:`paired`'s table
+    (``compare_paired.csv``)."""
     p = paired[
         (paired.group == group)
         & (paired.passivity_filter.astype(bool) == filtered)
@@ -201,11 +220,14 @@ def verdict(paired: pd.DataFrame, group: str, filtered: bool = False) -> dict[st
         parts = []
         for ref in REFERENCES:
             r = p[(p.policy == name) & (p.baseline == ref)].iloc[0]
-            word = "beats" if r.ci_low > 0 else "loses to" if r.ci_high < 0 else "does not beat"
-            parts.append(
-                f"{word} {ref} ({r.mean_diff:+.3f} [{r.ci_low:+.3f}, {r.ci_high:+.3f}], ahead for "
+            numbers = (
+                f"({r.mean_diff:+.3f} [{r.ci_low:+.3f}, {r.ci_high:+.3f}], ahead for "
                 f"{int(r.wins)} of {int(r.n)}, Wilcoxon p = {r.wilcoxon_p:.2g})"
             )
+            if (reading := row_reading(r)) == "stopped":
+                parts.append(f"is not compared with {ref}: {row_stopped_said(r, 'it', ref)} {numbers}")
+                continue
+            parts.append(f"{VERDICT_WORDS[reading]} {ref} {numbers}")
         out[name] = ", ".join(parts)
     return out
 
@@ -239,7 +261,9 @@ def plot(summary: pd.DataFrame) -> plt.Figure:
 
 def evaluate_model(model_dir: Path, episodes: int = 20) -> pd.DataFrame:
     """A trained model on the first ``episodes`` in-distribution held-out people: each
-    metric's mean and 95 % bootstrap interval over the people (:func:`bootstrap_ci`).
+    metric's mean and 95 % bootstrap interval over the people (:func:`bootstrap_ci`), and a
+    last row ``safety_stops``: how many of the episodes the safety monitor stopped (its
+    ``mean`` is the count; no interval). A stopped episode's reward includes the stop penalty.
 
     ``model_dir`` is a ``rehab train`` run or an rl_zoo3 output folder
     (``logs/sac/rehab_env-RehabArm-v0_1``; :func:`agents.runs.find_run`); its final model
@@ -259,6 +283,8 @@ def evaluate_model(model_dir: Path, episodes: int = 20) -> pd.DataFrame:
     # bootstrap intervals: they stay inside the people's range, so the interval of a
     # quantity that cannot be negative (tracking, peak force) stays non-negative
     intervals = {c: bootstrap_ci(runs[c].to_numpy()) for c in METRICS}
-    return pd.DataFrame(
-        [{"metric": c, "mean": m, "ci_low": lo, "ci_high": hi} for c, (m, lo, hi) in intervals.items()]
-    )
+    table: list[dict[str, Any]] = [
+        {"metric": c, "mean": m, "ci_low": lo, "ci_high": hi} for c, (m, lo, hi) in intervals.items()
+    ]
+    table.append({"metric": STOPS, "mean": float(stop_count(runs)), "ci_low": np.nan, "ci_high": np.nan})
+    return pd.DataFrame(table)

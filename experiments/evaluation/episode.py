@@ -41,7 +41,7 @@ from matplotlib.figure import Figure
 from agents.registry import parse_policy
 from controllers.trajectory import Task
 from experiments.evaluation import heldout
-from experiments.evaluation.episodes import run_policy_episode
+from experiments.evaluation.episodes import run_policy_episode, stop_limit
 from experiments.io import label_time_axes, meta_path, save_figure, write_table
 from rehab_env.env import DEFAULT_PARTICIPATION, RehabArmEnv
 from rehab_env.human import HumanProfile, gallery, gallery_person, profile_from_participation
@@ -60,6 +60,8 @@ UNITS = {
     "x_desired": "m",
     "y_desired": "m",
     "energy_margin": "J",
+    "safety_stop": "the safety monitor's limit on the stopping row ('' elsewhere)",
+    "stop_penalty": "1 (eq. 8 units: the stop penalty on the stopping row, in reward with a minus sign)",
     "human_stiffness": "N/m",
     "human_damping": "N s/m",
     "estimated_stiffness": "N/m",
@@ -307,14 +309,20 @@ def add_geom(
 
 # ------------------------------------------------------------------ figure and summary
 def load(path: Path) -> pd.DataFrame:
-    """An ``episode.csv`` written by :func:`run`, as the table :func:`summary` and :func:`plot` take."""
-    return pd.read_csv(path)
+    """An ``episode.csv`` written by :func:`run`, as the table :func:`summary` and :func:`plot`
+    take (``safety_stop``, empty on the rows the monitor did not stop, read back as "")."""
+    df = pd.read_csv(path, dtype={"safety_stop": str})
+    if "safety_stop" in df:
+        df["safety_stop"] = df.safety_stop.fillna("")
+    return df
 
 
 def summary(df: pd.DataFrame) -> pd.DataFrame:
     """One row: steps, simulated time (s), mean per-step reward and its two eq. 8 terms,
-    their sum over the episode (return), tracking RMS (mm, of ||X_d - x||) and peak handle
-    force (N, of ||F_h||), as in :func:`~experiments.evaluation.episodes.episode_metrics`."""
+    their sum over the episode (return), tracking RMS (mm, of ||X_d - x||), peak handle
+    force (N, of ||F_h||) and ``safety_stops`` (1 if the safety monitor stopped the episode,
+    else 0), as in :func:`~experiments.evaluation.episodes.episode_metrics`; a stopped
+    episode's reward and return include the stop penalty."""
     err = df[["tracking_error_x", "tracking_error_y"]].to_numpy()
     force = df[["interaction_force_x", "interaction_force_y"]].to_numpy()
     row = {
@@ -326,6 +334,7 @@ def summary(df: pd.DataFrame) -> pd.DataFrame:
         "episode_return": float(df.reward.sum()),
         "tracking_rms_mm": 1000.0 * float(np.sqrt(np.mean(np.sum(err**2, axis=1)))),
         "peak_force_N": float(np.max(np.linalg.norm(force, axis=1))),
+        "safety_stops": float(bool(stop_limit(df))),
     }
     return pd.DataFrame([row])
 
@@ -365,6 +374,18 @@ def plot(df: pd.DataFrame, title: str = "one episode") -> Figure:
     ]
     for ax in axes:
         ax.axhline(0.0, color="0.6", lw=0.5)
+    if limit := stop_limit(df):  # the safety monitor stopped the episode: where and why
+        for ax in axes:
+            ax.axvline(t[-1], color="C3", ls=":", lw=1)
+        axes[1].set_title(f"stopped by the safety monitor ({limit} limit) at {t[-1]:.2f} s",
+                          fontsize=8, color="C3", loc="left")  # fmt: skip
+        terms = (df.reward_power + df.reward_error).to_numpy()  # the penalty's step is off the scale
+        lo, hi = float(terms.min()), float(terms.max())
+        pad = 0.1 * (hi - lo) + 1e-9
+        axes[3].set_ylim(lo - pad, hi + pad)
+        axes[3].set_title(f"the last step's reward carries the stop penalty, "
+                          f"-{float(df.stop_penalty.iloc[-1]):g} (off the scale)",
+                          fontsize=8, color="C3", loc="left")  # fmt: skip
     label_time_axes(fig, axes, labels, title, legend_size=None)
     for ax in axes:
         ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -28,7 +29,15 @@ PARTICIPATION = (
 def run_policy_episode(
     env: RehabArmEnv, policy: Policy, seed: int | None, options: dict[str, Any] | None = None
 ) -> pd.DataFrame:
-    """One episode; one row per environment step (SI units)."""
+    """One episode; one row per environment step (SI units).
+
+    An episode the safety monitor stops (:mod:`controllers.safety`; the env ends it as
+    ``terminated``) has fewer rows than ``env.n_steps``: its last row is the stopping step,
+    whose ``safety_stop`` column names the limit crossed (``"force"``, ``"speed"``,
+    ``"workspace"``, ``"joint_1"``, ``"joint_2"``, ``"energy"``; ``""`` on every other row)
+    and whose ``stop_penalty`` is the penalty ``info["safety"]["penalty"]`` (10 per action
+    step left by default; 0 elsewhere). ``reward`` is the env's, penalty included:
+    ``reward = reward_power + reward_error - stop_penalty`` on every row."""
     obs, info = env.reset(seed=seed, options=options)
     policy.reset(seed=seed)
     rows, done = [], False
@@ -39,9 +48,10 @@ def run_policy_episode(
     return pd.DataFrame(rows)
 
 
-def _row(reward: float, info: dict[str, Any], env: RehabArmEnv) -> dict[str, float]:
+def _row(reward: float, info: dict[str, Any], env: RehabArmEnv) -> dict[str, float | str]:
     x = env.plant.handle_position()
-    row = {
+    stop = info.get("safety")
+    row: dict[str, float | str] = {
         "time": info["time"],
         "reward": reward,
         "reward_power": info["reward_power"],
@@ -51,6 +61,8 @@ def _row(reward: float, info: dict[str, Any], env: RehabArmEnv) -> dict[str, flo
         "x_desired": env.plan[0][0],
         "y_desired": env.plan[0][1],
         "energy_margin": info["energy_margin"],
+        "safety_stop": "" if stop is None else str(stop["limit"]),
+        "stop_penalty": 0.0 if stop is None else float(stop["penalty"]),
     }
     for key in PARTICIPATION:  # the person's contribution so far (rehab_env.env.person_info)
         row[key] = float(info[key])
@@ -73,15 +85,25 @@ def episode_metrics(df: pd.DataFrame, k_min: float, k_max: float) -> dict[str, f
     fraction of time at each clamp and mean K_r (both axes averaged), stiffness switching
     rate (steps per second whose K_r changed by > 1 N/m on either axis), the lowest
     energy-tank level (J; negative: the stiffness changes injected more energy than the
-    admittance damping had dissipated), and the person's participation: active work and the
+    admittance damping had dissipated), the person's participation: active work and the
     robot's work on the hand (J), the person's share of the positive work, mean voluntary
-    effort (N)."""
+    effort (N), and the safety monitor's verdict: ``safety_stops`` (1.0 if it stopped the
+    episode, else 0.0) and ``stop_time`` (s, the end of the stopping step; NaN if not stopped).
+
+    Every mean is over the steps the episode ran. A stopped episode's ``mean_reward``
+    includes the stop penalty (``mean_stop_penalty``, the penalty over those steps:
+    ``mean_reward = mean_reward_power + mean_reward_error - mean_stop_penalty``), so it
+    is far below any episode that ran to its end; it is a count to report, not a
+    performance to rank (:func:`experiments.stats.reading`). A table written before the
+    monitor (no ``safety_stop`` column) counts no stop."""
     k = df[["robot_stiffness_x", "robot_stiffness_y"]].to_numpy()
     dt = float(df.time.diff().median()) if len(df) > 1 else 1.0
     err = df[["tracking_error_x", "tracking_error_y"]].to_numpy()
     force = df[["interaction_force_x", "interaction_force_y"]].to_numpy()
     vel = df[["handle_velocity_x", "handle_velocity_y"]].to_numpy()
     switches = np.abs(np.diff(k, axis=0)) > 1.0
+    limit = df.safety_stop.fillna("").astype(str) if "safety_stop" in df else pd.Series([""] * len(df))
+    stopped = limit.to_numpy() != ""
     return {
         "mean_reward": float(df.reward.mean()),
         "max_reward": float(df.reward.max()),
@@ -97,4 +119,16 @@ def episode_metrics(df: pd.DataFrame, k_min: float, k_max: float) -> dict[str, f
         "min_energy_margin": float(df.energy_margin.min()),
         # participation: the episode's totals (the last step's running values)
         **{key: float(df[key].iloc[-1]) for key in PARTICIPATION[:4]},
+        # the safety monitor: whether it stopped the episode, when, and the penalty per step
+        "safety_stops": float(stopped.any()),
+        "stop_time": float(df.time.to_numpy()[stopped][0]) if stopped.any() else math.nan,
+        "mean_stop_penalty": float(df.stop_penalty.mean()) if "stop_penalty" in df else 0.0,
     }
+
+
+def stop_limit(df: pd.DataFrame) -> str:
+    """The limit the safety monitor stopped the episode ``df`` on ("" if it ran to its end)."""
+    if "safety_stop" not in df:
+        return ""
+    names = [str(v) for v in df.safety_stop.fillna("") if str(v)]
+    return names[0] if names else ""

@@ -40,6 +40,15 @@ episode's stiffness schedule, open loop, through the simulator itself:
 * **Cost, capped**: ``population x iterations`` episodes (16 x 8 by default) plus the 7
   baselines and one replay per person; each person's wall seconds and episodes are in
   ``optimum_runs.csv``.
+* **Safety stops: the planner sees the penalty.** A schedule the safety monitor stops
+  (:mod:`controllers.safety`) scores what a plain env gives it: the episode ends at the
+  stopping step, whose reward carries the stop penalty (10 per action step left), and its
+  episode-mean reward is over the steps it ran (:class:`Evaluator` scores the steps after an
+  arm's stop with that mean, so their mean is the env's and the window credit charges every
+  knot from the stop on). Such a schedule therefore loses to every baseline that runs to its
+  end, and the optimum is stopped only where every candidate was; ``optimum_runs.csv`` says
+  whether it was (``safety_stops``, ``stop_time``) and whether each baseline was
+  (``law_safety_stops``, ``oracle_safety_stops``, ``best_constant_safety_stops``).
 
 :func:`run` plans for Table 3's people (:func:`experiments.evaluation.suites.table3_person`, seeds 0-9,
 p = 1, K_r at 100 Hz: 1000 actions, a knot parameterisation is needed) and the 30
@@ -50,7 +59,8 @@ law's and oracle's rewards, the planner's wall seconds and episodes), then :func
 and the Pareto figure. :func:`regret` reads ``table3_runs.csv`` and ``compare_runs.csv``
 (when present) and writes ``regret_runs.csv`` (per person and policy: optimum minus the
 policy's mean reward) and ``regret.csv`` (per set of people and policy: mean and median
-regret, the ratio to the paper's law's regret, and the goal "regret <= 10 % of the law's").
+regret, the ratio to the paper's law's regret, the goal "regret <= 10 % of the law's", never
+met by a policy the safety monitor stopped, and ``safety_stops``: the policy's stopped episodes).
 A policy's runs are only compared with an optimum planned on the same episodes: the law's
 reward in the policy table must equal the planner's own run of the law (``consistent``).
 """
@@ -76,7 +86,7 @@ from experiments.evaluation.pareto import write_pareto
 from experiments.evaluation.suites import TABLE3_ENV_KWARGS, table3_person
 from experiments.io import plt, save_figure, write_table
 from experiments.parallel import run_jobs
-from experiments.stats import mean_ci
+from experiments.stats import STOPS, mean_ci
 from rehab_env.env import RehabArmEnv
 from rehab_env.vector import RehabArmVectorEnv
 
@@ -186,12 +196,16 @@ def policy_episode(
 ) -> tuple[np.ndarray, dict[str, float]]:
     """One closed-loop episode of registry policy ``name`` (``constant:K``, ``adaptive``,
     ``oracle``...) with the person ``profile`` and episode ``seed``: its action sequence
-    (n_steps, 2) and :func:`~experiments.evaluation.episodes.episode_metrics`."""
+    (n_steps, 2) and :func:`~experiments.evaluation.episodes.episode_metrics`. An episode the
+    safety monitor stopped is padded with its last action to n_steps: played open loop (the
+    same actions, the same seed) it stops at the same step, with the same reward."""
     spec = parse_policy(name)
     env = RehabArmEnv(**{**(env_kwargs or {}), **spec.env_kwargs})
     rec = Recorder(spec.build(env))
     df = run_policy_episode(env, rec, seed, {"human": profile})
-    return np.array(rec.recorded), episode_metrics(df, env.k_min, env.k_max)
+    actions = np.array(rec.recorded)
+    pad = np.repeat(actions[-1:], env.n_steps - len(actions), axis=0)
+    return np.concatenate([actions, pad]), episode_metrics(df, env.k_min, env.k_max)
 
 
 def replay(
@@ -209,34 +223,50 @@ class Evaluator:
 
     ``evaluator(actions)`` with ``actions`` (m, n_steps, 2) in [-1, 1] returns the per-step
     rewards (m, n_steps) of eq. 8 (float64, as the single env returns them); ``m`` may be
-    any number (chunks of ``n`` arms, the last one padded)."""
+    any number (chunks of ``n`` arms, the last one padded). Where the safety monitor stopped
+    an arm (or its simulation diverged: ``terminated``), its stopping step carries the stop
+    penalty as the env gives it and every later step scores that episode's mean over the steps
+    it ran, so a row's mean is the plain env's episode-mean reward, penalty included (the
+    batch resets a stopped arm; what it runs afterwards is not read). ``stopped`` (m,): after
+    each call, which rows were stopped."""
 
     def __init__(self, profile: dict, seed: int, n: int, env_kwargs: dict[str, Any] | None = None) -> None:
         self.vec = RehabArmVectorEnv(n, physics="rollout", threads=1, **(env_kwargs or {}))
         self.profile, self.seed, self.n = profile, int(seed), int(n)
         self.n_steps = int(self.vec.batch.n_steps)
         self.episodes = 0
+        self.stopped = np.zeros(0, dtype=bool)
 
     def __call__(self, actions: np.ndarray) -> np.ndarray:
         actions = np.asarray(actions, dtype=float)
         if actions.ndim != 3 or actions.shape[1:] != (self.n_steps, 2):
             raise ValueError(f"actions must be (m, {self.n_steps}, 2), got shape {actions.shape}")
         out = np.empty(actions.shape[:2])
+        self.stopped = np.zeros(len(actions), dtype=bool)
         for lo in range(0, len(actions), self.n):
             chunk = actions[lo : lo + self.n]
             pad = np.concatenate([chunk, np.repeat(chunk[-1:], self.n - len(chunk), axis=0)])
-            out[lo : lo + len(chunk)] = self._episode(pad)[: len(chunk)]
+            rewards, steps = self._episode(pad)
+            out[lo : lo + len(chunk)] = rewards[: len(chunk)]
+            self.stopped[lo : lo + len(chunk)] = steps[: len(chunk)] < self.n_steps
             self.episodes += len(chunk)
         return out
 
-    def _episode(self, actions: np.ndarray) -> np.ndarray:
+    def _episode(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The per-step rewards of ``n`` arms (the steps after an arm's stop: its mean) and the
+        steps each ran before it ended (``n_steps`` for one that ran to its end)."""
         self.vec.reset(seed=[self.seed] * self.n, options={"human": self.profile})
         batch, rewards = self.vec.batch, np.empty((self.n, self.n_steps))
+        steps = np.full(self.n, self.n_steps)
         for k in range(self.n_steps):
             batch.step_async(actions[:, k])
-            batch.step_wait()  # the last step resets the arms (SB3's convention); not read
-            rewards[:, k] = batch.last_rewards
-        return rewards
+            batch.step_wait()  # an ended arm is reset (SB3's convention); what it runs next is not read
+            live = steps == self.n_steps
+            rewards[live, k] = batch.last_rewards[live]
+            steps[live & batch.last_terminated] = k + 1  # stopped by the monitor (or diverged) here
+        for i in np.flatnonzero(steps < self.n_steps):
+            rewards[i, steps[i] :] = rewards[i, : steps[i]].mean()  # the env's mean, over the steps run
+        return rewards, steps
 
     def close(self) -> None:
         self.vec.close()
@@ -291,7 +321,8 @@ def plan(
     reward, info)``: the action sequence (n_steps, 2) in [-1, 1]; its episode-mean reward
     (eq. 8: what a plain ``RehabArmEnv`` gives for it with ``seed`` and the person); and
     ``info``: ``best_constant`` (N/m) and ``best_constant_reward``, every baseline's reward
-    (``rewards``, registry names) and action sequence (``baseline_actions``), ``source``
+    (``rewards``, registry names), whether the safety monitor stopped it (``safety_stops``, 1 or
+    0) and its action sequence (``baseline_actions``), ``source``
     (the winner: ``"cem"`` or a baseline's name), ``history`` (the best reward after each
     iteration), ``episodes`` simulated (baselines included), ``wall_s`` and ``settings``.
     Same arguments, same result."""
@@ -299,6 +330,7 @@ def plan(
     start = time.perf_counter()
     base = baselines(person_profile, seed, env_kwargs)
     rewards = {name: m["mean_reward"] for name, (_, m) in base.items()}
+    stops = {name: m["safety_stops"] for name, (_, m) in base.items()}
     k_best = max((n for n in base if n.startswith("constant:")), key=lambda n: rewards[n])
     winner = max([k_best, LAW, ORACLE], key=lambda n: rewards[n])  # the first of equals
     best = Best(base[winner][0], rewards[winner], winner)
@@ -311,6 +343,7 @@ def plan(
         "best_constant": float(k_best.split(":")[1]),
         "best_constant_reward": rewards[k_best],
         "rewards": rewards,
+        "safety_stops": stops,
         "baseline_actions": {name: a for name, (a, _) in base.items()},
         "source": best.source,
         "history": history,
@@ -419,9 +452,22 @@ def plan_person(
            "planned_reward": reward, "replay_difference": metrics["mean_reward"] - reward,
            "best_constant": info["best_constant"], "best_constant_reward": info["best_constant_reward"],
            "law_reward": info["rewards"][LAW], "oracle_reward": info["rewards"][ORACLE],
+           **stop_columns(info),
            "source": info["source"], "wall_s": info["wall_s"], "episodes": info["episodes"] + 1,
            "action_rate": 1.0 / RehabArmEnv(**env_kwargs).action_dt}  # fmt: skip
     return row, actions
+
+
+def stop_columns(info: dict[str, Any]) -> dict[str, float]:
+    """Whether the safety monitor stopped the planner's baselines: the law's, the oracle's and
+    the best constant's episodes (``*_safety_stops``, 1 or 0), from :func:`plan`'s ``info``."""
+    stops = info["safety_stops"]
+    best = f"constant:{info['best_constant']:g}"
+    return {
+        f"law_{STOPS}": stops[LAW],
+        f"oracle_{STOPS}": stops[ORACLE],
+        f"best_constant_{STOPS}": stops[best],
+    }
 
 
 def schedule_rows(row: dict[str, Any], actions: np.ndarray, env_kwargs: dict[str, Any]) -> pd.DataFrame:
@@ -464,10 +510,10 @@ BEST_CONSTANT = "best constant (per person)"
 
 
 def policy_rewards(results: Path, group: str) -> pd.DataFrame | None:
-    """(person, policy, reward) of every policy run on the set's people, None if its table
-    is missing: Table 3's runs and its constant grid (person ``seed-<s>``), compare's
+    """(person, policy, reward, safety_stops) of every policy run on the set's people, None if
+    its table is missing: Table 3's runs and its constant grid (person ``seed-<s>``), compare's
     in-distribution held-out people with the passivity filter off (the optimum is planned
-    without it)."""
+    without it); ``safety_stops`` 0 for a table written before the safety monitor."""
     path = results / POLICY_TABLES[group][0]
     if not path.exists():
         return None
@@ -477,7 +523,8 @@ def policy_rewards(results: Path, group: str) -> pd.DataFrame | None:
         runs = runs.assign(person=[f"seed-{s}" for s in runs.seed])
     else:
         runs = runs[(runs.group == HELDOUT_GROUP) & ~runs.passivity_filter.astype(bool)]
-    return runs[["person", "policy", "mean_reward"]].rename(columns={"mean_reward": "reward"})
+    runs = runs.assign(**{STOPS: runs[STOPS].fillna(0) if STOPS in runs else 0.0})
+    return runs[["person", "policy", "mean_reward", STOPS]].rename(columns={"mean_reward": "reward"})
 
 
 def _table3_constants(results: Path, have: set[str]) -> pd.DataFrame:
@@ -485,27 +532,31 @@ def _table3_constants(results: Path, have: set[str]) -> pd.DataFrame:
     the constants table3_runs.csv does not have; empty without that table."""
     path = results / "table3_variants_runs.csv"
     if not path.exists():
-        return pd.DataFrame(columns=["policy", "seed", "mean_reward"])
+        return pd.DataFrame(columns=["policy", "seed", "mean_reward", STOPS])
     v = pd.read_csv(path)
     v = v[(v.reading == "SI") & (v.participation == 1.0) & v.policy.str.startswith("constant K=")]
-    return v[~v.policy.isin(have)][["policy", "seed", "mean_reward"]]
+    v = v.assign(**{STOPS: v[STOPS].fillna(0) if STOPS in v else 0.0})
+    return v[~v.policy.isin(have)][["policy", "seed", "mean_reward", STOPS]]
 
 
 def regret_runs(opt: pd.DataFrame, results: Path) -> pd.DataFrame:
     """One row per set, person and policy: the policy's reward, the optimum's, the regret
-    (optimum - policy) and ``consistent`` (the policy table's law and oracle rewards are the
-    planner's own runs of them, to 1e-9: the same episodes)."""
+    (optimum - policy), ``consistent`` (the policy table's law and oracle rewards are the
+    planner's own runs of them, to 1e-9: the same episodes) and ``safety_stops`` (1 where the
+    safety monitor stopped the policy's episode)."""
     parts = []
     for group, g in opt.groupby("set", sort=False):
         runs = policy_rewards(results, str(group))
-        best = g.assign(policy=BEST_CONSTANT, reward=g.best_constant_reward)[["person", "policy", "reward"]]
+        best_stops = g[f"best_constant_{STOPS}"] if f"best_constant_{STOPS}" in g else 0.0
+        best = g.assign(policy=BEST_CONSTANT, reward=g.best_constant_reward, **{STOPS: best_stops})
+        best = best[["person", "policy", "reward", STOPS]]
         runs = best if runs is None else pd.concat([runs, best], ignore_index=True)
         m = runs.merge(g[["person", "mean_reward", "law_reward", "oracle_reward", "best_constant",
                           "best_constant_reward"]], on="person")  # fmt: skip
         m = m.rename(columns={"mean_reward": "optimum_reward"})
         m["regret"] = m.optimum_reward - m.reward
         parts.append(m.assign(set=group, consistent=_consistent(m, str(group))))
-    cols = ["set", "person", "policy", "reward", "optimum_reward", "regret", "consistent"]
+    cols = ["set", "person", "policy", "reward", "optimum_reward", "regret", "consistent", STOPS]
     return pd.concat(parts, ignore_index=True)[cols]
 
 
@@ -523,22 +574,26 @@ def _consistent(m: pd.DataFrame, group: str) -> bool:
 
 def summarize_regret(runs: pd.DataFrame) -> pd.DataFrame:
     """Per set and policy: mean regret (95 % CI), median, how many people the policy beat
-    the planner on, the paper's law's mean and median regret, the ratios to them, and for
-    the learned policies the goal ``ratio_to_law <= GOAL`` (mean regrets)."""
+    the planner on, the paper's law's mean and median regret, the ratios to them, for
+    the learned policies the goal ``ratio_to_law <= GOAL`` (mean regrets; never met where the
+    safety monitor stopped any of the policy's episodes, whose regret carries the stop
+    penalty), and ``safety_stops``: how many of its episodes the monitor stopped."""
     rows = []
     for (group, name), g in runs.groupby(["set", "policy"], sort=False):
         law = runs[(runs.set == group) & (runs.policy == POLICY_TABLES[str(group)][1])].regret
         m, lo, hi = mean_ci(g.regret.to_numpy())
         law_mean, law_median = float(law.mean()), float(law.median())
         ratio = m / law_mean if law_mean > 0 else math.nan
+        stops = int(g[STOPS].fillna(0).sum()) if STOPS in g else 0
         rows.append({"set": group, "policy": name, "n_people": len(g), "mean_reward": g.reward.mean(),
                      "optimum_reward": g.optimum_reward.mean(), "mean_regret": m, "mean_regret_ci_low": lo,
                      "mean_regret_ci_high": hi, "median_regret": g.regret.median(),
                      "beats_optimum": int((g.regret < 0).sum()), "law_mean_regret": law_mean,
                      "law_median_regret": law_median, "ratio_to_law": ratio,
                      "median_ratio_to_law": g.regret.median() / law_median if law_median > 0 else math.nan,
-                     "learned": name in LEARNED, "goal_met": bool(ratio <= GOAL) if name in LEARNED else None,
-                     "consistent": bool(g.consistent.all())})  # fmt: skip
+                     "learned": name in LEARNED,
+                     "goal_met": bool(ratio <= GOAL and stops == 0) if name in LEARNED else None,
+                     "consistent": bool(g.consistent.all()), STOPS: stops})  # fmt: skip
     return pd.DataFrame(rows)
 
 

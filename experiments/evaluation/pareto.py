@@ -16,7 +16,7 @@ import pandas as pd
 
 from experiments.evaluation.suites import TABLE3_READINGS, table3_variant
 from experiments.io import plt, save_figure
-from experiments.stats import mean_ci
+from experiments.stats import STOPS, mean_ci
 
 #: The optimum planner's runs (:mod:`experiments.evaluation.optimum`: set, person, human_power,
 #: tracking_rms, ...), drawn on each panel (its ``set``: table3, heldout) when present.
@@ -24,13 +24,16 @@ OPTIMUM_RUNS = "optimum_runs.csv"
 
 
 def pareto_points(runs: pd.DataFrame) -> pd.DataFrame:
-    """Per policy: mean person's power (W) and tracking RMS (mm) over the people, 95 % CIs."""
+    """Per policy: mean person's power (W) and tracking RMS (mm) over the people, 95 % CIs,
+    and ``safety_stops``: how many of its episodes the safety monitor stopped (their power and
+    tracking cover only the steps they ran; 0 for runs written before the monitor)."""
     rows = []
     for name, g in runs.groupby("policy", sort=False):
         p, p_lo, p_hi = mean_ci(g.human_power.to_numpy())
         e, e_lo, e_hi = mean_ci(1000 * g.tracking_rms.to_numpy())
+        stops = int(g[STOPS].fillna(0).sum()) if STOPS in g else 0
         rows.append({"policy": name, "power": p, "power_lo": p_lo, "power_hi": p_hi,
-                     "error_mm": e, "error_lo": e_lo, "error_hi": e_hi})  # fmt: skip
+                     "error_mm": e, "error_lo": e_lo, "error_hi": e_hi, STOPS: stops})  # fmt: skip
     return pd.DataFrame(rows)
 
 
@@ -81,10 +84,10 @@ def _draw_pareto(ax: Any, pts: pd.DataFrame, a1: float, a2: float) -> None:
             r.error_mm, r.power, xerr=[[r.error_mm - r.error_lo], [r.error_hi - r.error_mm]],
             yerr=[[r.power - r.power_lo], [r.power_hi - r.power]], fmt="s" if is_const else "o",
             color="k" if is_const else PARETO_COLOURS.get(r.policy, "C9"), ms=5, capsize=2, lw=0.8,
-            label=None if is_const else r.policy,
+            label=None if is_const else r.policy + _stopped(r),
         )  # fmt: skip
         if is_const:
-            ax.annotate(f"K={r.policy.split('=')[1]}", (r.error_mm, r.power), fontsize=7,
+            ax.annotate(f"K={r.policy.split('=')[1]}{_stopped(r)}", (r.error_mm, r.power), fontsize=7,
                         textcoords="offset points", xytext=(4, -9))  # fmt: skip
     ref = pts.set_index("policy").loc["constant K=100"] if "constant K=100" in set(pts.policy) else None
     if ref is not None:  # iso-reward through K = 100: mean reward = s a1 P - s^2 a2^2 e_rms^2
@@ -93,6 +96,12 @@ def _draw_pareto(ax: Any, pts: pd.DataFrame, a1: float, a2: float) -> None:
             slope = s * a2**2 / a1 / 1e6  # W per mm^2
             ax.plot(e, ref.power + slope * (e**2 - ref.error_mm**2), ":" if s == 1 else "--", color="grey",
                     lw=1, label=f"equal eq. 8 reward as K=100, {reading} reading")  # fmt: skip
+
+
+def _stopped(r: Any) -> str:
+    """A point's note: ``" (k stopped)"`` where the safety monitor stopped k of its episodes."""
+    k = int(r.get(STOPS, 0) or 0)
+    return f" ({k} stopped by the safety monitor)" if k else ""
 
 
 def plot_pareto(panels: dict[str, pd.DataFrame], a1: float = 10.0, a2: float = 2.0) -> plt.Figure:

@@ -25,8 +25,18 @@ policy), ``scorecard.csv`` (per suite, policy and metric: mean and 95 % bootstra
 metric ``regret`` and ``regret_ratio``: the policy's mean regret over the law's, with a
 paired bootstrap 95 % CI), ``scorecard_paired.csv`` (every policy against the law and
 against the optimum, paired over the same episodes: mean difference, CI, wins, losses,
-ties, Wilcoxon p; :func:`experiments.stats.paired_table`), ``scorecard.md`` (a table per
-suite; a verdict word only when the paired CI excludes 0) and ``scorecard.png``.
+ties, Wilcoxon p, each side's episodes stopped by the safety monitor;
+:func:`experiments.stats.paired_table`), ``scorecard.md`` (a table per suite; a verdict word
+only when the paired CI excludes 0 and neither side was stopped) and ``scorecard.png``.
+
+**Safety stops.** ``scorecard.csv`` counts, on every row, the episodes of that suite and
+policy the safety monitor stopped (``safety_stops``; ``scorecard_runs.csv`` has the per-episode
+``safety_stops`` and ``stop_time``). A stopped episode's reward includes the stop penalty
+(10 per action step left), and so does the optimum's: the planner sees it and steers clear of
+a schedule the monitor stops (:mod:`experiments.evaluation.optimum`). No verdict calls a
+policy ahead of (or behind) a baseline where either was stopped on the suite
+(:func:`experiments.stats.reading`); the Markdown says in how many episodes instead, with a
+column of the stops on every suite that has one, and the figure marks each stopped episode.
 """
 
 from __future__ import annotations
@@ -54,7 +64,7 @@ from experiments.evaluation.optimum import GOAL, LAW, PlannerSettings, plan, rep
 from experiments.evaluation.suites import Episode
 from experiments.io import UNITS, atomic_write_text, plt, save_figure, stored_unit, write_table
 from experiments.parallel import run_jobs
-from experiments.stats import bootstrap_ci, number, paired_table, side
+from experiments.stats import STOPS, bootstrap_ci, number, paired_table, row_reading, row_stopped_said
 from experiments.stats import interval as stats_interval
 from rehab_env.env import RehabArmEnv
 
@@ -63,7 +73,7 @@ REFERENCE = LAW  # "adaptive": the paper's law
 DEFAULT_ROOT = Path("results") / "evaluate"
 CACHE_DIR = "optimum_cache"
 #: ``rehab scorecard``'s policies: the shipped comparison.
-DEFAULT_POLICIES = ("constant:100", "adaptive", "oracle", "model:agents/models/sac",
+DEFAULT_POLICIES = ("constant:100", "adaptive", "adaptive:closed_loop", "oracle", "model:agents/models/sac",
                     "model:agents/models/ppo", "model:agents/models/sac_passive", OPTIMUM)  # fmt: skip
 #: ``rehab scorecard``'s people per suite (None: the suite's default size): 8 held-out, 2 of
 #: each OOD group, 3 gallery people (x 3 seeds), 1 person x 8 centre-out targets, 4 circles,
@@ -271,25 +281,34 @@ def summarize(runs: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
     the metric's stored unit (SI, :func:`experiments.io.stored_unit`), n, mean and the 95 % CI
     (bootstrap, :func:`experiments.stats.bootstrap_ci`: it stays
     inside the episodes' range, so a tracking error's or a force's interval is never
-    negative, as a Student-t interval of a few episodes can be; the ratio's: paired bootstrap)."""
+    negative, as a Student-t interval of a few episodes can be; the ratio's: paired bootstrap),
+    and on every row ``safety_stops``: how many of the suite's episodes of the policy the
+    safety monitor stopped (0 for runs written before it)."""
     out = []
     for (suite, name), g in runs.groupby(["suite", "policy"], sort=False):
+        stops = stop_count(g)
         for metric in [*METRICS, "regret"]:
             x = g[metric].to_numpy(dtype=float)
             if metric == "regret" and np.isnan(x).all():
                 continue
             m, lo, hi = bootstrap_ci(x)
             out.append({"suite": suite, "policy": name, "metric": metric, "n": len(x), "mean": m,
-                        "ci_low": lo, "ci_high": hi})  # fmt: skip
+                        "ci_low": lo, "ci_high": hi, STOPS: stops})  # fmt: skip
         law = runs[(runs.suite == suite) & (runs.policy == reference)].set_index("unit").regret
         if name != reference and not law.isna().all():
             mine = g.set_index("unit").regret.reindex(law.index).to_numpy(dtype=float)
             m, lo, hi = ratio_ci(mine, law.to_numpy(dtype=float))
             out.append({"suite": suite, "policy": name, "metric": "regret_ratio", "n": len(law), "mean": m,
-                        "ci_low": lo, "ci_high": hi})  # fmt: skip
-    table = pd.DataFrame(out, columns=["suite", "policy", "metric", "n", "mean", "ci_low", "ci_high"])
+                        "ci_low": lo, "ci_high": hi, STOPS: stops})  # fmt: skip
+    table = pd.DataFrame(out, columns=["suite", "policy", "metric", "n", "mean", "ci_low", "ci_high", STOPS])
     table.insert(3, "si_unit", [stored_unit(m) for m in table.metric])  # ("unit" is the pairing unit)
     return table
+
+
+def stop_count(runs: pd.DataFrame) -> int:
+    """How many of ``runs``' episodes the safety monitor stopped (0 where the table has no
+    ``safety_stops`` column: runs written before the monitor)."""
+    return int(runs[STOPS].fillna(0).sum()) if STOPS in runs else 0
 
 
 def paired(runs: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
@@ -305,10 +324,14 @@ VERDICTS = {"ahead": "ahead of {}", "behind": "behind {}", "undecided": "not dis
 
 
 def verdict(row: Any, baseline: str = "the law") -> str:
-    """Ahead of or behind ``baseline`` only when the paired CI excludes 0."""
+    """Ahead of or behind ``baseline`` only when the paired CI excludes 0 and the safety
+    monitor stopped no episode of either side (:func:`experiments.stats.reading`); where it
+    did, in how many episodes (:func:`experiments.stats.row_stopped_said`) instead."""
+    if row is not None and row_reading(row) == "stopped":
+        return row_stopped_said(row, "", baseline)
     if row is None or not (math.isfinite(row.ci_low) and math.isfinite(row.ci_high)):
         return "too few episodes"
-    return VERDICTS[side(row.ci_low, row.ci_high)].format(baseline)
+    return VERDICTS[row_reading(row)].format(baseline)
 
 
 def interval(m: float, lo: float, hi: float, factor: float = 1.0, digits: int = 3, sign: bool = False) -> str:
@@ -338,14 +361,22 @@ MD_METRICS = (("mean_reward_power", "power term", 1.0, 3), ("mean_reward_error",
 
 def suite_markdown(summary: pd.DataFrame, pairs: pd.DataFrame, suite: str, reference: str) -> str:
     """One suite's table: per policy the reward, its terms and other metrics (mean [95 %
-    CI]), the paired difference to the law with its verdict, the regret and its ratio."""
+    CI]), the paired difference to the law with its verdict, the regret and its ratio; on a
+    suite where the safety monitor stopped any episode, a column of each policy's stops."""
+    names = list(dict.fromkeys(summary[summary.suite == suite].policy))
+    stops = {n: suite_stops(summary, suite, n) for n in names}
     head = ["policy", "reward [95 % CI]", *[m[1] for m in MD_METRICS],
             "− law, paired [95 % CI]", "wins/losses", "Wilcoxon p", "verdict", "regret [95 % CI]",
             "regret / law's [95 % CI]"]  # fmt: skip
+    if any(stops.values()):
+        head.insert(1, "stopped by the safety monitor")
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for name in dict.fromkeys(summary[summary.suite == suite].policy):
+    for name in names:
         d = _pair(pairs, suite, name, reference)
         cells = [f"`{name}`", _cell(_stat(summary, suite, name, "mean_reward"))]
+        if any(stops.values()):
+            r = _stat(summary, suite, name, "mean_reward")
+            cells.insert(1, f"{stops[name]} of {int(r['n']) if r is not None else 0}")
         cells += [_cell(_stat(summary, suite, name, m), f, k) for m, _, f, k in MD_METRICS]
         if name == reference:
             cells += [
@@ -367,12 +398,25 @@ def suite_markdown(summary: pd.DataFrame, pairs: pd.DataFrame, suite: str, refer
     return "\n".join(lines)
 
 
+def suite_stops(summary: pd.DataFrame, suite: str, name: str) -> int:
+    """How many of ``suite``'s episodes of policy ``name`` the safety monitor stopped
+    (scorecard.csv's ``safety_stops``; 0 for a card written before the monitor)."""
+    r = _stat(summary, suite, name, "mean_reward")
+    if r is None or STOPS not in r.index or not math.isfinite(float(r[STOPS])):
+        return 0
+    return int(r[STOPS])
+
+
 def goal_sentence(summary: pd.DataFrame, suite: str, name: str) -> str | None:
     """Whether a learned policy's regret is <= GOAL of the law's on ``suite`` (None: no ratio),
-    and whether the ratio's 95 % CI lies on the same side of the goal."""
+    and whether the ratio's 95 % CI lies on the same side of the goal; no goal verdict for a
+    policy the safety monitor stopped there (its regret carries the stop penalty)."""
     r = _stat(summary, suite, name, "regret_ratio")
     if r is None or not math.isfinite(r["mean"]):
         return None
+    if k := suite_stops(summary, suite, name):
+        n = int(_stat(summary, suite, name, "mean_reward")["n"])
+        return f"`{name}`: stopped by the safety monitor in {k} of {n} episodes: no verdict on the goal"
     met = r["mean"] <= GOAL
     text = f"`{name}`: regret {100 * r['mean']:.1f} % of the law's"
     if math.isfinite(r.ci_low):
@@ -392,7 +436,8 @@ def markdown(summary: pd.DataFrame, pairs: pd.DataFrame, meta: dict[str, Any]) -
              f"Policies: {', '.join(f'`{p}`' for p in meta['policies'])}; reference: the paper's law "
              f"(`{ref}`); every policy met the same episodes (paired). Reward: eq. 8's episode mean per "
              "step (power term + error term). A verdict word appears only where the paired 95 % CI "
-             "excludes 0. Regret: the optimum's reward minus the policy's (a lower bound of the true "
+             "excludes 0 and the safety monitor stopped neither side's episodes. Regret: the optimum's "
+             "reward minus the policy's (a lower bound of the true "
              f"regret: the planner may miss); goal for learned policies: <= {100 * GOAL:.0f} % of the "
              "law's.", ""]  # fmt: skip
     lines.append(meta["planner_text"])
@@ -433,8 +478,9 @@ def law_consistency(runs: pd.DataFrame) -> float | None:
 
 def plot(runs: pd.DataFrame, summary: pd.DataFrame, reference: str = REFERENCE) -> Any:
     """Per suite: each policy's reward against the law's, per episode (above the labelled
-    diagonal: ahead of the law), with a legend on each of these panels; below, each
-    policy's mean regret with its 95 % CI (the policies named on the axis), a row drawn
+    diagonal: ahead of the law), with a legend on each of these panels, an episode the
+    safety monitor stopped (either side's) circled in red, with its own legend entry; below,
+    each policy's mean regret with its 95 % CI (the policies named on the axis), a row drawn
     only when the optimum ran on some suite (the regret needs it), a suite without it
     saying so."""
     names = list(dict.fromkeys(runs.policy))
@@ -448,10 +494,19 @@ def plot(runs: pd.DataFrame, summary: pd.DataFrame, reference: str = REFERENCE) 
     for j, suite in enumerate(suite_names):
         g = runs[runs.suite == suite]
         law = g[g.policy == reference].set_index("unit").mean_reward
+        law_stopped = _stopped(g[g.policy == reference].set_index("unit")).reindex(law.index)
         ax = axes[0][j]
+        marked = False
         for n in [n for n in names if n != reference]:
-            mine = g[g.policy == n].set_index("unit").mean_reward.reindex(law.index)
-            ax.scatter(law, mine, s=12, color=colour[n], label=short(n), alpha=0.8)
+            mine = g[g.policy == n].set_index("unit")
+            stopped = _stopped(mine).reindex(law.index, fill_value=False) | law_stopped
+            ax.scatter(law, mine.mean_reward.reindex(law.index), s=12, color=colour[n], label=short(n),
+                       alpha=0.8)  # fmt: skip
+            if stopped.any():
+                ax.scatter(law[stopped], mine.mean_reward.reindex(law.index)[stopped], s=60,
+                           facecolors="none", edgecolors="red", lw=1.2,
+                           label=None if marked else "stopped by the safety monitor")  # fmt: skip
+                marked = True
         lo, hi = float(g.mean_reward.min()), float(g.mean_reward.max())
         ax.plot([lo, hi], [lo, hi], color="k", lw=0.6, label="equal to the law")
         ax.annotate("ahead of the law", xy=(0.04, 0.94), xycoords="axes fraction", fontsize=7, va="top")
@@ -465,6 +520,14 @@ def plot(runs: pd.DataFrame, summary: pd.DataFrame, reference: str = REFERENCE) 
             axes[1][j].set_title(f"{suite}: regret (optimum - policy)")
     fig.tight_layout()
     return fig
+
+
+def _stopped(runs: pd.DataFrame) -> pd.Series:
+    """Per row of ``runs``: whether the safety monitor stopped that episode (False for runs
+    written before it)."""
+    if STOPS not in runs:
+        return pd.Series(False, index=runs.index)
+    return runs[STOPS].fillna(0).astype(float) > 0
 
 
 def _regret_bars(ax: Any, s: pd.DataFrame, names: list[str], colour: dict[str, str]) -> None:
@@ -597,6 +660,14 @@ def metric_lines(
         law_mean = "" if law is None else number(law["mean"] * factor, 4)
         opt_mean = "" if opt is None else number(opt["mean"] * factor, 4)
         lines.append(f"  {metric:22s} {mine:34s} {law_mean:>10s} {opt_mean:>10s}  {diff:36s} {unit}")
+    stops = {w: suite_stops(summary, suite, w) for w in dict.fromkeys((name, reference, OPTIMUM))}
+    if any(stops.values()):
+        n = int(_stat(summary, suite, name, "mean_reward")["n"])
+        lines.append(
+            f"  {'safety_stops':22s} "
+            + ", ".join(f"{w}: {k} of {n}" for w, k in stops.items())
+            + " episodes stopped by the safety monitor (their reward includes the stop penalty)"
+        )
     return lines
 
 

@@ -15,7 +15,7 @@ from agents.registry import make_policy
 from controllers.admittance import admittance_step
 from controllers.kinematics import inverse_kinematics
 from controllers.trajectory import TASKS
-from experiments.evaluation.episodes import run_policy_episode
+from experiments.evaluation.episodes import run_policy_episode, stop_limit
 from experiments.io import label_time_axes, plt, save_figure, write_table
 from rehab_env.chain import ControlChain
 from rehab_env.env import RehabArmEnv
@@ -317,7 +317,9 @@ PARTICIPATION_ESTIMATORS = ("FFRLS", "closed_loop")
 def participation(out: Path, seed: int = 0) -> pd.DataFrame:
     """Fig. 12: the adaptive law with a high- (p = 1) and a low-participation (p = 0) person:
     estimated K_h and B_h and the robot's K_r over time, fed by the paper's FFRLS and by the
-    closed-loop estimator (column ``estimator``)."""
+    closed-loop estimator (column ``estimator``). The table's ``safety_stop`` names the limit on
+    the step where the safety monitor stopped an episode; the metadata's ``safety_stops`` lists
+    each stopped case (estimator, participation, limit) and the figure marks the stop."""
     frames = []
     cases = [(e, name, p) for e in PARTICIPATION_ESTIMATORS for name, p in {"high": 1.0, "low": 0.0}.items()]
     for estimator, name, p in tqdm(cases, desc="participation", unit="person"):
@@ -327,7 +329,12 @@ def participation(out: Path, seed: int = 0) -> pd.DataFrame:
         )
         frames.append(df.assign(participation=name, estimator=estimator))
     table = pd.concat(frames, ignore_index=True)
-    cfg = {"seed": seed, "policy": "adaptive", "estimators": PARTICIPATION_ESTIMATORS}
+    stops = [
+        {"estimator": e, "participation": p, "limit": stop_limit(g)}
+        for (e, p), g in table.groupby(["estimator", "participation"], sort=False)
+        if stop_limit(g)
+    ]
+    cfg = {"seed": seed, "policy": "adaptive", "estimators": PARTICIPATION_ESTIMATORS, "safety_stops": stops}
     write_table(table, out / "participation.csv", cfg)
     save_figure(_plot_participation(table), out / "participation_fig12.png")
     return table
@@ -351,6 +358,8 @@ def _plot_participation(table: pd.DataFrame) -> plt.Figure:
         for (name, df), color in zip(part.groupby("participation", sort=False), ("C0", "C1"), strict=False):
             for ax, (col, _) in zip(axes, panels, strict=True):
                 ax.plot(df.time, df[col], color=color, label=f"{name} participation")
+                if limit := stop_limit(df):  # the safety monitor stopped this episode here
+                    ax.axvline(df.time.iloc[-1], color=color, ls=":", lw=1, label=f"{name}: {limit} stop")
             axes[2].plot(df.time, df.human_stiffness_x, ":", color=color, label=f"true K_h, {name}")
             axes[3].plot(df.time, df.human_damping_x, ":", color=color, label=f"true B_h, {name}")
         labels = [lab for _, lab in panels]

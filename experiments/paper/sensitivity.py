@@ -19,7 +19,11 @@ often the adaptive law and the oracle sit at K_min or K_max. Eq. 15 in SI units 
 the oracle at K_min whenever K_h exceeds ``k_min_threshold`` (closed form below).
 ``sensitivity_paired.csv``: per cell, the adaptive law and the oracle against constant
 K = 100 paired over the cell's seeds (mean difference, 95 % CI, wins, Wilcoxon p; with
-three seeds the smallest two-sided Wilcoxon p is 0.25, so only the CI can decide).
+three seeds the smallest two-sided Wilcoxon p is 0.25, so only the CI can decide), and each
+side's episodes stopped by the safety monitor (``stops``, ``baseline_stops``).
+``sensitivity.csv`` has every episode's ``safety_stops`` and ``stop_time``; a stopped
+episode's reward includes the stop penalty, and the map marks its cell † (no verdict) instead
+of a star.
 """
 
 from __future__ import annotations
@@ -35,7 +39,7 @@ from agents.registry import make_policy
 from experiments.evaluation.episodes import episode_metrics, run_policy_episode
 from experiments.io import plt, save_figure, write_table
 from experiments.parallel import run_jobs
-from experiments.stats import PAIRED_COLUMNS, paired_table
+from experiments.stats import PAIRED_COLUMNS, STOP_COLUMNS, paired_table, row_reading
 from rehab_env.env import RehabArmEnv
 from rehab_env.human import HumanProfile
 
@@ -148,7 +152,8 @@ def paired(table: pd.DataFrame) -> pd.DataFrame:
 def advantage_ci(table: pd.DataFrame, other: str = "adaptive", metric: str = "mean_reward") -> pd.DataFrame:
     """Per cell: the paired difference ``other`` - constant K = 100 over the seeds
     (``advantage``, its 95 % CI ``ci_low``/``ci_high``), with n, wins, losses, ties and the
-    Wilcoxon p of :func:`experiments.stats.paired`."""
+    Wilcoxon p of :func:`experiments.stats.paired`, and each side's episodes and stops
+    (:data:`experiments.stats.STOP_COLUMNS`)."""
     p = paired_table(
         table[table.policy.isin([other, "constant K=100"])],
         "seed",
@@ -157,13 +162,19 @@ def advantage_ci(table: pd.DataFrame, other: str = "adaptive", metric: str = "me
         "constant K=100",
         by=["behaviour", "human_stiffness"],
     )
-    cols = ["behaviour", "human_stiffness", "advantage", *[c for c in PAIRED_COLUMNS if c != "mean_diff"]]
+    cols = ["behaviour", "human_stiffness", "advantage", *[c for c in PAIRED_COLUMNS if c != "mean_diff"],
+            *STOP_COLUMNS]  # fmt: skip
     return p.rename(columns={"mean_diff": "advantage"})[cols].reset_index(drop=True)
+
+
+#: A cell's mark by :func:`experiments.stats.reading` of its paired row.
+CELL_MARKS = {"ahead": "*", "behind": "*", "undecided": "", "stopped": "†"}
 
 
 def plot(table: pd.DataFrame, threshold: float) -> plt.Figure:
     """Left: the paired advantage of the law over constant K = 100 per cell, with the law's
-    wins over the seeds and a star where the 95 % CI excludes zero; right: time at K_min."""
+    wins over the seeds and a star where the 95 % CI excludes zero (a dagger instead where the
+    safety monitor stopped an episode of either: no verdict); right: time at K_min."""
     adv = advantage(table)
     ci = advantage_ci(table).set_index(["behaviour", "human_stiffness"])
     at_min = (
@@ -177,7 +188,8 @@ def plot(table: pd.DataFrame, threshold: float) -> plt.Figure:
         (
             axes[0],
             adv,
-            "mean reward: adaptive - constant K=100 (wins/seeds, * CI excludes 0)",
+            "mean reward: adaptive - constant K=100 (wins/seeds, * CI excludes 0"
+            + (", † a safety stop: no verdict)" if (ci.stops + ci.baseline_stops).any() else ")"),
             "RdBu",
             -lim,
             lim,
@@ -193,7 +205,7 @@ def plot(table: pd.DataFrame, threshold: float) -> plt.Figure:
             label = f"{v:.2f}"
             if data is adv:
                 c = ci.loc[(data.index[i], data.columns[j])]
-                star = "*" if c.ci_low > 0 or c.ci_high < 0 else ""
+                star = CELL_MARKS[row_reading(c)]
                 label += f"\n{int(c.wins)}/{int(c.n)}{star}"
             dark = abs(v) > 0.55 * lim if data is adv else v < 0.45  # white text on dark cells
             ax.text(j, i, label, ha="center", va="center", fontsize=6.5, color="w" if dark else "k")

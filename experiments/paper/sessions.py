@@ -8,9 +8,12 @@ movement with :data:`REST` s of rest between trials (:class:`rehab_env.env.Sessi
 fatigue and the learned command carry over), under constant K_max = 400 N/m, constant
 K_min = 10 N/m and the paper's adaptive law. Per trial: the person's mean voluntary effort
 (N), their active work and the robot's work on the hand (J), their share of the positive
-work, the learned command (N), eq. 8's reward and its two terms, tracking. Writes
+work, the learned command (N), eq. 8's reward and its two terms, tracking, and whether the
+safety monitor stopped the trial (``safety_stops``, ``stop_time``; a stopped trial's reward
+includes the stop penalty, and the session goes on with the next trial). Writes
 ``sessions.csv`` (one row per person, policy and trial), ``sessions_summary.csv`` (first
-against last trials per person and policy) and ``sessions.png``.
+against last trials per person and policy, and ``safety_stops``: the session's stopped
+trials) and ``sessions.png`` (a stopped trial marked with a red cross).
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from agents.registry import parse_policy
 from experiments.evaluation.episodes import episode_metrics, run_policy_episode
 from experiments.io import plt, save_figure, write_table
 from experiments.parallel import run_jobs
+from experiments.stats import STOPS
 from rehab_env.env import RehabArmEnv, Session
 
 PEOPLE = ("slacker", "learner", "fatigues")
@@ -63,7 +67,8 @@ def session(person: str, name: str, seed: int, trials: int = TRIALS) -> list[dic
 
 
 def summarize(runs: pd.DataFrame, edge: int = EDGE) -> pd.DataFrame:
-    """Mean of the first and of the last ``edge`` trials per person and policy, and the change."""
+    """Mean of the first and of the last ``edge`` trials per person and policy, the change,
+    and ``safety_stops``: how many of the session's trials the safety monitor stopped."""
     out = []
     for (person, name), g in runs.groupby(["person", "policy"], sort=False):
         first, last = g[g.trial < edge], g[g.trial > g.trial.max() - edge]
@@ -71,6 +76,7 @@ def summarize(runs: pd.DataFrame, edge: int = EDGE) -> pd.DataFrame:
         for key in OUTCOMES:
             a, b = float(first[key].mean()), float(last[key].mean())
             row |= {f"{key}_first": a, f"{key}_last": b, f"{key}_change": b - a}
+        row[STOPS] = int(g[STOPS].fillna(0).sum()) if STOPS in g else 0
         out.append(row)
     return pd.DataFrame(out)
 
@@ -87,7 +93,10 @@ def plot(runs: pd.DataFrame) -> plt.Figure:
         for j, (key, label) in enumerate(panels):
             ax = axes[i, j]
             for name, g in runs[runs.person == person].groupby("policy", sort=False):
-                ax.plot(g.trial + 1, g[key], marker=".", label=name)
+                line = ax.plot(g.trial + 1, g[key], marker=".", label=name)[0]
+                if STOPS in g and (hit := g[g[STOPS].fillna(0) > 0]).size:  # stopped trials
+                    ax.plot(hit.trial + 1, hit[key], "x", color="red", ms=7, label=f"{name}: safety stop")
+                    line.set_zorder(1)
             ax.set_title(f"{person}: {label}", fontsize=9)
             ax.grid(alpha=0.3)
             if i == len(PEOPLE) - 1:

@@ -5,6 +5,10 @@ stiffness. For each candidate (M_r, B_r), a constant K_r and a person of stiffne
 (B_h = 0.05 K_h, 2 N effort, intent on the plan), we measure the oscillation in the
 interaction force: the standard deviation of the force minus its 0.25 s moving average.
 The defaults are the lightest admittance in the grid that stays quiet over 30-1000 N/m.
+Each row also says whether the safety monitor stopped the episode (``safety_stops``, 1 or 0,
+and the limit, ``safety_stop``): a stopped episode's force oscillation covers only the steps it
+ran and its mean reward includes the stop penalty, so an admittance with a stopped episode is
+never the choice (:func:`experiments.reporting.prose.stability_choice`).
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from agents.registry import make_policy
-from experiments.evaluation.episodes import run_policy_episode
+from experiments.evaluation.episodes import run_policy_episode, stop_limit
 from experiments.io import write_table
 from rehab_env.env import RehabArmEnv
 from rehab_env.human import HumanProfile
@@ -47,6 +51,8 @@ def run(out: Path, seed: int = 0) -> pd.DataFrame:
                 "robot_stiffness": k_r,
                 "force_oscillation": oscillation(df.interaction_force_x.to_numpy()),
                 "mean_reward": float(df.reward.mean()),
+                "safety_stops": float(bool(stop_limit(df))),
+                "safety_stop": stop_limit(df),
             }
         )
     table = pd.DataFrame(rows)

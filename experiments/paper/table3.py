@@ -25,6 +25,13 @@ Beyond the paper, on the same seeds' people (:func:`run_variants`, part of :func
   a2 with where it changes in table3_a2.csv;
 * pareto.png: the person's power against the tracking error
   (:func:`experiments.evaluation.pareto.write_pareto`).
+
+Every table counts the episodes the safety monitor stopped: the runs per episode
+(``safety_stops``, ``stop_time``), the summaries per policy (``safety_stops``, a count), the
+paired tables per side (``stops``, ``baseline_stops``). A stopped episode's reward includes the
+stop penalty in every reading (the penalty is a count of steps, not a length: the mm reading
+and the a2 sweep subtract it unscaled), and the reports give no verdict where either side of a
+comparison was stopped (:func:`experiments.stats.reading`).
 """
 
 from __future__ import annotations
@@ -48,7 +55,7 @@ from experiments.evaluation.suites import (
 )
 from experiments.io import label_time_axes, plt, save_figure, write_table
 from experiments.parallel import run_jobs
-from experiments.stats import mean_ci, paired_table
+from experiments.stats import STOPS, mean_ci, paired_table
 from rehab_env.env import RehabArmEnv
 
 PARTICIPATION = TABLE3_PARTICIPATION
@@ -129,11 +136,13 @@ def scored_episode(
 def reading_metrics(df: pd.DataFrame, length_scale: float) -> dict[str, float]:
     """Eq. 8 of an episode read with lengths in ``length_scale`` units per metre: the power
     term a1 F V scales with V (x s), the error term (a2 e)^2 with e^2 (x s^2). Mean and max
-    reward and the mean of each term, from the per-step SI terms."""
+    reward and the mean of each term, from the per-step SI terms; the safety monitor's stop
+    penalty (a count of steps left, not a length) is subtracted unscaled."""
     power, error = df.reward_power * length_scale, df.reward_error * length_scale**2
+    penalty = df.stop_penalty if "stop_penalty" in df else 0.0
     return {
-        "mean_reward": float((power + error).mean()),
-        "max_reward": float((power + error).max()),
+        "mean_reward": float((power + error - penalty).mean()),
+        "max_reward": float((power + error - penalty).max()),
         "mean_reward_power": float(power.mean()),
         "mean_reward_error": float(error.mean()),
     }
@@ -186,10 +195,12 @@ METRICS = (
 
 
 def summarize(runs: pd.DataFrame, paper: bool = True) -> pd.DataFrame:
-    """Mean and 95 % CI over seeds per policy, with the paper's Table 3 beside (``paper``)."""
+    """Mean and 95 % CI over seeds per policy, and ``safety_stops`` (how many of the policy's
+    episodes the safety monitor stopped), with the paper's Table 3 beside (``paper``)."""
     out = []
     for name, g in runs.groupby("policy", sort=False):
-        row = {"policy": name, "source": "simulation", "n_seeds": len(g)}
+        stops = int(g[STOPS].fillna(0).sum()) if STOPS in g else 0
+        row = {"policy": name, "source": "simulation", "n_seeds": len(g), STOPS: stops}
         for col in METRICS:
             m, lo, hi = mean_ci(g[col].to_numpy())
             row.update({col: m, f"{col}_ci_low": lo, f"{col}_ci_high": hi})
@@ -277,18 +288,20 @@ def _variant_rows(jobs: list, results: list[dict]) -> tuple[pd.DataFrame, pd.Dat
             for a in A2_GRID if not is_law else [a2 or A2_GRID[0]]:
                 ratio = 1.0 if is_law else (a / A2_GRID[0]) ** 2  # a constant is rescored offline
                 error = m["mean_reward_error"] * ratio
+                penalty = m.get("mean_stop_penalty", 0.0)  # the stop penalty is not rescored
                 sweep.append(
                     {
                         "a2": a,
                         "policy": name,
                         "seed": seed,
-                        "mean_reward": m["mean_reward_power"] + error,
+                        "mean_reward": m["mean_reward_power"] + error - penalty,
                         "mean_reward_power": m["mean_reward_power"],
                         "mean_reward_error": error,
                         **{
                             k: m[k]
                             for k in ("tracking_rms", "human_power", "at_k_min", "mean_robot_stiffness")
                         },
+                        STOPS: m.get(STOPS, 0.0),
                     }
                 )
     return pd.DataFrame(variants), pd.DataFrame(sweep)
@@ -372,8 +385,9 @@ def paired_variants(runs: pd.DataFrame) -> pd.DataFrame:
 def a2_ranking(sweep: pd.DataFrame) -> pd.DataFrame:
     """Per a2: each policy's mean reward (95 % CI) and terms, its rank (1 = best mean
     reward; equal means share a rank), its paired difference to constant K = 100, the
-    ranking (``>`` between ranks, ``=`` within one) and whether it changed from the
-    previous a2 (``ranking_changed``, on every row of that a2)."""
+    ranking (``>`` between ranks, ``=`` within one), whether it changed from the
+    previous a2 (``ranking_changed``, on every row of that a2) and ``safety_stops`` (the
+    policy's episodes the safety monitor stopped: their mean reward carries the penalty)."""
     rows, previous = [], None
     for a2, g in sweep.groupby("a2", sort=True):
         means = g.groupby("policy", sort=False).mean_reward.mean()
@@ -388,6 +402,7 @@ def a2_ranking(sweep: pd.DataFrame) -> pd.DataFrame:
                    "mean_reward_ci_high": hi, "rank": int(ranks[name])}  # fmt: skip
             for col in ("mean_reward_power", "mean_reward_error", "tracking_rms", "human_power", "at_k_min"):
                 row[col] = float(p[col].mean())
+            row[STOPS] = int(p[STOPS].fillna(0).sum()) if STOPS in p else 0
             vs = pairs.loc[name] if name in pairs.index else None
             for col in ("mean_diff", "ci_low", "ci_high", "wins", "wilcoxon_p"):
                 row[f"vs_k100_{col}"] = math.nan if vs is None else vs[col]

@@ -16,7 +16,7 @@ import pandas as pd
 
 from controllers.trajectory import TASKS
 from experiments.io import read_meta
-from experiments.stats import interval, number
+from experiments.stats import interval, number, row_count
 
 SET_LABELS = {"table3": "Table 3's people", "heldout": "held-out people"}
 #: Table rows: the same registry policy under each table's name gets one row.
@@ -92,6 +92,14 @@ def cost_sentence(runs: pd.DataFrame, planner: dict[str, Any], config: dict[str,
     )
 
 
+def _goal_word(r: Any) -> str:
+    """A learned policy's regret goal: met, not met, or no verdict where the safety monitor
+    stopped its episodes (regret.csv's ``safety_stops``; none in a table written before it)."""
+    if k := int(row_count(r, "safety_stops")):
+        return f"no verdict, stopped by the safety monitor in {k} of {int(r.n_people)} episodes"
+    return "met" if _true(r.goal_met) else "not met"
+
+
 def outcome_sentence(runs: pd.DataFrame, summary: pd.DataFrame) -> str:
     """The optimum against the best constant, the law and the oracle, per set; the law's
     regret; the learned policies' goal; people on whom a policy beat the planner."""
@@ -109,7 +117,7 @@ def outcome_sentence(runs: pd.DataFrame, summary: pd.DataFrame) -> str:
     held = summary[summary.set == "heldout"].set_index("policy")
     goal = [
         f"{name} {_num(r.mean_regret, 4)} ({100 * r.ratio_to_law:.1f} % of the law's "
-        f"{_num(r.law_mean_regret, 4)}: {'met' if _true(r.goal_met) else 'not met'})"
+        f"{_num(r.law_mean_regret, 4)}: {_goal_word(r)})"
         for name, r in held[held.learned.astype(bool)].iterrows()
     ]
     text = ". ".join(parts) + "."

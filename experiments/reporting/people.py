@@ -4,31 +4,43 @@ the sensitivity map and the gallery's people in the comparison.
 Each block is a measurement read from ``results/`` (``sessions_summary.csv``,
 ``sensitivity_paired.csv``, ``compare_paired.csv``); :func:`people_blocks` is merged into
 :func:`experiments.reporting.report.readme_blocks`. Where the paper's ordering (the adaptive law ahead
-of constant stiffness) appears is said from the paired intervals, never assumed.
+of constant stiffness) appears is said from the paired intervals, never assumed, and not at all
+where the safety monitor stopped an episode of either side (:func:`experiments.stats.reading`).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 
-from experiments.stats import SIDES, interval, side
+from experiments.stats import READINGS, interval, reading, row_count, row_reading, row_stopped_said
 
 REACTIVE = ("slacker", "fatigues", "learner")
 
 
 def _counts(p: pd.DataFrame) -> dict[str, int]:
-    """How many paired rows fall ahead, behind and undecided (:func:`experiments.stats.side`)."""
-    counts = dict.fromkeys(SIDES, 0)
+    """How many paired rows fall ahead, behind, undecided and stopped
+    (:func:`experiments.stats.row_reading`)."""
+    counts = dict.fromkeys(READINGS, 0)
     for r in p.itertuples():
-        counts[side(r.ci_low, r.ci_high)] += 1
+        counts[row_reading(r)] += 1
     return counts
 
 
+def _stopped_cells(counts: dict[str, int]) -> str:
+    """``", and no verdict in k (the safety monitor stopped episodes there)"``; "" for none."""
+    k = counts["stopped"]
+    return f", and no verdict in {k} (the safety monitor stopped episodes there)" if k else ""
+
+
 def _cell(r: pd.Series) -> str:
-    """A paired row as ``+diff [+ci_low, +ci_high]``."""
-    return interval(float(r["mean_diff"]), float(r["ci_low"]), float(r["ci_high"]), sign=True)
+    """A paired row as ``+diff [+ci_low, +ci_high]``, with ``(stopped: ...)`` where the safety
+    monitor stopped an episode of either side."""
+    cell = interval(float(r["mean_diff"]), float(r["ci_low"]), float(r["ci_high"]), sign=True)
+    why = row_stopped_said(r, "policy", "baseline")
+    return f"{cell} ({why})" if why else cell
 
 
 def _law_on(paired: pd.DataFrame) -> pd.DataFrame:
@@ -47,11 +59,15 @@ def _gallery_vs_law(paired: pd.DataFrame) -> pd.DataFrame:
 
 
 def sessions_markdown(summary: pd.DataFrame) -> str:
-    """First against last trials of each person's session under each policy."""
+    """First against last trials of each person's session under each policy; a column of the
+    session's trials the safety monitor stopped where any has one."""
+    stops = "safety_stops" in summary and bool(summary.safety_stops.fillna(0).any())
     head = (
         "| person | policy | effort, first → last (N) | active work, first → last (J) | "
-        "share of the work, first → last | learned command, first → last (N) | reward, first → last |\n"
-        "|---|---|---|---|---|---|---|"
+        "share of the work, first → last | learned command, first → last (N) | reward, first → last |"
+        + (" trials stopped by the safety monitor |" if stops else "")
+        + "\n|---|---|---|---|---|---|---|"
+        + ("---|" if stops else "")
     )
     rows = []
     for r in summary.itertuples():
@@ -62,6 +78,7 @@ def sessions_markdown(summary: pd.DataFrame) -> str:
             f"{r.person_work_fraction_first:.3f} → {r.person_work_fraction_last:.3f} | "
             f"{r.learned_command_first:.2f} → {r.learned_command_last:.2f} | "
             f"{r.mean_reward_first:.3f} → {r.mean_reward_last:.3f} |"
+            + (f" {int(r.safety_stops)} |" if stops else "")
         )
     return "\n".join([head, *rows])
 
@@ -110,7 +127,7 @@ def sensitivity_reactive_sentence(paired: pd.DataFrame) -> str:
     return (
         f"Over the {len(p)} cells of the reacting behaviours the paper's law is ahead of constant "
         f"K = 100 (paired 95 % CI above zero) in {counts['ahead']}, behind in {counts['behind']} and "
-        f"undecided in {counts['undecided']}."
+        f"undecided in {counts['undecided']}{_stopped_cells(counts)}."
     )
 
 
@@ -140,9 +157,10 @@ def gallery_sentence(paired: pd.DataFrame) -> str:
     p = p[p.policy == "constant K=100"]
     if p.empty:
         return ""
-    by: dict[str, list[str]] = {k: [] for k in SIDES}
+    by: dict[str, list[str]] = {k: [] for k in READINGS}
     for r in p.itertuples():  # constant - law: the law is ahead when this is below zero
-        by[side(-r.ci_high, -r.ci_low)].append(r.group.split(":", 1)[1])
+        word = reading(-r.ci_high, -r.ci_low, row_count(r, "baseline_stops"), row_count(r, "stops"))
+        by[word].append(r.group.split(":", 1)[1])
     seeds = "/".join(str(n) for n in sorted(set(p.n.astype(int))))
     return (
         f"The paper's ordering (its law ahead of constant K = 100, paired over {seeds} noise seeds) "
@@ -152,6 +170,11 @@ def gallery_sentence(paired: pd.DataFrame) -> str:
         + (", ".join(by["behind"]) or "none")
         + "; undecided for "
         + (", ".join(by["undecided"]) or "none")
+        + (
+            f"; no verdict for {', '.join(by['stopped'])} (the safety monitor stopped episodes)"
+            if by["stopped"]
+            else ""
+        )
         + "."
     )
 
@@ -164,7 +187,7 @@ def sensitivity_counts_sentence(paired: pd.DataFrame) -> str:
     return (
         f"Over the {len(p)} cells ({behaviours} behaviours) the adaptive law is ahead of constant K = 100 "
         f"with a paired 95 % CI above zero in {counts['ahead']}, behind in {counts['behind']} and "
-        f"undecided in {counts['undecided']}."
+        f"undecided in {counts['undecided']}{_stopped_cells(counts)}."
     )
 
 
@@ -195,6 +218,16 @@ def people_blocks(results: Path) -> dict[str, str]:
     return out
 
 
+def _stops_note(r: Any) -> str:
+    """``", stopped by the safety monitor in k of n seeds"`` for a summary row with stops; ""."""
+    k = int(row_count(r, "safety_stops"))
+    return f", stopped by the safety monitor in {k} of {int(r.n_seeds)} seeds" if k else ""
+
+
+#: The participation sweep's word for a reading that is not a side of zero.
+SWEEP_WORDS = {"stopped": "not compared (the safety monitor stopped episodes)"}
+
+
 def sweep_sentence(summary: pd.DataFrame, paired: pd.DataFrame) -> str:
     """The participation sweep: where each policy is ahead of the sweep's baseline (paired
     over the seeds), and the order of the mean rewards at each end of the sweep."""
@@ -204,17 +237,18 @@ def sweep_sentence(summary: pd.DataFrame, paired: pd.DataFrame) -> str:
     baseline = str(p.baseline.iloc[0])
     parts = []
     for name in dict.fromkeys(p.policy):
-        by: dict[str, list[str]] = {k: [] for k in SIDES}
+        by: dict[str, list[str]] = {k: [] for k in READINGS}
         for r in p[p.policy == name].itertuples():
-            by[side(r.ci_low, r.ci_high)].append(f"{r.participation:g}")
-        words = [f"{k} at p = {', '.join(v)}" for k, v in by.items() if v]
+            by[row_reading(r)].append(f"{r.participation:g}")
+        words = [f"{SWEEP_WORDS.get(k, k)} at p = {', '.join(v)}" for k, v in by.items() if v]
         parts.append(f"{name} is " + "; ".join(words))
     s = summary[summary.metric == "mean_reward"]
     orders = []
     for level in (s.participation.min(), s.participation.max()):
         g = s[s.participation == level].sort_values("mean", ascending=False)
         orders.append(
-            f"at p = {level:g}: " + " > ".join(f"{r.policy} ({r.mean:.3f})" for r in g.itertuples())
+            f"at p = {level:g}: "
+            + " > ".join(f"{r.policy} ({r.mean:.3f}{_stops_note(r)})" for r in g.itertuples())
         )
     return (
         f"Against {baseline}, paired over the seeds: "

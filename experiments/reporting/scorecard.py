@@ -5,7 +5,8 @@ Read from ``results/scorecard/scorecard.csv``, ``scorecard_paired.csv`` and
 ``scorecard.meta.json`` (``rehab scorecard``, :mod:`experiments.evaluation.scorecard`);
 :func:`scorecard_blocks` returns the blocks (none when the score card is missing). Every
 number is read from them, and every verdict word from the sign of a paired interval
-(:func:`experiments.stats.side`) or from the regret ratio against the goal.
+(:func:`experiments.stats.reading`: none where the safety monitor stopped an episode of
+either side, whose count is said instead) or from the regret ratio against the goal.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import pandas as pd
 
 from experiments.evaluation.optimum import GOAL
 from experiments.io import read_meta
-from experiments.stats import interval, side
+from experiments.stats import interval, row_count, row_reading, row_stopped_said
 
 #: How the README names the score card's policies (others keep their registry name).
 LABELS = {
@@ -36,11 +37,23 @@ SIDE_WORDS = {"ahead": "ahead of", "behind": "behind", "undecided": "not disting
 
 
 def reading(d: Any) -> str:
-    """The side of zero of a paired row's interval (:func:`experiments.stats.side`), or
-    ``"few"`` when it has no interval (fewer than two episodes)."""
-    if not (math.isfinite(d.ci_low) and math.isfinite(d.ci_high)):
+    """The reading of a paired row (:func:`experiments.stats.row_reading`: its side of zero, or
+    ``"stopped"`` where the safety monitor stopped an episode of either side), or ``"few"``
+    when it has no interval (fewer than two episodes) and no stop."""
+    word = row_reading(d)
+    if word != "stopped" and not (math.isfinite(d.ci_low) and math.isfinite(d.ci_high)):
         return "few"
-    return side(d.ci_low, d.ci_high)
+    return word
+
+
+def verdict_words(d: Any, baseline: str = "the law") -> str:
+    """A paired row's verdict against ``baseline``: ``"ahead of the law"``, ``"behind the law"``,
+    ``"not distinguishable from the law"``, ``"too few episodes"``, or in how many episodes the
+    safety monitor stopped either side (:func:`experiments.stats.row_stopped_said`)."""
+    word = reading(d)
+    if word == "stopped":
+        return row_stopped_said(d, "", baseline)
+    return "too few episodes" if word == "few" else f"{SIDE_WORDS[word]} {baseline}"
 
 
 def label(name: str) -> str:
@@ -76,10 +89,8 @@ def scorecard_markdown(summary: pd.DataFrame, paired: pd.DataFrame, law: str) ->
             elif d is None:
                 cells += ["–", "–", "–"]
             else:
-                r_side = reading(d)
-                word = "too few episodes" if r_side == "few" else SIDE_WORDS[r_side] + " the law"
                 diff = interval(d.mean_diff, d.ci_low, d.ci_high, sign=True)
-                cells += [diff, f"{int(d.wins)} of {int(d.n)}", word]
+                cells += [diff, f"{int(d.wins)} of {int(d.n)}", verdict_words(d)]
             cells.append("–" if g is None else interval(g["mean"], g.ci_low, g.ci_high))
             cells.append("–" if q is None else interval(q["mean"], q.ci_low, q.ci_high, digits=2))
             lines.append("| " + " | ".join(cells) + " |")
@@ -87,9 +98,11 @@ def scorecard_markdown(summary: pd.DataFrame, paired: pd.DataFrame, law: str) ->
 
 
 def _goal(summary: pd.DataFrame, suite: str, name: str) -> bool | None:
-    """Whether ``name``'s mean regret is within GOAL of the law's on ``suite`` (None: no ratio)."""
+    """Whether ``name``'s mean regret is within GOAL of the law's on ``suite`` (None: no ratio,
+    or the safety monitor stopped some of its episodes there: their regret carries the stop
+    penalty, so no goal verdict)."""
     q = _row(summary, suite=suite, policy=name, metric="regret_ratio")
-    if q is None or not math.isfinite(q["mean"]):
+    if q is None or not math.isfinite(q["mean"]) or row_count(q, "safety_stops") > 0:
         return None
     return bool(q["mean"] <= GOAL)
 
@@ -106,10 +119,11 @@ def policy_reading(summary: pd.DataFrame, paired: pd.DataFrame, name: str, law: 
     suites = [s for s in dict.fromkeys(summary.suite) if _reward_diff(paired, s, name, law) is not None]
     if not suites:
         return None
-    by_side: dict[str, list[str]] = {"ahead": [], "behind": [], "undecided": [], "few": []}
+    by_side: dict[str, list[str]] = {"ahead": [], "behind": [], "undecided": [], "few": [], "stopped": []}
     for s in suites:
         d = _reward_diff(paired, s, name, law)
-        by_side[reading(d)].append(f"{s} ({interval(d.mean_diff, d.ci_low, d.ci_high, sign=True)})")
+        why = row_stopped_said(d, "", "the law") if reading(d) == "stopped" else ""
+        by_side[reading(d)].append(f"{s} ({why or interval(d.mean_diff, d.ci_low, d.ci_high, sign=True)})")
     parts = [
         f"{label(name)} is ahead of the paper's law (paired 95 % CI above 0) on {_listing(by_side['ahead'])}"
     ]
@@ -119,6 +133,8 @@ def policy_reading(summary: pd.DataFrame, paired: pd.DataFrame, name: str, law: 
         parts.append(f"not distinguishable from it on {_listing(by_side['undecided'])}")
     if by_side["few"]:
         parts.append(f"too few episodes for an interval on {_listing(by_side['few'])}")
+    if by_side["stopped"]:
+        parts.append(f"no verdict on {_listing(by_side['stopped'])}")
     goals = {s: _goal(summary, s, name) for s in suites}
     met = [s for s, ok in goals.items() if ok]
     missed = [s for s, ok in goals.items() if ok is False]
@@ -139,7 +155,11 @@ def testset_reading(summary: pd.DataFrame, paired: pd.DataFrame, law: str) -> st
         if d is None or reading(d) == "few":
             continue
         diff = interval(d.mean_diff, d.ci_low, d.ci_high, sign=True)
-        text = (f"{label(name)} is {SIDE_WORDS[side(d.ci_low, d.ci_high)]} the law "
+        if reading(d) == "stopped":
+            parts.append(f"{label(name)} is not compared with the law: {row_stopped_said(d, '', 'the law')} "
+                         f"({diff})")  # fmt: skip
+            continue
+        text = (f"{label(name)} is {SIDE_WORDS[reading(d)]} the law "
                 f"({diff}, ahead for {int(d.wins)} of {int(d.n)})")  # fmt: skip
         if q is not None and math.isfinite(q["mean"]):
             ok = q["mean"] <= GOAL

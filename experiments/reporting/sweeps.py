@@ -5,7 +5,7 @@ Read from the files ``rehab sweep summarize results/sweeps/training`` writes
 optimality gap per configuration, with stratified-bootstrap intervals, training wall time)
 and ``probability_of_improvement.csv`` (every pair). The sentences are
 :func:`experiments.sweeps.rl_stats.summary_text` of the same tables, so a verdict appears only
-where the numbers carry it.
+where the numbers carry it (and none for a configuration the safety monitor stopped).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from experiments.stats import interval
+from experiments.stats import STOPS, interval, row_count
 from experiments.sweeps.rl_stats import summary_text
 from experiments.sweeps.training import load_spec
 
@@ -22,19 +22,25 @@ STUDY = Path("sweeps") / "training"
 
 
 def aggregates_markdown(agg: pd.DataFrame) -> str:
-    """One row per configuration, best IQM first."""
+    """One row per configuration, best IQM first; where the safety monitor stopped any
+    evaluation episode, a column of the model's and the law's stopped episodes."""
+    stops = any(agg[c].fillna(0).any() for c in (STOPS, f"law_{STOPS}") if c in agg)
     rows = [
         "| configuration | IQM | mean | median | optimality gap | seeds x people "
-        "| training wall time per run (s) |",
-        "|---|---|---|---|---|---|---|",
+        "| training wall time per run (s) |"
+        + (" stopped by the safety monitor (model / law) |" if stops else ""),
+        "|---|---|---|---|---|---|---|" + ("---|" if stops else ""),
     ]
     for r in agg.sort_values("iqm", ascending=False, kind="stable").itertuples():
         cells = [
             interval(getattr(r, m), getattr(r, f"{m}_ci_low"), getattr(r, f"{m}_ci_high"), 3, True)
             for m in ("iqm", "mean", "median", "optimality_gap")
         ]
+        model, law, n = (int(row_count(r, c)) for c in (STOPS, f"law_{STOPS}", "episodes"))
+        stopped = f" {model} / {law} of {n} |" if stops else ""
         rows.append(
             f"| {r.config} | {' | '.join(cells)} | {r.n_seeds} x {r.n_people} | {r.wall_s_mean:.0f} |"
+            + stopped
         )
     return "\n".join(rows)
 

@@ -10,7 +10,7 @@ import pandas as pd
 
 from experiments.paper.sensitivity import DAMPING_RATIO, k_min_threshold
 from experiments.reporting.markdown import _fmt, markdown_table, with_ci
-from experiments.stats import interval, paired_said, side
+from experiments.stats import STOPS, interval, paired_said, row_reading, row_stopped_said
 from rehab_env.env import RehabArmEnv
 
 #: The share of the time at K_min that counts as "sits at K_min" in the readings.
@@ -22,6 +22,7 @@ TABLE3_VERDICT = {
     "ahead": "the simulation confirms the paper's direction",
     "behind": "constant stiffness is ahead",
     "undecided": "the simulation cannot tell them apart",
+    "stopped": "the simulation gives no verdict (the safety monitor stopped episodes)",
 }
 
 
@@ -47,7 +48,8 @@ def env_defaults() -> dict[str, float]:
 
 def table3_markdown(summary: pd.DataFrame) -> str:
     """Table 3: mean and max reward per policy (95 % CI), eq. 8's two terms beside the mean,
-    the paper's rows beside."""
+    the paper's rows beside; a column of the episodes the safety monitor stopped where any
+    policy has one."""
     df = summary.copy()
     df["mean"] = with_ci(df, "mean_reward", 4)
     df["max"] = with_ci(df, "max_reward", 4)
@@ -56,21 +58,26 @@ def table3_markdown(summary: pd.DataFrame) -> str:
     df["track_mm"] = [_fmt(v * 1000, 2) if isinstance(v, float) else "–" for v in df.tracking_rms]
     df["k_r"] = [_fmt(v, 1) for v in df.mean_robot_stiffness]
     df["kmin"] = [_fmt(v, 2) for v in df.at_k_min]
-    return markdown_table(
-        df,
-        ["policy", "source", "mean", "power", "error", "max", "track_mm", "k_r", "kmin"],
-        headers=[
-            "policy",
-            "source",
-            "mean reward",
-            "power term a1 F.V",
-            "error term -(a2 e)^2",
-            "max reward",
-            "tracking RMS (mm)",
-            "mean K_r (N/m)",
-            "time at K_min",
-        ],
-    )
+    cols = ["policy", "source", "mean", "power", "error", "max", "track_mm", "k_r", "kmin"]
+    headers = [
+        "policy",
+        "source",
+        "mean reward",
+        "power term a1 F.V",
+        "error term -(a2 e)^2",
+        "max reward",
+        "tracking RMS (mm)",
+        "mean K_r (N/m)",
+        "time at K_min",
+    ]
+    if STOPS in df and df[STOPS].fillna(0).any():
+        df["stops"] = [
+            f"{int(k)} of {int(n)}" if src == "simulation" else "–"
+            for k, n, src in zip(df[STOPS].fillna(0), df.n_seeds.fillna(0), df.source, strict=True)
+        ]
+        cols.append("stops")
+        headers.append("stopped by the safety monitor")
+    return markdown_table(df, cols, headers=headers)
 
 
 def _law_vs_constant(paired: pd.DataFrame, variant: str = "SI, p = 1") -> Any:
@@ -88,7 +95,7 @@ def _sentence_table3(summary: pd.DataFrame, paired: pd.DataFrame | None = None) 
         r = _law_vs_constant(paired)
         verdict = (
             f"paired over the same {int(r.n)} people the law minus constant K = 100 is {paired_said(r)}, so "
-            + TABLE3_VERDICT[side(r.ci_low, r.ci_high)]
+            + TABLE3_VERDICT[row_reading(r)]
         )
     o = sim.loc["oracle (privileged)"]
     text = (
@@ -118,11 +125,12 @@ def table3_headline(summary: pd.DataFrame, paired: pd.DataFrame) -> str:
     sim = summary[summary.source == "simulation"].set_index("policy")
     paper = summary[summary.source != "simulation"].set_index("policy")
     r = _law_vs_constant(paired)
-    held = side(r.ci_low, r.ci_high) == "ahead" and (
+    held = row_reading(r) == "ahead" and (
         paper.loc["adaptive", "mean_reward"] > paper.loc["constant K=100", "mean_reward"]
     )
+    stops = row_stopped_said(r, "the law", "constant K = 100")
     return (
-        ("reproduced" if held else "not reproduced")
+        ("reproduced" if held else "not reproduced" + (f" ({stops})" if stops else ""))
         + f": constant K = 100 N/m scores {sim.loc['constant K=100', 'mean_reward']:.3f} against the law's "
         f"{sim.loc['adaptive', 'mean_reward']:.3f} (paper: {paper.loc['constant K=100', 'mean_reward']:.2g} "
         f"against {paper.loc['adaptive', 'mean_reward']:.2g}); paired over the same {int(r.n)} people the "
@@ -236,7 +244,7 @@ def _decides_verdict(si: pd.DataFrame, paired: pd.DataFrame, ranking: pd.DataFra
     ident = None
     if {"adaptive", "adaptive (closed_loop)"} <= set(q.index):
         a, cl = q.loc["adaptive"], q.loc["adaptive (closed_loop)"]
-        ident = side(a.ci_low, a.ci_high) != side(cl.ci_low, cl.ci_high)
+        ident = row_reading(a) != row_reading(cl)
     text = "So Table 3 is decided by " + ", and by ".join(causes) if causes else "So Table 3's order"
     if ident is None:
         return text + "."
@@ -285,7 +293,7 @@ def _overlap(a: Any, b: Any) -> bool:
 
 def _decides_paired(paired: pd.DataFrame, si: pd.DataFrame) -> str:
     one, low = _law_vs_constant(paired, "SI, p = 1"), _law_vs_constant(paired, "SI, p = 0.8")
-    s1, s08 = side(one.ci_low, one.ci_high), side(low.ci_low, low.ci_high)
+    s1, s08 = row_reading(one), row_reading(low)
     text = (
         f"Paired over the same {int(one.n)} people, the law minus constant K = 100 is {paired_said(one)} at "
         f"p = 1 and {paired_said(low)} at p = 0.8"
@@ -293,7 +301,7 @@ def _decides_paired(paired: pd.DataFrame, si: pd.DataFrame) -> str:
     clauses = []
     if {s1, s08} == {"ahead", "behind"}:
         clauses.append("which of the two wins depends on the person's participation")
-    if s1 != "undecided" and _overlap(si.loc["adaptive"], si.loc["constant K=100"]):
+    if s1 in ("ahead", "behind") and _overlap(si.loc["adaptive"], si.loc["constant K=100"]):
         clauses.append("at p = 1 their overlapping unpaired intervals hide a consistent difference")
     return text + (": " + ", and ".join(clauses) if clauses else "") + "."
 
@@ -333,6 +341,19 @@ def _decides_a2(ranking: pd.DataFrame, a2_paper: float) -> str:
         else:
             runs.append([b, a, a])
     where = "; ".join(f"{b} for a2 = {lo:.4g}" + (f" to {hi:.4g}" if hi != lo else "") for b, lo, hi in runs)
+    if (
+        STOPS in ranking
+        and (stopped := ranking[(ranking["rank"] == 1) & (ranking[STOPS].fillna(0) > 0)]).size
+    ):
+        where += (
+            " ("
+            + ", ".join(
+                f"at a2 = {r.a2:.4g} {r.policy} stopped by the safety monitor in {int(r[STOPS])} of "
+                f"{int(r.n_seeds)} episodes"
+                for _, r in stopped.iterrows()
+            )
+            + ")"
+        )
     tried = f"(1/m, {len(a2s)} values from {a2s[0]:g} to {a2s[-1]:g})"
     return (
         f"Raising a2 from the paper's {a2_paper:g} "

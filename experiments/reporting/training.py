@@ -18,7 +18,7 @@ import pandas as pd
 from experiments import REPO
 from experiments.io import read_meta
 from experiments.reporting.table3 import AT_K_MIN
-from experiments.stats import interval, side
+from experiments.stats import interval, reading, row_count, row_reading, row_stopped_said
 from rehab_env.env import RehabArmEnv
 
 MODELS = REPO / "agents" / "models"
@@ -29,8 +29,11 @@ GOALS = {"ppo": 30.0, "sac": 90.0}
 def beats_law(r: Any) -> bool:
     """A benchmark row beats the paper's law when the paired interval of the difference is
     above zero and the two unpaired intervals do not overlap (the rule of
-    :mod:`experiments.benchmarks.train_benchmark`), read again from the row's numbers."""
-    return side(r.paired_ci_low, r.paired_ci_high) == "ahead" and bool(r.reward_ci_low > r.law_ci_high)
+    :mod:`experiments.benchmarks.train_benchmark`), read again from the row's numbers, and the
+    safety monitor stopped no episode of either (:func:`experiments.stats.reading`; the row's
+    ``stops`` and ``law_stops`` where it has them)."""
+    word = reading(r.paired_ci_low, r.paired_ci_high, row_count(r, "stops"), row_count(r, "law_stops"))
+    return word == "ahead" and bool(r.reward_ci_low > r.law_ci_high)
 
 
 def budget_markdown(table: pd.DataFrame) -> str:
@@ -245,14 +248,23 @@ GROUPS = {
 }
 
 
-#: A learned policy against a reference, by the side of zero its paired interval lies on.
-WORDS = {"ahead": "beats", "behind": "is behind", "undecided": "does not beat (the interval spans zero)"}
+#: A learned policy against a reference, by :func:`experiments.stats.reading` of its paired row.
+WORDS = {"ahead": "beats", "behind": "is behind", "undecided": "does not beat (the interval spans zero)",
+         "stopped": "is not compared with"}  # fmt: skip
 #: The references a learned policy is read against, and how the sentences name them.
 REFERENCES = {"adaptive (paper)": "the paper's law", "oracle (privileged)": "the oracle"}
 
 
-def _word(lo: float, hi: float) -> str:
-    return WORDS[side(lo, hi)]
+def _clause(r: Any, who: str, where: str) -> str:
+    """A learned policy against ``who`` (a paired row ``r``) ``where``: the verdict word with the
+    difference and the count of people, or, where the safety monitor stopped an episode of
+    either, in how many episodes (:func:`experiments.stats.row_stopped_said`)."""
+    if (word := row_reading(r)) == "stopped":
+        return f"{WORDS[word]} {who} {where} ({row_stopped_said(r, 'it', who)})"
+    return (
+        f"{WORDS[word]} {who} {where} ({interval(r.mean_diff, r.ci_low, r.ci_high, sign=True)}, "
+        f"ahead for {int(r.wins)} of {int(r.n)})"
+    )
 
 
 def learned_sentence(
@@ -271,23 +283,22 @@ def learned_sentence(
             r = q[(q.baseline == ref) & (q.group == "in_distribution")]
             if r.empty:
                 continue
-            r = r.iloc[0]
-            clauses.append(
-                f"{_word(r.ci_low, r.ci_high)} {REFERENCES[ref]} in distribution "
-                f"({interval(r.mean_diff, r.ci_low, r.ci_high, sign=True)}, "
-                f"ahead for {int(r.wins)} of {int(r.n)})"
-            )
-        ahead = [
-            GROUPS[g]
+            clauses.append(_clause(r.iloc[0], REFERENCES[ref], "in distribution"))
+        ood = {
+            g: row_reading(r.iloc[0])
             for g in GROUPS
             if g != "in_distribution"
             and not (r := q[(q.baseline == "adaptive (paper)") & (q.group == g)]).empty
-            and side(r.iloc[0].ci_low, r.iloc[0].ci_high) == "ahead"
-        ]
+        }
+        ahead = [GROUPS[g] for g, word in ood.items() if word == "ahead"]
         clauses.append(
             "out of distribution it beats the law (paired) for "
             + (", ".join(ahead) if ahead else "none of the groups")
         )
+        if stopped := [GROUPS[g] for g, word in ood.items() if word == "stopped"]:
+            clauses.append(
+                "no verdict for " + ", ".join(stopped) + " (the safety monitor stopped episodes there)"
+            )
         parts.append(f"{name} " + "; ".join(clauses))
     s = summary[summary.group == "in_distribution"].set_index(["policy", "passivity_filter"])
     extra = ""
@@ -330,9 +341,13 @@ def learned_plainly(paired: pd.DataFrame, learned: tuple[str, ...] = ("SAC", "PP
             by: dict[str, list[str]] = {}
             for r in p[(p.policy == name) & (p.baseline == ref)].itertuples():
                 label = PLAIN_GROUPS[str(r.group)]
-                by.setdefault(side(r.ci_low, r.ci_high), []).append(
-                    f"{label} (ahead for {int(r.wins)} of {int(r.n)})"
+                word = row_reading(r)
+                count = (
+                    row_stopped_said(r, "it", who)
+                    if word == "stopped"
+                    else f"ahead for {int(r.wins)} of {int(r.n)}"
                 )
+                by.setdefault(word, []).append(f"{label} ({count})")
                 if (r.mean_diff > 0 and r.wins < r.losses) or (r.mean_diff < 0 and r.wins > r.losses):
                     carried.append(
                         f"{name} against {who} {label} (mean {r.mean_diff:+.3f}, ahead for {int(r.wins)} "

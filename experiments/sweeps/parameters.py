@@ -48,7 +48,7 @@ from experiments import REPO
 from experiments.evaluation.episodes import episode_metrics, run_policy_episode
 from experiments.io import git_sha, plt, save_figure, stored_unit, versions, write_table
 from experiments.parallel import _init_worker
-from experiments.stats import mean_ci, paired_table
+from experiments.stats import STOPS, mean_ci, paired_table
 from experiments.sweeps import engine
 from experiments.sweeps.engine import SpecError, run_id
 from rehab_env.env import RehabArmEnv
@@ -277,20 +277,29 @@ def load_results(out: Path) -> pd.DataFrame:
 
 def summarize(out: Path, baseline: str | None = None) -> pd.DataFrame:
     """Mean and 95 % CI over seeds per condition and metric -> OUT/summary.csv (with the
-    metric's stored unit, ``si_unit``: :func:`experiments.io.stored_unit`) and plots.
+    metric's stored unit, ``si_unit``: :func:`experiments.io.stored_unit`, and on every row
+    ``safety_stops``: how many of the condition's seeds the safety monitor stopped, 0 for runs
+    made before it) and plots. A stopped episode's metrics cover the steps it ran, and its
+    ``mean_reward`` includes the stop penalty.
 
     Where the sweep has a policy axis, every policy also meets ``baseline`` on the same
     seeds (the same people and noise): OUT/summary_paired.csv holds, per other condition
     and metric, the paired difference policy - baseline with its 95 % CI, wins and the
-    Wilcoxon p (:func:`experiments.stats.paired_table`). ``baseline`` defaults to
-    :func:`default_baseline`.
+    Wilcoxon p (:func:`experiments.stats.paired_table`), and each side's stopped seeds
+    (``stops``, ``baseline_stops``). ``baseline`` defaults to :func:`default_baseline`.
     """
     long = load_results(out)
     ok = long[long.status == "ok"]
     conditions = [k for k in FIELDS if k != "seed" and k in ok.columns and ok[k].astype(str).nunique() > 1]
+    stops = (
+        ok[ok.metric == STOPS].groupby(conditions, sort=True, dropna=False).value.sum()
+        if conditions
+        else None
+    )
     rows = []
     for key, g in ok.groupby(conditions + ["metric"], sort=True, dropna=False):
         m, lo, hi = mean_ci(g.value.to_numpy())
+        where = key[:-1] if len(conditions) > 1 else key[0]
         rows.append(
             {
                 **dict(zip(conditions + ["metric"], key, strict=True)),
@@ -298,6 +307,7 @@ def summarize(out: Path, baseline: str | None = None) -> pd.DataFrame:
                 "mean": m,
                 "ci_low": lo,
                 "ci_high": hi,
+                STOPS: int(stops.get(where, 0)) if stops is not None else _stops(ok),
             }
         )
     summary = pd.DataFrame(rows)
@@ -318,6 +328,16 @@ def summarize(out: Path, baseline: str | None = None) -> pd.DataFrame:
     return summary
 
 
+def _stops(ok: pd.DataFrame) -> int:
+    """How many runs of ``ok`` (long rows) the safety monitor stopped (their ``safety_stops``
+    metric; 0 for runs made before it)."""
+    return int(ok[ok.metric == STOPS].value.sum())
+
+
+#: Metrics of a run that are the safety monitor's record, not a performance to pair.
+STOP_METRICS = (STOPS, "stop_time")
+
+
 def default_baseline(policies: list[str]) -> str:
     """The paired tables' reference policy: the paper's constant K = 100 if the sweep ran it,
     else the first policy in sorted order."""
@@ -331,7 +351,7 @@ def paired_summary(ok: pd.DataFrame, conditions: list[str], baseline: str) -> pd
         raise ValueError(f"baseline policy {baseline!r} is not in the sweep; it ran {sorted(set(ok.policy))}")
     index = [*conditions, "seed"]
     wide = ok.pivot_table(index=index, columns="metric", values="value", dropna=False).reset_index()
-    metrics = sorted(set(ok.metric))
+    metrics = sorted(set(ok.metric) - set(STOP_METRICS))  # the stops are counted per side instead
     by = [c for c in conditions if c != "policy"]
     return paired_table(wide, "seed", "policy", metrics, baseline, by=by)
 

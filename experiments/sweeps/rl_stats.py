@@ -62,6 +62,7 @@ import pandas as pd
 from scipy import stats
 
 from experiments.io import atomic_write_text, plt, save_figure, write_table
+from experiments.stats import STOPS, reading, row_count, stopped_said
 
 Normalized = Literal["law", "raw"]
 #: The aggregate metrics of :func:`aggregates`, in order, with their printed names.
@@ -265,8 +266,10 @@ def _aggregate_func(gamma: float) -> Callable[[np.ndarray], np.ndarray]:
 
 
 def _per_config(final_df: pd.DataFrame, label: str) -> dict[str, Any]:
-    """The configuration's settings (``algo``, ``passivity_filter`` where one value) and its
-    training wall time per run (s)."""
+    """The configuration's settings (``algo``, ``passivity_filter`` where one value), its
+    training wall time per run (s), and its evaluation episodes (``episodes``: runs x people)
+    with how many of them the safety monitor stopped, the model's (``safety_stops``) and the
+    law's on the same people (``law_safety_stops``; 0 for runs made before the monitor)."""
     rows = final_df[final_df["config_label"] == label]
     out: dict[str, Any] = {}
     for col in ("algo", "passivity_filter"):
@@ -275,6 +278,9 @@ def _per_config(final_df: pd.DataFrame, label: str) -> dict[str, Any]:
     wall = rows.groupby("run_id")["wall_s"].first() if "wall_s" in rows else pd.Series(dtype=float)
     out["wall_s_mean"] = float(wall.mean()) if len(wall) else float("nan")
     out["wall_s_total"] = float(wall.sum()) if len(wall) else float("nan")
+    out["episodes"] = len(rows)
+    for col in (STOPS, f"law_{STOPS}"):
+        out[col] = int(rows[col].fillna(0).sum()) if col in rows else 0
     return out
 
 
@@ -287,8 +293,11 @@ def aggregates(
 ) -> pd.DataFrame:
     """One row per configuration: ``config``, its settings, ``score``, ``gamma``, ``n_seeds``
     (runs), ``n_people``, ``iqm``, ``mean``, ``median``, ``optimality_gap`` each with
-    ``_ci_low``/``_ci_high`` (95 % stratified bootstrap, ``reps`` resamples, seeded), and the
-    training wall time per run (``wall_s_mean``) and in all (``wall_s_total``), s."""
+    ``_ci_low``/``_ci_high`` (95 % stratified bootstrap, ``reps`` resamples, seeded), the
+    training wall time per run (``wall_s_mean``) and in all (``wall_s_total``), s, and the
+    configuration's evaluation ``episodes`` with the model's and the law's stopped by the
+    safety monitor (``safety_stops``, ``law_safety_stops``: a stopped episode's score carries
+    the stop penalty)."""
     func = _aggregate_func(gamma)
     rows = []
     for label, m in score_matrices(final_df, normalized).items():
@@ -576,17 +585,49 @@ def _cost(r: Any) -> str:
     return f"{r.config}: {r.wall_s_mean:.0f} s per run ({r.n_seeds} runs, {r.wall_s_total:.0f} s in all)"
 
 
+#: A configuration's IQM against the paper's law, by :func:`experiments.stats.reading`.
+LAW_WORDS = {"ahead": "ahead of", "behind": "behind", "undecided": "not separated from"}
+
+
+def _stops(r: Any, prefix: str = "") -> int:
+    """An aggregates row's stopped episodes (``safety_stops``, ``law_safety_stops``; 0 where the
+    table has none)."""
+    return int(row_count(r, f"{prefix}{STOPS}"))
+
+
 def _against_law(r: Any) -> str:
     if r.score != "law":
         return ""
-    side = "ahead of" if r.iqm_ci_low > 0 else "behind" if r.iqm_ci_high < 0 else "not separated from"
-    return f", {side} the paper's law"
+    word = reading(r.iqm_ci_low, r.iqm_ci_high, _stops(r), _stops(r, "law_"))
+    if word == "stopped":
+        said = stopped_said(_stops(r), row_count(r, "episodes"), _stops(r, "law_"), row_count(r, "episodes"),
+                            r.config, "the paper's law")  # fmt: skip
+        return f", not compared with the paper's law ({said})"
+    return f", {LAW_WORDS[word]} the paper's law"
+
+
+def _better(best: Any, second: Any, lo: float, hi: float) -> str:
+    """The verdict of P(best > second) with interval [lo, hi]: "better" only where the interval
+    excludes 0.5 and the safety monitor stopped no evaluation episode of either
+    (:func:`experiments.stats.reading` of the interval less 0.5)."""
+    word = reading(lo - 0.5, hi - 0.5, _stops(best), _stops(second))
+    if word == "stopped":
+        said = stopped_said(_stops(best), row_count(best, "episodes"), _stops(second),
+                            row_count(second, "episodes"), best.config, second.config)  # fmt: skip
+        return f"no verdict: {said}"
+    return {
+        "ahead": f"{best.config} is better than {second.config}",
+        "behind": f"{second.config} is better than {best.config}",
+        "undecided": "the interval contains 0.5: these runs do not separate them",
+    }[word]
 
 
 def summary_text(agg: pd.DataFrame, poi: pd.DataFrame) -> str:
     """Sentences read from the tables alone: the configuration with the highest IQM, the
     probability that it improves on the second with its interval, and the training cost.
-    "Better" is said only where the interval of P(improvement) excludes 0.5."""
+    "Better" is said only where the interval of P(improvement) excludes 0.5 and the safety
+    monitor stopped no evaluation episode of either configuration; "ahead of the law" only
+    where neither the configuration's nor the law's episodes were stopped."""
     by = agg.sort_values("iqm", ascending=False, kind="stable")
     best = by.iloc[0]
     lines = [
@@ -598,13 +639,7 @@ def summary_text(agg: pd.DataFrame, poi: pd.DataFrame) -> str:
     if len(by) > 1:
         second = by.iloc[1]
         p, lo, hi = _pair(poi, best.config, second.config)
-        verdict = (
-            f"{best.config} is better than {second.config}"
-            if lo > 0.5
-            else f"{second.config} is better than {best.config}"
-            if hi < 0.5
-            else "the interval contains 0.5: these runs do not separate them"
-        )
+        verdict = _better(best, second, lo, hi)
         lines.append(f"P({best.config} > {second.config}) = {_fmt(p, lo, hi)}: {verdict}.")
         lines.append(f"Training cost: {_cost(best)}; {_cost(second)}.")
     else:

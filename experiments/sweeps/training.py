@@ -84,6 +84,7 @@ from experiments.evaluation import heldout
 from experiments.evaluation.compare import METRICS
 from experiments.evaluation.episodes import episode_metrics, run_policy_episode
 from experiments.io import git_sha, versions
+from experiments.stats import STOPS
 from experiments.sweeps import engine, rl_stats
 from experiments.sweeps.engine import SpecError, read_yaml, run_id
 from rehab_env.env import RehabArmEnv
@@ -135,8 +136,10 @@ MODEL_FILE = "model.zip"  # the final model (its vecnormalize.pkl belongs to it)
 
 
 def metric_names() -> tuple[str, ...]:
-    """The metrics of a final row: ``rehab compare``'s first, then the rest of episode_metrics."""
-    rest = ("max_reward", "at_k_min", "at_k_max", "mean_robot_stiffness")
+    """The metrics of a final row: ``rehab compare``'s first, then the rest of episode_metrics,
+    the safety monitor's last: ``safety_stops`` (1 if it stopped the episode) and
+    ``stop_time`` (s; NaN if not). A stopped episode's ``mean_reward`` includes the stop penalty."""
+    rest = ("max_reward", "at_k_min", "at_k_max", "mean_robot_stiffness", STOPS, "stop_time")
     return (*METRICS, *rest)
 
 
@@ -645,17 +648,30 @@ def load_runs(out: str | Path, include_failed: bool = False) -> tuple[pd.DataFra
 
 def summary_table(final: pd.DataFrame) -> pd.DataFrame:
     """Per configuration: runs, mean reward of the model and of the law (mean over runs and
-    people, eq. 8 per step), and mean training wall time per run (s)."""
+    people, eq. 8 per step), mean training wall time per run (s), and how many of the model's
+    and of the law's evaluation episodes the safety monitor stopped (``safety_stops``,
+    ``law_safety_stops``: counts; 0 for runs made before it)."""
+    final = final.assign(
+        **{c: final[c].fillna(0).astype(float) if c in final else 0.0 for c in (STOPS, f"law_{STOPS}")}
+    )
     per_run = final.groupby(["config_label", "run_id"], sort=False).agg(
         mean_reward=("mean_reward", "mean"),
         law_mean_reward=("law_mean_reward", "mean"),
         wall_s=("wall_s", "first"),
+        stops=(STOPS, "sum"),
+        law_stops=(f"law_{STOPS}", "sum"),
     )
-    return per_run.groupby("config_label", sort=False).agg(
-        runs=("mean_reward", "size"),
-        mean_reward=("mean_reward", "mean"),
-        law_mean_reward=("law_mean_reward", "mean"),
-        wall_s_per_run=("wall_s", "mean"),
+    return (
+        per_run.groupby("config_label", sort=False)
+        .agg(
+            runs=("mean_reward", "size"),
+            mean_reward=("mean_reward", "mean"),
+            law_mean_reward=("law_mean_reward", "mean"),
+            wall_s_per_run=("wall_s", "mean"),
+            safety_stops=("stops", "sum"),
+            law_safety_stops=("law_stops", "sum"),
+        )
+        .astype({"safety_stops": int, "law_safety_stops": int})
     )
 
 
