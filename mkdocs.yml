@@ -59,6 +59,7 @@ nav:
       - environment/index.md
       - RehabArm-v0 (from its docstring): environment/rehab-arm-v0.md
       - The plant, kinematics and plans: environment/plant.md
+      - The safety monitor: environment/safety.md
   - The person: person.md
   - Identification in closed loop: identification.md
   - The paper's reproduction:

@@ -10,12 +10,14 @@ Subcommands:
     variable_impedance  Figs. 8-10 -> results/variable_impedance*
     sensitivity         adaptive vs constant over the person -> results/sensitivity*
     sessions            30-trial sessions: slacking, learning, fatigue -> results/sessions*
+    probe_safety        why the old probe could destabilise, what the gated one costs -> results/probe_*
     train               train a SAC or PPO stiffness policy -> runs/<algo>_seed<seed>/
     evaluate            a policy's score card on named suites -> results/evaluate/<policy>/
     scorecard           every shipped policy's score card on every suite -> results/scorecard/
     episode             one episode of a policy: plot (and video) -> results/episode/
     compare             learned against analytic policies -> results/compare*
     optimum             a privileged planner's optimum, every policy's regret -> results/optimum*
+    safety              the safety fuzz: flagged iff a limit is crossed, probe pairs -> results/safety_fuzz*
     sweep               an evaluation or training sweep spec on a local pool or Ray -> results/sweeps/<name>/
     bench               speed against raw MuJoCo and Reacher-v5 -> results/bench*
     report              results/REPORT.md and the generated blocks of README and docs/
@@ -183,6 +185,24 @@ def _optimum(args: argparse.Namespace) -> str:
 
     optimum.run(Path(args.out), people=args.people)
     return optimum_blocks(Path(args.out)).get("optimum_reading", "")
+
+
+def _probe_safety(args: argparse.Namespace) -> str:
+    from experiments.paper import probe_safety
+    from experiments.reporting.safety import probe_reading
+
+    out = Path(args.out)
+    seeds = 10 if getattr(args, "seeds", None) is None else args.seeds
+    probe_safety.run(out, seeds=seeds, workers=getattr(args, "workers", None))
+    return probe_reading(out)
+
+
+def _safety(args: argparse.Namespace) -> str:
+    from experiments.evaluation import safety
+
+    seeds = range(args.seed, args.seed + (1 if args.seeds is None else args.seeds))
+    _, totals, pairs = safety.run(Path(args.out), seeds=seeds, workers=getattr(args, "workers", None))
+    return safety.summary_text(totals, pairs)
 
 
 def _bench(args: argparse.Namespace) -> str:
@@ -367,6 +387,7 @@ EXPERIMENTS: dict[str, Callable[[argparse.Namespace], str]] = {
     "variable_impedance": _variable_impedance,
     "sensitivity": _sensitivity,
     "sessions": _sessions,
+    "probe_safety": _probe_safety,
 }
 
 
@@ -377,6 +398,7 @@ def _reproduce(args: argparse.Namespace) -> str:
     if available_learned():  # the shipped models in agents/models
         steps["compare"] = _compare
     steps["optimum"] = _optimum  # after table3 and compare: their runs give the regret
+    steps["safety"] = _safety
     steps["report"] = _report
     begin = time.perf_counter()
     _run_steps(steps, args)
@@ -584,6 +606,15 @@ COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], str], str, str]] = {
         "stiffness and damping; writes closed_loop_identification.csv, its summary, the probe "
         "choice and a figure.",
     ),
+    "probe_safety": (
+        _probe_safety,
+        "the identification probe's safety: the old probe against the gated one",
+        "The sidestepping person of issue 22 at K_r = 10 N/m (10 seeds, monitor off, every control "
+        "step read: peak force (N), speed (m/s), the shoulder's torque saturation) with the probe "
+        "before the fix, the gated probe and none, and the probe's cost in eq. 8's reward and its "
+        "identification error on the gallery and 10 held-out people; writes probe_safety.csv and "
+        "probe_cost.csv.",
+    ),
     "stability": (
         _stability,
         "the admittance (M_r, B_r) stability check behind the defaults",
@@ -685,6 +716,17 @@ COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], str], str, str]] = {
         "optimum_schedules.csv, regret.csv (optimum minus each policy's reward, eq. 8 per step), "
         "regret_runs.csv and optimum.png. Run after table3 and compare.",
     ),
+    "safety": (
+        _safety,
+        "the safety fuzz: does the monitor flag every episode that crosses a limit?",
+        "Runs about 1000 episodes (the gallery, sampled and targeted people x 3 tasks x constant "
+        "K_r = 10, 100, 400 N/m and the paper's law x the FFRLS and closed_loop estimators x the "
+        "probe on and off as twins) twice: monitored at 10 Hz, and unmonitored at the control rate "
+        "(100 Hz) reading the plant's force (N), speed (m/s) and radius (m) every control step. "
+        "Checks flagged iff crossed (same limit and time) on every episode and lists the probe "
+        "pairs whose probe-on twin crosses a limit the probe-off twin does not; writes "
+        "safety_fuzz.csv, safety_fuzz_summary.csv and safety_fuzz_probe_pairs.csv.",
+    ),
     "bench": (
         _bench,
         "speed: RehabArm-v0 against raw MuJoCo and Reacher-v5",
@@ -733,8 +775,10 @@ SEED_HELP = {
     "variable_impedance": "seed of the sensor noise (default: 0)",
     "sensitivity": "first seed of each cell (default: 0)",
     "sessions": "seed of each session's first trial (default: 0)",
+    "probe_safety": "unused: the sidestep's seeds are 0 to N - 1, the people's 0 (default: 0)",
     "compare": "unused: the held-out people are fixed data (default: 0)",
     "optimum": "unused: the people and seeds are those of table3 and compare (default: 0)",
+    "safety": "first episode seed; seed i of every cell is seed + i (default: 0)",
     "bench": "unused (default: 0)",
     "report": "unused (default: 0)",
     "reproduce": "base seed of every experiment (default: 0)",
@@ -743,8 +787,9 @@ SEED_HELP = {
 
 
 def _add_counts(name: str, p: argparse.ArgumentParser) -> None:
-    if name in ("table2", "identification", "sensitivity"):
+    if name in ("table2", "identification", "sensitivity", "probe_safety"):
         what = {
+            "probe_safety": "seeds of the sidestepping person per probe (default: 10)",
             "table2": "noise seeds per scenario and estimator (default: 10)",
             "identification": "seeds per cell (behaviour x K_h x robot x estimator; default: 3)",
             "sensitivity": "seeds per cell (behaviour x K_h x policy; default: 3)",
@@ -757,6 +802,17 @@ def _add_counts(name: str, p: argparse.ArgumentParser) -> None:
             "optimum": "at most N people of each set (default: all: 10 of Table 3, 30 held out)",
         }[name]
         p.add_argument("--people", type=positive_int, default=None, metavar="N", help=what)
+    if name == "safety":
+        p.add_argument(
+            "--seeds",
+            type=positive_int,
+            default=None,
+            metavar="N",
+            help="episode seeds per cell (person x task x policy x estimator x probe; default: 1)",
+        )
+        p.add_argument(
+            "--workers", type=positive_int, default=None, metavar="N", help="processes (default: all cores)"
+        )
     if name == "bench":
         p.add_argument(
             "--repeats", type=positive_int, default=None, metavar="N", help="repeats per figure (default: 5)"
@@ -951,7 +1007,7 @@ def build_parser() -> argparse.ArgumentParser:
         "baseline, else constant:100 if the sweep ran it, else its first policy)",
     )
 
-    for name in [*EXPERIMENTS, "compare", "optimum", "bench", "report", "reproduce", "headline"]:
+    for name in [*EXPERIMENTS, "compare", "optimum", "safety", "bench", "report", "reproduce", "headline"]:
         p = add(name)
         p.add_argument(
             "--out",

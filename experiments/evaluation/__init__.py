@@ -9,4 +9,5 @@ Modules:
     pareto     the Pareto figure: the person's power against tracking error, every policy that ran
     optimum    the optimum (CEM through the simulator, privileged) and every policy's regret
     scorecard  a policy's score card on the suites, paired against the law and the optimum
+    safety     the safety fuzz: the monitor flags iff a limit is crossed; the probe's twins (``rehab safety``)
 """

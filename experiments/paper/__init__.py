@@ -9,4 +9,5 @@ Modules:
     figures         Fig. 12 (participation) and Figs. 8-10 (variable impedance)
     sensitivity     where the adaptive law beats constant stiffness, over the person
     sessions        30-trial sessions of adapting people (slacking, learning, fatigue)
+    probe_safety    why the old identification probe could destabilise, what the gated one costs
 """

@@ -12,4 +12,5 @@ Modules:
     optimum    blocks on the optimum: what it is, regret per policy, the planner's cost
     scorecard  blocks on the score card: every policy on every suite, the regret goal
     sweeps     blocks on the shipped training study
+    safety     blocks on safety: the monitor's limits, the fuzz grid, the probe's safety and cost
 """

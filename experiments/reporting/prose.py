@@ -177,15 +177,29 @@ def table2_agrees(t2: pd.DataFrame) -> str:
 def stability_choice(stab: pd.DataFrame, default: Mapping[str, float] = ADMITTANCES["paper B_r"]) -> str:
     """Why the chain's admittance is what it is: the admittances of the grid whose worst
     force oscillation is ten times every other's oscillate; the one with the smallest worst
-    case is the choice, and whether it is the chain's default."""
-    worst = stab.groupby(["admittance_mass", "admittance_damping"], sort=False).force_oscillation.max()
+    case among those the safety monitor never stopped is the choice, and whether it is the
+    chain's default; the admittances with a stopped episode are named."""
+    by = stab.groupby(["admittance_mass", "admittance_damping"], sort=False)
+    worst = by.force_oscillation.max()
+    stops = by.safety_stops.sum() if "safety_stops" in stab else worst * 0
 
     def name(a: tuple[float, float]) -> str:
         return f"M_r = {a[0]:g} kg, B_r = {a[1]:g} N s/m"
 
     ringing = [a for a in worst.index if worst[a] > 10 * worst.drop(a).max()]
-    best = worst.idxmin()
+    safe = worst[stops == 0]
+    best = safe.idxmin() if len(safe) else worst.idxmin()
     text = "The paper gives no M_r, B_r. "
+    if (stops > 0).any():
+        text += (
+            "The safety monitor stopped "
+            + "; ".join(
+                f"{int(stops[a])} of {int(by.size()[a])} episodes with {name(a)}"
+                for a in worst.index
+                if stops[a] > 0
+            )  # fmt: skip
+            + " (not a choice). "
+        )
     if ringing:
         text += (
             f"With {' and with '.join(name(a) for a in ringing)} the admittance loop, closed through the "
@@ -194,7 +208,8 @@ def stability_choice(stab: pd.DataFrame, default: Mapping[str, float] = ADMITTAN
         )
     text += (
         f"{name(best)} has the smallest worst-case force oscillation of the "
-        f"grid (the table below) for K_h = {stab.human_stiffness.min():g}-{stab.human_stiffness.max():g} N/m "
+        f"{'admittances never stopped' if (stops > 0).any() else 'grid'} (the table below) for K_h = "
+        f"{stab.human_stiffness.min():g}-{stab.human_stiffness.max():g} N/m "
         f"at K_r = {values(sorted(set(stab.robot_stiffness)), 'N/m', ' and ')}. "
     )
     chosen = (float(default["admittance_mass"]), float(default["admittance_damping"])) == tuple(
@@ -367,17 +382,18 @@ def probe_choice_protocol(choice: pd.DataFrame, config: Mapping[str, Any], probe
         "K_r "
         f"of {values([float(r) for r in config['robot']], 'N/m', ' and ')} × {config['seeds']} seeds of its "
         "own "
-        "per variant; median over those cells). The default band and prior were first picked on a run of "
-        "this "
-        "table on the grid's own seeds; the committed table reruns it on seeds the grid does not use, where "
+        "per variant; median over those cells). The default band, the gated "
+        f"{band}, was chosen for the loop's safety (the last section of this page), not from this table; "
+        "the prior was first picked on a run of this table on the grid's own seeds. The committed table "
+        "reruns it on seeds the grid does not use, where "
         f"{OTHER_BAND.split(', ')[1].removesuffix(' Hz')} Hz {better} "
         + (
-            f"at a larger probe cost (its reward and tracking columns). The default stays at {band} for its "
-            "lower cost; "
+            "at a larger probe cost (its reward and tracking columns). "
             if costlier
-            else f"at no larger probe cost (its reward and tracking columns). The default stays at {band}; "
+            else "at no larger probe cost (its reward and tracking columns). "
         )
-        + "a user who prefers accuracy passes a spec dict with the other band:"
+        + "A user who prefers accuracy, and whose robot stays stiff enough, passes a spec dict with "
+        "another band:"
     )
 
 
@@ -500,6 +516,11 @@ def sensitivity_paired_protocol(sens: pd.DataFrame) -> str:
         f"Paired over each cell's {n} seeds (wins/seeds; * where the paired 95 % CI excludes zero; with "
         f"{word(n)} seeds the smallest two-sided Wilcoxon p is {p:g}"
         + (", so only the CI can decide" if p > 0.05 else "")
+        + (
+            "; † instead where the safety monitor stopped an episode of either policy: no verdict"
+            if "safety_stops" in sens and sens.safety_stops.fillna(0).any()
+            else ""
+        )
         + "; the power and error terms per cell are in `results/sensitivity_paired.csv`):"
     )
 
@@ -556,10 +577,11 @@ def sensitivity_behaviours(sens: pd.DataFrame) -> str:
         f"for {b} it ranges from {minus(f'{adv.loc[b].min():.2f}')} to {adv.loc[b].max():+.2f}" for b in other
     ]
     follower = adv.loc["follower"].abs().max()
-    cells = (
-        sens[sens.behaviour == "follower"].groupby(["human_stiffness", "policy"]).mean_reward.mean().unstack()
-    )
-    best = int((cells.idxmax(axis=1) == "oracle (privileged)").sum())
+    follower_runs = sens[sens.behaviour == "follower"]
+    cells = follower_runs.groupby(["human_stiffness", "policy"]).mean_reward.mean().unstack()
+    stopped = _stopped_cells(follower_runs, ["human_stiffness"]).reindex(cells.index, fill_value=False)
+    judged = cells[~stopped]  # no "best" where the safety monitor stopped an episode
+    best = int((judged.idxmax(axis=1) == "oracle (privileged)").sum())
     small = (
         f"For a follower the differences are small (< {(math.floor(follower * 100) + 1) / 100:g}) because "
         "nothing "
@@ -568,12 +590,30 @@ def sensitivity_behaviours(sens: pd.DataFrame) -> str:
         else f"For a follower the differences reach {follower:.2f}"
     )
     oracle = "in every cell" if best == len(cells) else f"in {best} of {len(cells)} cells"
+    if stopped.any():
+        oracle += f" ({int(stopped.sum())} with an episode the safety monitor stopped not judged)"
+    every = _stopped_cells(sens)
+    stops = (
+        f" In {int(every.sum())} of the map's {len(every)} cells the safety monitor stopped an episode, "
+        "whose reward carries the stop penalty (no verdict there)."
+        if every.any()
+        else ""
+    )
     return (
         "Among the first five behaviours the mean difference (the map above) "
         + "; ".join(parts)
         + f". {small}; there the oracle is best {oracle}. Which policy is better is decided by the behaviour "
-        "model, as DESIGN.md §3 warns; all are reported."
+        "model, as DESIGN.md §3 warns; all are reported." + stops
     )
+
+
+def _stopped_cells(sens: pd.DataFrame, keys: Sequence[str] = ("behaviour", "human_stiffness")) -> pd.Series:
+    """Per cell (``keys`` of the sensitivity runs): whether the safety monitor stopped any of its
+    episodes (none for runs written before it)."""
+    groups = sens.groupby(list(keys))
+    if "safety_stops" not in sens:
+        return groups.size() < 0
+    return groups.safety_stops.sum() > 0
 
 
 def sensitivity_reactive_protocol(sens: pd.DataFrame, behaviours: Mapping[str, Mapping[str, Any]]) -> str:

@@ -16,12 +16,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from controllers.identification import ESTIMATORS
 from experiments.evaluation.compare import verdict
 from experiments.io import read_meta
 from experiments.paper.figures import TRUE_STIFFNESS
 from experiments.paper.identification import GOAL_B, GOAL_K
 from experiments.paper.sensitivity import (
     BEHAVIOURS,
+    CELL_MARKS,
     advantage,
     advantage_ci,
     paired,
@@ -41,6 +43,7 @@ from experiments.reporting.markdown import _fmt, markdown_table, paired_wide, wi
 from experiments.reporting.optimum import optimum_blocks
 from experiments.reporting.people import people_blocks, sensitivity_counts_sentence
 from experiments.reporting.prose import closed_loop_finding, kmin_finding, prose_blocks
+from experiments.reporting.safety import safety_blocks
 from experiments.reporting.scorecard import scorecard_blocks
 from experiments.reporting.sweeps import sweep_blocks
 from experiments.reporting.table3 import (
@@ -56,7 +59,7 @@ from experiments.reporting.table3 import (
     table3_variants_markdown,
 )
 from experiments.reporting.training import training_blocks
-from experiments.stats import interval, mean_ci, paired_cell
+from experiments.stats import interval, mean_ci, paired_cell, row_reading
 
 
 def table2_markdown(summary: pd.DataFrame) -> str:
@@ -456,17 +459,19 @@ def _probe_seeds(results: Path) -> tuple[int, ...]:
 
 
 def probe_choice_sentence(table: pd.DataFrame, seeds: Sequence[int] = (100, 101)) -> str:
-    """Why the probe is 2 mm at 0.8-2 Hz with a mass column, read from the choice table; each
-    comparison word (lowers, trades, the model's bias) is printed only where the rows show it."""
+    """What the default probe (2 mm in the closed_loop preset's band, with a mass column) buys
+    against the other amplitudes and bands, read from the choice table; each comparison word
+    (lowers, trades, the model's bias) is printed only where the rows show it."""
     t = table.set_index("variant")
-
+    preset = ESTIMATORS["closed_loop"]["probe"]
+    band = f"{preset['f_low']:g}-{preset['f_high']:g} Hz"
     probes = [v for v in t.index if re.fullmatch(r"[\d.]+ mm, [\d.]+-[\d.]+ Hz", v)]
     rows = [v for v in probes if v.startswith("2 mm, ")]
-    amplitudes = [v for v in probes if v.endswith(", 0.8-2 Hz")]
-    default = "2 mm, 0.8-2 Hz"
+    amplitudes = [v for v in probes if v.endswith(f", {band}")]
+    default = f"2 mm, {band}"
     d = t.loc[default]
     best_worst = t.loc[probes].k_err_worst_cell.idxmin()
-    big = t.loc["4 mm, 0.8-2 Hz"]
+    big = t.loc[f"4 mm, {band}"]
     high = t.loc["2 mm, 1.6-2.6 Hz"]
     nomass, quiet_nomass = t.loc["2 mm, no mass column"], t.loc["2 mm, no mass column, noise off"]
     unscaled = t.loc["2 mm, unscaled prior P(0) = 1e4 I"]
@@ -609,6 +614,7 @@ def readme_blocks(results: Path) -> dict[str, str]:
         | scorecard_blocks(results)
         | people_blocks(results)
         | optimum_blocks(results)
+        | safety_blocks(results)
         | {
             "table2": table2_markdown(t2),
             "scenarios": scenarios_markdown(scen),
@@ -634,7 +640,9 @@ def update_readme(readme: Path, results: Path) -> bool:
 
 def compare_markdown(summary: pd.DataFrame) -> str:
     """Episode-mean reward per policy on held-out people, in distribution and out of it, with
-    eq. 8's power and error terms (in distribution) beside."""
+    eq. 8's power and error terms (in distribution) beside, and where the safety monitor stopped
+    any episode a column of each row's stops (in distribution / out of distribution)."""
+    stops = "safety_stops" in summary and bool(summary.safety_stops.fillna(0).any())
     rows = []
     for (pol, filt), g in summary.groupby(["policy", "passivity_filter"], sort=False):
         g = g.set_index("group")
@@ -652,6 +660,11 @@ def compare_markdown(summary: pd.DataFrame) -> str:
         row["peak force (N)"] = f"{d.peak_force:.1f}"
         row["switches / s"] = f"{d.switching_rate:.2f}"
         row["min energy margin (J)"] = f"{d.min_energy_margin:.3f}"
+        if stops:
+            row["stopped by the safety monitor"] = " / ".join(
+                f"{int(g.loc[k, 'safety_stops'])} of {int(g.loc[k, 'n_people'])}"
+                for k in ("in_distribution", "ood_all")
+            )
         rows.append(row)
     return markdown_table(pd.DataFrame(rows))
 
@@ -686,12 +699,23 @@ def compare_closed_loop_sentence(runs: pd.DataFrame) -> str:
             f"{interval(m, lo, hi, sign=True)} against {other} (ahead for {int((d > 0).sum())} of {len(d)})"
         )
     at_min = r.groupby("policy").at_k_min.mean()
+    stops = r.groupby("policy").safety_stops.sum() if "safety_stops" in r else pd.Series(dtype=float)
+    stopped = [
+        f"{int(stops[n])} of {int((r.policy == n).sum())} episodes of {n}"
+        for n in ("adaptive (closed_loop)", *others)
+        if stops.get(n, 0) > 0
+    ]
     return (
         f"Paired over the {len(wide)} in-distribution held-out people (filter off), the law fed by "
         f"`closed_loop` differs in mean reward by " + " and by ".join(parts) + ". It sits at K_min "
         f"{at_min['adaptive (closed_loop)']:.0%} of the time ("
         + ", ".join(f"{o} {at_min[o]:.0%}" for o in others)
         + ")."
+        + (
+            f" The safety monitor stopped {', '.join(stopped)}: their reward carries the stop penalty."
+            if stopped
+            else ""
+        )
     )
 
 
@@ -804,7 +828,8 @@ def variable_check_sentence(check: pd.DataFrame) -> str:
 
 def sensitivity_paired_markdown(sens: pd.DataFrame) -> str:
     """The law minus constant K = 100 per cell: mean over seeds, wins/seeds, * where the paired
-    95 % CI excludes zero."""
+    95 % CI excludes zero, † instead where the safety monitor stopped an episode of either side
+    (no verdict: :func:`experiments.stats.row_reading`)."""
 
     ci = advantage_ci(sens)
     ks = sorted(set(ci.human_stiffness))
@@ -813,7 +838,7 @@ def sensitivity_paired_markdown(sens: pd.DataFrame) -> str:
         row = {"behaviour": b}
         for k in ks:
             c = ci[(ci.behaviour == b) & (ci.human_stiffness == k)].iloc[0]
-            star = "*" if c.ci_low > 0 or c.ci_high < 0 else ""
+            star = CELL_MARKS[row_reading(c)]
             row[f"{k:g}"] = f"{_fmt(float(c.advantage), 3)} ({int(c.wins)}/{int(c.n)}){star}"
         rows.append(row)
     return markdown_table(pd.DataFrame(rows))
