@@ -1,7 +1,8 @@
 """A safety monitor for the handle: limits the robot must not let the person's arm cross.
 
 Every control step the monitor reads the simulation's true signals (what the person
-experiences, not what the noisy sensors report) and compares them with five limits; the
+experiences, not what the noisy sensors report: a ground-truth criterion, which no device
+can measure exactly) and compares them with five limits; the
 first crossed limit stops the episode (:class:`~rehab_env.env.RehabArmEnv` ends it as
 ``terminated``: the device halts, a terminal state of the task, not a time limit).
 
@@ -12,7 +13,8 @@ Each limit, its default and the default's source:
   in healthy adults), for an impaired limb; about 3x the highest peak of ordinary episodes
   here (docs/environment/safety.md).
 - ``max_speed``, the handle's speed ‖V‖: 0.25 m/s, ISO 10218-1:2011 5.6's "reduced speed"
-  (250 mm/s) for a person beside the tool; the paper's task peaks at 0.056 m/s.
+  (250 mm/s) of an industrial robot under manual control beside its operator; taking it for
+  a rehabilitation handle is this project's assumption. The paper's task peaks at 0.056 m/s.
 - ``workspace_margin``: the handle's distance from the shoulder stays in the reachable
   annulus shrunk by 0.01 m. An assumption: the chain keeps its reference 0.02 m inside
   (``rehab_env.chain.WORKSPACE_MARGIN``), which leaves 1 cm for the compliance.
@@ -50,7 +52,7 @@ NO_VIOLATION = 0
 #: docstring says why); the docs' table is generated from this and the defaults.
 SOURCES: tuple[tuple[str, str, str], ...] = (
     ("force", "max_force", "assumption: about 0.3 of ISO/TS 15066:2016 Table A.2's 140 N for the hand"),
-    ("speed", "max_speed", "ISO 10218-1:2011 5.6, reduced speed (250 mm/s)"),
+    ("speed", "max_speed", "assumption: ISO 10218-1:2011 5.6's reduced speed (250 mm/s) of manual mode"),
     ("workspace", "workspace_margin", "assumption: 1 cm of compliance beyond the chain's 2 cm margin"),
     ("joint_1", "joint_limits", "none by default: the model has no mechanical stops"),
     ("joint_2", "joint_limits", "none by default: the model has no mechanical stops"),
@@ -73,7 +75,9 @@ class SafetyLimits(FromDict):
             filter is on (without it the tank is an account, not a guarantee).
         stop_penalty: added to the reward of the stopping step, per action step the episode
             had left, as ``-stop_penalty * steps_left``, so that stopping early never pays
-            (an assumption of this project: eq. 8 has no terminal term; 0 turns it off).
+            (an assumption of this project: eq. 8 has no terminal term, and is unbounded
+            below, so stopping still pays where the rest of an episode would average below
+            -stop_penalty per step; 0 turns it off).
     """
 
     what: ClassVar[str] = "safety"

@@ -503,17 +503,23 @@ def get_task(task: str | AnyTask | dict[str, Any]) -> AnyTask:
     return presets[task]
 
 
-def check_speed(task: AnyTask, max_speed: float, samples: int = 2001) -> None:
-    """Raise ``ValueError`` if the planned speed of ``task`` exceeds ``max_speed`` (m/s)
-    anywhere (a plan the safety monitor would stop by itself), naming the time, the speed
-    and the fixes. Sampled at ``samples`` times over the task."""
+def peak_speed(task: AnyTask, samples: int = 2001) -> tuple[float, float]:
+    """(the planned peak speed of ``task`` (m/s), its time (s)), sampled at ``samples`` times."""
     times = np.linspace(0.0, task.total_time, samples)
     vel = task.evaluate(times)[1]
     speed = np.hypot(vel[:, 0], vel[:, 1])
     i = int(np.argmax(speed))
-    if speed[i] > max_speed:
+    return float(speed[i]), float(times[i])
+
+
+def check_speed(task: AnyTask, max_speed: float, samples: int = 2001) -> None:
+    """Raise ``ValueError`` if the planned speed of ``task`` exceeds ``max_speed`` (m/s)
+    anywhere (a plan the safety monitor would stop by itself), naming the time, the speed
+    and the fixes. Sampled at ``samples`` times over the task."""
+    top, when = peak_speed(task, samples)
+    if top > max_speed:
         raise ValueError(
-            f"the task's planned speed reaches {speed[i]:.3f} m/s at t = {times[i]:.2f} s, above the "
+            f"the task's planned speed reaches {top:.3f} m/s at t = {when:.2f} s, above the "
             f"safety monitor's max_speed {max_speed:.3f} m/s; give the task more time (total_time) "
             "or raise safety={'max_speed': ...} if your device allows it"
         )

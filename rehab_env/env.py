@@ -8,6 +8,7 @@ import numbers
 import os
 import sys
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
@@ -25,7 +26,7 @@ from controllers.observation import OBS_SIZE, build_observation
 from controllers.probe import ProbeConfig, probe_phases, probe_signal
 from controllers.safety import LIMITS, SafetyLimits
 from controllers.stiffness import action_to_stiffness
-from controllers.trajectory import AnyTask, check_in_workspace, check_speed, get_task
+from controllers.trajectory import AnyTask, check_in_workspace, check_speed, get_task, peak_speed
 from rehab_env.chain import ChainConfig
 from rehab_env.hotpath import (
     NOISE_PER_STEP,
@@ -162,12 +163,14 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     and, with the passivity filter on, the energy tank with the limits of
     :class:`~controllers.safety.SafetyLimits` (40 N, 0.25 m/s after ISO 10218-1's reduced
     speed, the reachable annulus less 1 cm, no joint limits, 0 J; their sources are in
-    :mod:`controllers.safety`). The first crossing stops the episode at the end of that
-    action period as ``terminated``: the device halts, a terminal state of the task, not a
-    time limit, so a value function must not bootstrap through it. ``info["safety"]`` then
-    names the ``limit``, its ``value``, the ``threshold``, the ``unit`` and the ``time`` (s)
-    of the crossing, and the step's reward carries ``-penalty`` (``stop_penalty``, 10 per
-    action step left, so that stopping never pays). A task whose planned speed exceeds
+    :mod:`controllers.safety`). The first crossing ends the episode as ``terminated`` at the
+    end of that action period (the chain runs on until then; a device would halt at once): a
+    terminal state of the task, not a time limit, so a value function must not bootstrap
+    through it. ``info["safety"]`` then names the ``limit``, the ``value`` of its first
+    crossing, the ``threshold``, the ``unit`` and the ``time`` (s) of the crossing, and the
+    step's reward carries ``-penalty`` (``stop_penalty``, 10 per action step left, so that
+    stopping does not pay unless the rest of the episode would average below -10 per step;
+    a stop in the last action period pays nothing). A task whose planned speed exceeds
     ``max_speed`` is refused when the env is built. The monitor only reads: an episode it
     does not stop is bit-identical with and without it.
 
@@ -336,6 +339,15 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         check_in_workspace(self.task, r_in + margin, r_out - margin)  # before anything is built on it
         if self.safety.enabled:
             check_speed(self.task, self.safety.max_speed)
+        probe = self.probe_config
+        if probe.enabled and probe.gated and (top := peak_speed(self.task)[0]) > probe.speed_gate[0]:
+            warnings.warn(
+                f"the task's planned speed reaches {top:.3f} m/s, above the gated probe's speed fade "
+                f"({probe.speed_gate[0]:g}-{probe.speed_gate[1]:g} m/s): the probe fades and the "
+                "estimator freezes while the handle is that fast; slow the task or raise the probe's "
+                "speed_gate in the estimator spec",
+                stacklevel=2,
+            )
         self.compiled = CompiledChain.from_config(self.chain_config, self.plant)
         self.human_distribution = (
             None if human_distribution is None else PersonDistribution.get(human_distribution)

@@ -914,7 +914,9 @@ def sense(P, vectors, L, svf, sensordata, noise, j, plan, probe, step, filters, 
         ):  # a broken sample (the physics diverged): keep every state as it was, flag the arm
             bad[i] = 1
             continue
-        if P[Param.safety_on] != 0.0 and safety[i, 0] == 0.0:  # the monitor: the first violation
+        # the monitor: the first violation after a control period (the reset sample is the task's
+        # start, checked against the workspace when the env is built)
+        if P[Param.safety_on] != 0.0 and safety[i, 0] == 0.0 and not reset:
             code, value = check_safety(
                 P[Param.safety_force], P[Param.safety_speed], P[Param.safety_r_min], P[Param.safety_r_max],
                 P[Param.safety_q1_min], P[Param.safety_q1_max], P[Param.safety_q2_min],

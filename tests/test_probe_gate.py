@@ -68,7 +68,8 @@ def test_gated_episode_equals_the_numpy_reference_while_the_gate_acts(seed):
 
 
 def test_an_ungated_probe_leaves_every_number_as_it_was():
-    """gated=False (the default) is today's probe, bit for bit."""
+    """gated=False is the probe as it was added before the gate, bit for bit: a gated probe
+    whose gains stay 1 (an env with gated=False and another r_ref gives the same episode)."""
     a = RehabArmEnv(estimator="closed_loop")
     b = RehabArmEnv(estimator=closed_loop(gated=False, r_ref=0.1))
     for env in (a, b):
@@ -119,3 +120,12 @@ def test_the_cost_goal_is_met_only_within_a_quarter_of_the_old_probes_cost(tmp_p
     text = report_safety.probe_reading(tmp_path)
     assert f"which {word} the goal of at most 25%" in text
     assert f"costs a median {gated:+.3f}" in text and "against -0.100 before" in text
+
+
+def test_a_plan_faster_than_the_probes_speed_fade_is_warned_of():
+    """The gated probe fades (and the estimator freezes) above 0.10 m/s of handle speed: a
+    plan that fast would be identified only part of the time, so the env says so."""
+    fast = {"waypoints": [[0.5, 0.0], [0.2, 0.0]], "durations": [3.0]}  # peaks at 0.19 m/s
+    with pytest.warns(UserWarning, match=r"planned speed reaches 0\.188 m/s.*speed fade"):
+        RehabArmEnv(estimator="closed_loop", task=fast)
+    RehabArmEnv(estimator="closed_loop", task=fast, probe_amplitude=0.0)  # no probe: nothing to fade

@@ -28,6 +28,7 @@ from types import SimpleNamespace
 import numpy as np
 import pandas as pd
 
+from controllers.identification import ESTIMATORS
 from experiments.reporting import bench as report_bench
 from experiments.reporting import optimum as report_optimum
 from experiments.reporting import pages as report_pages
@@ -319,13 +320,17 @@ def test_identification_reading_blames_the_law_only_where_a_constant_robot_ident
     assert "in every cell" not in report.identification_sentence(ident)
 
 
+#: The closed_loop preset's probe band, as the probe-choice table names its default rows.
+BAND = "{f_low:g}-{f_high:g} Hz".format(**ESTIMATORS["closed_loop"]["probe"])
+
+
 def test_probe_choice_comparisons_follow_the_rows():
     t = csv("closed_loop_probe_choice.csv").set_index("variant")
 
     def sentence(big: float, quiet_bias: float, weak_worst: float) -> str:
         u = t.copy()
-        u.loc["2 mm, 0.8-2 Hz", ["k_err_median", "k_err_worst_cell"]] = (0.1, 0.3)
-        u.loc["4 mm, 0.8-2 Hz", "k_err_median"] = big
+        u.loc[f"2 mm, {BAND}", ["k_err_median", "k_err_worst_cell"]] = (0.1, 0.3)
+        u.loc[f"4 mm, {BAND}", "k_err_median"] = big
         u.loc["2 mm, no mass column", "k_bias_follower_300"] = -150.0
         u.loc["2 mm, no mass column, noise off", "k_bias_follower_300"] = quiet_bias
         u.loc["2 mm, prior P(0) x 10", ["k_err_median", "k_err_worst_cell"]] = (0.05, weak_worst)
@@ -612,11 +617,11 @@ def test_probe_choice_words_follow_the_rows():
 
     better = text(0.05, 0.2, -0.1, 6.0)
     assert "1-2.2 Hz identifies somewhat better than the default (median and worst cell)" in better
-    assert "at a larger probe cost" in better and "for its lower cost" in better
+    assert "at a larger probe cost" in better and "chosen for the loop's safety" in better
     assert "on the median, not on the worst cell" in text(0.05, 0.4, -0.1, 6.0)
     worse = text(0.2, 0.4, 0.1, 4.0)
     assert "does not identify better" in worse and "at no larger probe cost" in worse
-    assert "for its lower cost" not in worse
+    assert "at a larger probe cost" not in worse
 
 
 def test_shipped_training_time_in_words():

@@ -233,3 +233,25 @@ def test_the_gymnasium_vector_env_reports_the_stop():
     stop = info["safety"]  # Gymnasium's vector info: a dict of per-arm arrays
     assert {key: stop[key][0] for key in infos["safety"]} == infos["safety"] and stop["_limit"][0]
     vec.close()
+
+
+def test_an_arm_stopped_and_autoreset_starts_its_next_episode_unstopped():
+    """The monitor's row is part of each arm's state: SB3's autoreset clears it, so the
+    next episode is not stopped by the last one's violation."""
+    n = 3
+    venv = BatchedRehabArm(n, human_distribution="train", safety={"max_force": 3.0})
+    venv.seed(40)
+    venv.reset()
+    a = np.zeros((n, 2), np.float32)
+    stopped_at = None
+    for k in range(100):
+        _, _, dones, infos = venv.step(a)
+        hit = [i for i in range(n) if dones[i] and "safety" in infos[i]]
+        if hit:
+            stopped_at, arm = k, hit[0]
+            break
+    assert stopped_at is not None, "no arm was stopped: the limit is too loose for this test"
+    assert venv.state.safety[arm, 0] == 0 and venv.elapsed_steps[arm] == 0  # reset with the others going on
+    _, _, dones, infos = venv.step(a)
+    assert not dones[arm] and "safety" not in infos[arm]
+    venv.close()

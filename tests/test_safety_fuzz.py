@@ -1,8 +1,11 @@
 """The safety fuzz (experiments/evaluation/safety.py): the monitor flags an episode exactly
 when the plant, read at the control rate with the monitor off, crosses a limit (the same
 first limit at the same control step); the 100 Hz twin is the 10 Hz env's physics bit for
-bit; the probe-pair reading is right on a table built by hand; and, today expected to fail,
-no episode with the probe crosses a limit that its probe-less twin does not."""
+bit; the probe-pair reading is right on a table built by hand and on a real pair; and no
+episode with the gated probe under a constant K_r crosses a limit that its probe-less twin
+does not (the law's pairs, where the schedule differs, are in the replay test)."""
+
+import dataclasses
 
 import numpy as np
 import pandas as pd
@@ -92,9 +95,9 @@ def test_crossings_and_the_first_limit_in_the_monitors_order():
 
 def test_the_monitor_flags_exactly_the_episodes_that_cross_a_limit():
     """A small grid at the default limits: issue 22's sidestep person and a strong tremor,
-    K_r = 10 and the law, both estimators. At these limits only the probe's runaway crosses
-    (issue 22 item 2: the sidestep under K_r = 10 until the probe is fixed), so the tests
-    below tighten the limits to make every kind of crossing happen."""
+    K_r = 10 and the law, both estimators. At these limits little or nothing crosses now that
+    the probe is gated (before, the sidestep under K_r = 10 did), so the tests below tighten
+    the limits to make every kind of crossing happen."""
     cases = fuzz.grid([0], ["sidestep", "tremor_strong"], tasks=["reach_ac"], constants=(10.0,))
     assert_flagged_iff_crossed(run_cases(cases))
 
@@ -208,3 +211,14 @@ def test_the_monitor_flags_exactly_the_crossings_over_every_person(tight):
     table = run_cases(cases, limits)
     assert_flagged_iff_crossed(table)
     assert table.flagged.any() or not tight
+
+
+def test_the_replay_twin_runs_the_probe_on_schedule_not_the_policy():
+    """A real pair of the grid: the law fed the closed-loop estimate on the circle. With the
+    probe it switches K_r and crosses the speed limit; its probe-off twin (no estimate) does
+    not; the probe-on schedule replayed without the probe crosses it again."""
+    case = fuzz.Case("slacker", "circle", "adaptive:closed_loop", "closed_loop", "on", 0)
+    row = fuzz.fuzz_episode(case, PEOPLE["slacker"])
+    off, _, _ = fuzz.measured_peaks(dataclasses.replace(case, probe="off"), PEOPLE["slacker"])
+    assert "speed" in row["crossed_limits"] and "speed" in row["replay_crossed_limits"]
+    assert off["crossed_limits"] == "" and row["replay_peak_speed"] > off["peak_speed"]

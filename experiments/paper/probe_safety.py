@@ -46,10 +46,23 @@ SIDESTEP: dict[str, Any] = {
 WIDE = 0.05
 RELEASE = 7.0  # s: the intent's release
 BEFORE, GATED, NONE = "before (0.8-2 Hz, ungated)", "gated (0.6-1.4 Hz)", "none"
-#: The probes compared: before issue 22's fix, today's default, none.
+#: The gate's parts alone (the ablation): the lower band ungated, and the old band with only
+#: the plan-radius scaling (no fade: its thresholds out of reach) or only the fade and freeze
+#: (no scaling: a reference radius of 1 um).
+BAND_ONLY, RADIUS_ONLY, FADE_ONLY = (
+    "0.6-1.4 Hz, ungated",
+    "0.8-2 Hz, plan-radius scaling only",
+    "0.8-2 Hz, fade and freeze only",
+)
+_OLD = {"amplitude": 0.002, "f_low": 0.8, "f_high": 2.0}
+_NO_FADE = {"speed_gate": (1e6, 2e6), "force_gate": (1e6, 2e6)}
+#: The probes compared: before issue 22's fix, today's default, the gate's parts, none.
 PROBES: dict[str, dict[str, Any] | None] = {
-    BEFORE: {"amplitude": 0.002, "f_low": 0.8, "f_high": 2.0, "gated": False},
+    BEFORE: {**_OLD, "gated": False},
     GATED: dict(ESTIMATORS["closed_loop"]["probe"]),
+    BAND_ONLY: {**ESTIMATORS["closed_loop"]["probe"], "gated": False},
+    RADIUS_ONLY: {**_OLD, "gated": True, **_NO_FADE},
+    FADE_ONLY: {**_OLD, "gated": True, "r_ref": 1e-6},
     NONE: None,
 }
 ROBOT = (10.0, 100.0, 400.0)

@@ -320,7 +320,8 @@ def closed_loop_finding(
     )
     return (
         f"A small known probe of the robot's reference ({probe['amplitude'] * 1000:g} mm RMS, "
-        f"{probe['f_low']:g}-{probe['f_high']:g} Hz) and instrumental variables "
+        f"{probe['f_low']:g}-{probe['f_high']:g} Hz{', gated' if probe.get('gated') else ''}) and "
+        "instrumental variables "
         f"{'fix' if fixed else 'do not fix'} that: {headline}. {law}"
     )
 

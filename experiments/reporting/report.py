@@ -20,7 +20,7 @@ from controllers.identification import ESTIMATORS
 from experiments.evaluation.compare import verdict
 from experiments.io import read_meta
 from experiments.paper.figures import TRUE_STIFFNESS
-from experiments.paper.identification import GOAL_B, GOAL_K
+from experiments.paper.identification import GOAL_B, GOAL_K, headline_reading
 from experiments.paper.sensitivity import (
     BEHAVIOURS,
     CELL_MARKS,
@@ -445,10 +445,18 @@ def identification_headline(summary: pd.DataFrame) -> str:
     ok = (summary.k_err_counted <= GOAL_K) & (summary.b_err_counted <= GOAL_B)
     counts = summary.assign(ok=ok).groupby("estimator", sort=False).ok.agg(["sum", "size"])
     c = counts.loc["closed_loop"]
-    others = ", ".join(f"{name} {int(r['sum'])}" for name, r in counts.iterrows() if name != "closed_loop")
+    others = ", ".join(
+        f"{name} {int(r['sum'])}" for name, r in counts.iterrows() if name in ("FFRLS", "FFRLS-robust",
+                                                                             "FFRLS-mass-offset")
+    )  # fmt: skip
+    reading = headline_reading(summary)
+    rest = "; ".join(f"{w} at the {name}" for name, w, _ in reading.counts[1:])
+    holds = " and ".join(reading.strictest) if reading.strictest else "none"
     return (
         f"`closed_loop` recovers K_h within 20 % and B_h within 30 % in {int(c['sum'])} of "
-        f"{int(c['size'])} closed-loop cells (the paper's estimators and the cheap fixes: {others})"
+        f"{int(c['size'])} closed-loop cells at the median seed and median over time ({rest}; the "
+        f"strictest reading that holds in {reading.required:.0%} of cells: {holds}; the paper's "
+        f"estimators and the cheap fixes: {others})"
     )
 
 
