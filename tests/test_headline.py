@@ -146,13 +146,18 @@ def test_the_headline_regenerates_its_committed_csvs(tmp_path):
     cells = cells[cells.robot.astype(str).isin(["100", "adaptive"])].reset_index(drop=True)
     fresh = pd.DataFrame([identification.episode(r.behaviour, r.k_h, str(r.robot), r.estimator, 0)
                           for r in cells.itertuples()])  # fmt: skip
+    for table in (fresh, cells):  # no stop: "" in the episode's row, an empty cell in the CSV
+        table["safety_stop"] = table["safety_stop"].fillna("")
     assert (
         len(fresh) == 8
         and table_difference(fresh.astype({"robot": str}), cells.astype({"robot": str})) <= RESULTS_RTOL
     )
     grid = pd.read_csv(RESULTS / "closed_loop_identification.csv", dtype={"robot": str})
     summary = pd.read_csv(RESULTS / "closed_loop_identification_summary.csv", dtype={"robot": str})
-    assert table_difference(identification.summarize(grid), summary) <= RESULTS_RTOL
+    again = identification.summarize(grid)
+    for table in (again, summary):  # no stop: "" from the code, an empty cell in the CSV
+        table["stop_limits"] = table["stop_limits"].fillna("")
+    assert table_difference(again, summary) <= RESULTS_RTOL
 
     # the score card: the first held-out episode under an analytic and a learned policy
     shipped = pd.read_csv(cli.SHIPPED_CARD / "scorecard_runs.csv")

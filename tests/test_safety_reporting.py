@@ -401,7 +401,7 @@ def test_the_sensitivity_counts_flip_to_the_stop_count():
 
 
 def test_the_sensitivity_map_marks_a_stopped_cell_instead_of_a_star():
-    sens = csv("sensitivity.csv")
+    sens = csv("sensitivity.csv").assign(safety_stops=0.0)  # the committed run's stops cleared
     cell = (sens.behaviour == "follower") & (sens.human_stiffness == 1000.0) & (sens.policy == "adaptive")
     ahead = sens.copy()
     ahead.loc[cell, "mean_reward"] = ahead.loc[
