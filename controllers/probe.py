@@ -49,6 +49,12 @@ from controllers.config import FromDict, check_number
 Array = NDArray[np.float64]
 
 
+#: The gated probe's speed fade as fractions of the safety monitor's max_speed, and its force
+#: fade as fractions of max_force: it fades out well before the monitor would stop.
+SPEED_FRACTIONS = (0.4, 0.6)
+FORCE_FRACTIONS = (0.375, 0.625)
+
+
 @dataclass(frozen=True)
 class ProbeConfig(FromDict):
     """A multisine probe of the robot's reference.
@@ -68,9 +74,10 @@ class ProbeConfig(FromDict):
             (module docstring); False: the probe is added as it is.
         r_ref: the plan radius (m) from which the probe has its full amplitude.
         speed_gate: (v_lo, v_hi), the filtered handle speed (m/s) over which the probe fades
-            out (0.4-0.6 of the safety monitor's 0.25 m/s).
-        force_gate: (f_lo, f_hi), the measured force (N) over which it fades out (0.375-0.625
-            of the monitor's 40 N).
+            out; None: :data:`SPEED_FRACTIONS` of the safety monitor's ``max_speed``
+            (0.10-0.15 m/s at its default 0.25 m/s; :meth:`with_limits`).
+        force_gate: (f_lo, f_hi), the measured force (N) over which it fades out; None:
+            :data:`FORCE_FRACTIONS` of the monitor's ``max_force`` (15-25 N at 40 N).
         freeze: how long (s) the estimator stays frozen after the probe was last faded.
     """
 
@@ -83,8 +90,8 @@ class ProbeConfig(FromDict):
     fade_in: float = 0.5
     gated: bool = True
     r_ref: float = 0.4
-    speed_gate: tuple[float, float] = (0.10, 0.15)
-    force_gate: tuple[float, float] = (15.0, 25.0)
+    speed_gate: tuple[float, float] | None = None
+    force_gate: tuple[float, float] | None = None
     freeze: float = 1.0
 
     def __post_init__(self) -> None:
@@ -94,6 +101,8 @@ class ProbeConfig(FromDict):
         check_number("probe freeze (s)", self.freeze, minimum=0.0)
         for name, unit in (("speed_gate", "m/s"), ("force_gate", "N")):
             pair = getattr(self, name)
+            if pair is None:  # from the safety limits (with_limits)
+                continue
             if not isinstance(pair, list | tuple) or len(pair) != 2:
                 raise ValueError(f"probe {name} must be (low, high) in {unit}, got {pair!r}")
             check_number(f"probe {name} low ({unit})", pair[0], minimum=0.0)
@@ -115,6 +124,27 @@ class ProbeConfig(FromDict):
     @property
     def enabled(self) -> bool:
         return self.amplitude > 0
+
+    def with_limits(self, max_speed: float, max_force: float) -> ProbeConfig:
+        """This probe with its fades set from the safety monitor's ``max_speed`` (m/s) and
+        ``max_force`` (N) where they are None (:data:`SPEED_FRACTIONS`, :data:`FORCE_FRACTIONS`)."""
+        lo, hi = SPEED_FRACTIONS
+        speed = self.speed_gate or (lo * max_speed, hi * max_speed)
+        lo, hi = FORCE_FRACTIONS
+        force = self.force_gate or (lo * max_force, hi * max_force)
+        return dataclasses.replace(self, speed_gate=speed, force_gate=force)
+
+    def fades(self) -> tuple[float, float, float, float]:
+        """(v_lo, v_hi) m/s and (f_lo, f_hi) N of the fades: (0, 0, 0, 0) for a probe that is
+        off or not gated; a gated probe's once :meth:`with_limits` has set them."""
+        if not (self.enabled and self.gated):
+            return 0.0, 0.0, 0.0, 0.0
+        if self.speed_gate is None or self.force_gate is None:
+            raise ValueError(
+                "the gated probe's fades come from the safety limits: build it with "
+                "with_limits(max_speed, max_force), or give speed_gate and force_gate"
+            )
+        return (*self.speed_gate, *self.force_gate)
 
     def frequencies(self) -> tuple[Array, Array]:
         """The probe's frequencies (Hz) on the x and the y axis (interleaved grid lines)."""

@@ -317,7 +317,8 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.metadata = {**type(self).metadata, "render_fps": _frame_rate(self.action_dt)}
         self.n_steps = int(round(self.task.total_time / self.action_dt))
         # the chain's settings, validated once; the compiled hot path is built from them
-        self.probe_config = _probe(estimator, probe_amplitude)
+        limits = SafetyLimits.get(safety)
+        self.probe_config = _probe(estimator, probe_amplitude).with_limits(limits.max_speed, limits.max_force)
         self.chain_config = ChainConfig(
             control_dt=self.control_dt,
             n_ctrl=self.n_ctrl,
@@ -331,7 +332,7 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             error_cost_weight=error_cost_weight,
             encoder_std=self._noise.encoder_std,
             force_std=self._noise.force_std,
-            safety=SafetyLimits.get(safety),
+            safety=limits,
             probe=self.probe_config,
         )
         r_in, r_out = reachable_annulus(*self.plant.link_lengths)
@@ -340,10 +341,11 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         if self.safety.enabled:
             check_speed(self.task, self.safety.max_speed)
         probe = self.probe_config
-        if probe.enabled and probe.gated and (top := peak_speed(self.task)[0]) > probe.speed_gate[0]:
+        v_lo, v_hi, _, _ = probe.fades()
+        if probe.enabled and probe.gated and (top := peak_speed(self.task)[0]) > v_lo:
             warnings.warn(
                 f"the task's planned speed reaches {top:.3f} m/s, above the gated probe's speed fade "
-                f"({probe.speed_gate[0]:g}-{probe.speed_gate[1]:g} m/s): the probe fades and the "
+                f"({v_lo:g}-{v_hi:g} m/s): the probe fades and the "
                 "estimator freezes while the handle is that fast; slow the task or raise the probe's "
                 "speed_gate in the estimator spec",
                 stacklevel=2,

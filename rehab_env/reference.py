@@ -97,7 +97,8 @@ class ReferenceEpisode:
         if not (cfg.enabled and cfg.gated):
             return 1.0, 1.0
         radius = float(np.hypot(*self.task.evaluate(m * self.dt)[0]))
-        return gate_gains(radius, speed, force, cfg.r_ref, *cfg.speed_gate, *cfg.force_gate)
+        v_lo, v_hi, f_lo, f_hi = cfg.fades()
+        return gate_gains(radius, speed, force, cfg.r_ref, v_lo, v_hi, f_lo, f_hi)
 
     def gate(self) -> None:
         """After a sample: the coming row's gain and the estimator's freeze."""

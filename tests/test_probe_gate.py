@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from controllers.identification import ESTIMATORS
-from controllers.probe import gate_gains
+from controllers.probe import ProbeConfig, gate_gains
 from experiments.paper import probe_safety
 from experiments.reporting import safety as report_safety
 from rehab_env import hotpath
@@ -129,3 +129,15 @@ def test_a_plan_faster_than_the_probes_speed_fade_is_warned_of():
     with pytest.warns(UserWarning, match=r"planned speed reaches 0\.188 m/s.*speed fade"):
         RehabArmEnv(estimator="closed_loop", task=fast)
     RehabArmEnv(estimator="closed_loop", task=fast, probe_amplitude=0.0)  # no probe: nothing to fade
+
+
+def test_the_fades_follow_the_safety_limits_unless_given():
+    """0.4-0.6 of max_speed and 0.375-0.625 of max_force: a tighter monitor fades sooner."""
+    default = RehabArmEnv(estimator="closed_loop").probe_config
+    assert default.speed_gate == (0.10, 0.15) and default.force_gate == (15.0, 25.0)
+    tight = RehabArmEnv(estimator="closed_loop", safety={"max_force": 10.0, "max_speed": 0.2}).probe_config
+    assert tight.force_gate == (3.75, 6.25) and tight.speed_gate == pytest.approx((0.08, 0.12))
+    given = RehabArmEnv(estimator=closed_loop(force_gate=[5.0, 9.0]), safety={"max_force": 10.0}).probe_config
+    assert given.force_gate == (5.0, 9.0)
+    with pytest.raises(ValueError, match="with_limits"):
+        ProbeConfig.from_dict(closed_loop()["probe"]).fades()
