@@ -28,9 +28,10 @@ probe, per control step m, applies
     g_safe = min(ramp(|v_f|, v_lo, v_hi), ramp(|F|, f_lo, f_hi)),
     ramp(s, lo, hi) = clip((hi - s) / (hi - lo), 0, 1)
 
-with v_f the chain's filtered handle velocity and F the measured force at step m; while
-g_safe < 1, and for ``freeze`` s after, the estimator does not update (its filters run), so
-that a gain that depends on the person's own force never enters the regression.
+with v_f the chain's filtered handle velocity and F the measured force at step m. The
+instrument of the closed-loop estimator is ``g_geo * p``, which the person cannot influence;
+``g_safe`` acts only on the robot's reference. While g_safe < 1, and for ``freeze`` s after,
+the estimator does not update either (its filters run).
 :func:`gate_gains` is written once and compiled for the env (:mod:`rehab_env.hotpath`).
 """
 

@@ -313,9 +313,11 @@ class ChainState:
             nothing: measurement, reward, filters and estimate kept their values), (N,).
         safety: the safety monitor's first violation in this episode: [code (1 + index in
             ``controllers.safety.LIMITS``, 0 none), value (SI), control step m], (N, 3).
-        gate: the gated probe (``controllers.probe``): [gain g_geo g_safe of the coming row,
-            control steps the estimator stays frozen, applied probe x, y of the current row
-            (m)], (N, 4); without a gate the gain is 1 and the applied probe the table's.
+        gate: the gated probe (``controllers.probe``): [g_geo of the coming row, g_safe of
+            the last sample, control steps the estimator stays frozen, the instrument's probe
+            x, y of the current row (m): g_geo times the table's, exogenous], (N, 5); the
+            robot's reference gets g_safe times the instrument's; without a gate both gains
+            are 1 and the probe is the table's.
         person_params: each arm's person parameters, columns :class:`PersonParam`.
         person_state: each arm's reactive person state, columns :class:`PersonVar`.
     """
@@ -369,7 +371,7 @@ class ChainState:
             step=np.zeros(n, dtype=np.int64),
             bad=np.zeros(n, dtype=np.int64),
             safety=np.zeros((n, 3)),
-            gate=np.zeros((n, 4)),
+            gate=np.zeros((n, 5)),
             person_params=np.zeros((n, len(PersonParam))),
             person_state=np.zeros((n, len(PersonVar))),
         )
@@ -465,7 +467,7 @@ class CompiledChain:
         state.stiffness[rows] = stiffness
         state.requested[rows] = stiffness
         state.tank[rows] = self.tank_initial
-        state.gate[rows, 0] = 1.0  # the probe's gain until the first sample says otherwise
+        state.gate[rows, 0:2] = 1.0  # the probe's gains until the first sample says otherwise
         state.person_params[rows], state.person_state[rows] = self.default_person
 
     def bind(self, state: ChainState) -> BoundChain:
@@ -840,11 +842,11 @@ def command(P, L, dx, dv, torque, stiffness, requested, tank, measured, step, ga
         dx[i, 1], dv[i, 1] = admittance_step(my, by, k1, dt, dx[i, 1], dv[i, 1], f1)
         # X_r = X_d(t + dt) + dx + probe(t + dt), kept inside the workspace, then IK; the probe
         # applied (times the gate's gain when gated) is what the estimator reads next
-        g = gate[i, 0] if P[Param.probe_gate] != 0.0 else 1.0
-        gate[i, 2], gate[i, 3] = g * probe[i, m + 1, 0], g * probe[i, m + 1, 1]
+        g_geo, g_safe = (gate[i, 0], gate[i, 1]) if P[Param.probe_gate] != 0.0 else (1.0, 1.0)
+        gate[i, 3], gate[i, 4] = g_geo * probe[i, m + 1, 0], g_geo * probe[i, m + 1, 1]  # the instrument
         x, y = clamp_to_annulus(
-            plan[m + 1, 0] + dx[i, 0] + gate[i, 2],
-            plan[m + 1, 1] + dx[i, 1] + gate[i, 3],
+            plan[m + 1, 0] + dx[i, 0] + g_safe * gate[i, 3],
+            plan[m + 1, 1] + dx[i, 1] + g_safe * gate[i, 4],
             P[Param.r_min],
             P[Param.r_max],
         )
@@ -946,11 +948,11 @@ def sense(P, vectors, L, svf, sensordata, noise, j, plan, probe, step, filters, 
                 g, _ = probe_gains(math.sqrt(plan[m, 0] ** 2 + plan[m, 1] ** 2), 0.0, 0.0,
                                    P[Param.probe_r_ref], P[Param.probe_v_lo], P[Param.probe_v_hi],
                                    P[Param.probe_f_lo], P[Param.probe_f_hi])  # fmt: skip
-            gate[i, 2], gate[i, 3] = g * probe[i, m, 0], g * probe[i, m, 1]
-        frozen = gated and gate[i, 1] > 0.0 and not reset  # a faded probe: the estimate holds
+            gate[i, 3], gate[i, 4] = g * probe[i, m, 0], g * probe[i, m, 1]
+        frozen = gated and gate[i, 2] > 0.0 and not reset  # a faded probe: the estimate holds
         for a in range(2):  # both axes' filters first: a coupled regression reads the other's
             x_ref = plan[m, a]
-            inputs = (x_ref - xs[a], x_ref, fs[a], gate[i, 2 + a])  # [error, reference, force, probe applied]
+            inputs = (x_ref - xs[a], x_ref, fs[a], gate[i, 3 + a])  # [error, reference, force, instrument]
             if reset:  # filters at rest on the first sample, estimate at zero
                 for flt in range(4):
                     zf[flt, a, 0] = zf[flt, a, 3] = inputs[flt]
@@ -987,9 +989,9 @@ def sense(P, vectors, L, svf, sensordata, noise, j, plan, probe, step, filters, 
                     highpass_rest(P, highpass[i, a, 1 + c], rest[c])
                     p_rest = 0.0  # the instrument's rest: -p, and -p_b in a coupled one
                     if c == 0:
-                        p_rest = -gate[i, 2 + a]
+                        p_rest = -gate[i, 3 + a]
                     elif coupled and c == n - 2:
-                        p_rest = -gate[i, 2 + b]
+                        p_rest = -gate[i, 3 + b]
                     highpass_rest(P, highpass[i, a, 1 + n + c], p_rest)
             # regressor [e_f, -x'_f(, -x''_f)(, 1)(, e_b,f, -x'_b,f)] and instrument
             # [-p_f, -p'_f(, -p''_f)(, 1)(, -p_b,f, -p'_b,f)]
@@ -1054,8 +1056,8 @@ def sense(P, vectors, L, svf, sensordata, noise, j, plan, probe, step, filters, 
                 P[Param.probe_r_ref], P[Param.probe_v_lo], P[Param.probe_v_hi], P[Param.probe_f_lo],
                 P[Param.probe_f_hi],
             )  # fmt: skip
-            gate[i, 0] = g_geo * g_safe
+            gate[i, 0], gate[i, 1] = g_geo, g_safe
             if g_safe < 1.0:
-                gate[i, 1] = P[Param.probe_freeze]
-            elif gate[i, 1] > 0.0:
-                gate[i, 1] -= 1.0
+                gate[i, 2] = P[Param.probe_freeze]
+            elif gate[i, 2] > 0.0:
+                gate[i, 2] -= 1.0

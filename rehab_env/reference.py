@@ -75,15 +75,15 @@ class ReferenceEpisode:
         self.safety = np.zeros(3)  # the monitor's first violation [code, value, control step]
         # the gated probe (controllers.probe): the coming row's gain, frozen steps left, and
         # the probe applied to the current row
-        self.gain, self.hold = 1.0, 0
+        self.g_geo, self.g_safe, self.hold = 1.0, 1.0, 0
         self.steps = 0  # actions taken
         self.intent0 = self.human.state(0.0).intent  # x_h(0) of the equilibrium-point shift
         self.position, self.force, self.torque = self.measure()
         x_d = self.task.evaluate(0.0)[0]
         self.observe_person(x_d, advance=False)
-        self.applied = self.probe(0) * self.geometric_gain(0)
-        self.identifier.reset(x_d, self.position, self.force, self.applied)
-        self.estimate = self.identifier.update(x_d, self.position, self.force, self.applied)
+        self.instrument = self.probe(0) * self.geometric_gain(0)
+        self.identifier.reset(x_d, self.position, self.force, self.instrument)
+        self.estimate = self.identifier.update(x_d, self.position, self.force, self.instrument)
         self.gate()
 
     def geometric_gain(self, m: int) -> float:
@@ -106,9 +106,8 @@ class ReferenceEpisode:
         if not (cfg.enabled and cfg.gated):
             return
         speed = float(np.hypot(*self.identifier.velocity))
-        g_geo, g_safe = self.gains(self.m + 1, speed, float(np.hypot(*self.force)))
-        self.gain = g_geo * g_safe
-        if g_safe < 1.0:
+        self.g_geo, self.g_safe = self.gains(self.m + 1, speed, float(np.hypot(*self.force)))
+        if self.g_safe < 1.0:
             self.hold = round(cfg.freeze / self.dt)
         elif self.hold > 0:
             self.hold -= 1
@@ -133,8 +132,9 @@ class ReferenceEpisode:
         chain = self.chain
         k = self.limiter(requested, chain.admittance.dx, chain.admittance.dv, env.passivity_filter)
         self.stiffness = k
-        self.applied = self.gain * self.probe(self.m + 1)  # what X_r gets, and the instrument reads
-        chain.step(self.m * dt, self.force, self.torque, k, self.applied)
+        # the instrument: the plan-radius-scaled probe (exogenous); X_r gets it times g_safe
+        self.instrument = self.g_geo * self.probe(self.m + 1)
+        chain.step(self.m * dt, self.force, self.torque, k, self.g_safe * self.instrument)
         hs = self.human.state(self.m * dt)
         stiffness = hs.stiffness_matrix
         direction = self.human.direction(self.m * dt)  # the task's d(t) at the period's start
@@ -150,7 +150,7 @@ class ReferenceEpisode:
         error = -float(np.sum((env.error_cost_weight * (x_d - plant.handle_position())) ** 2))
         frozen = self.hold > 0
         held = copy.deepcopy(self.identifier.estimator) if frozen else None
-        self.estimate = self.identifier.update(x_d, self.position, self.force, self.applied)
+        self.estimate = self.identifier.update(x_d, self.position, self.force, self.instrument)
         if held is not None:  # a faded probe: the filters ran, the estimator stays as it was
             self.identifier.estimator = held
             self.estimate = self.identifier.theta

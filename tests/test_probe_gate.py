@@ -61,10 +61,11 @@ def test_gated_episode_equals_the_numpy_reference_while_the_gate_acts(seed):
         assert r == pytest.approx(r_ref, rel=1e-8, abs=1e-12), k
         np.testing.assert_allclose(env.theta, reference.identifier.theta, rtol=1e-7, atol=1e-9 * 1e4)
         gate = env.chain_state.gate[0]
-        assert gate[0] == pytest.approx(reference.gain, rel=1e-9, abs=1e-12) and gate[1] == reference.hold
-        frozen += gate[1] > 0
-        faded += gate[0] < 1
-    assert frozen > 10 and faded > 10  # the low force ramp (3-6 N) made the gate act
+        assert gate[0] == pytest.approx(reference.g_geo, rel=1e-9, abs=1e-12)
+        assert gate[1] == pytest.approx(reference.g_safe, rel=1e-9, abs=1e-12) and gate[2] == reference.hold
+        frozen += gate[2] > 0
+        faded += gate[1] < 1
+    assert frozen > 10 and faded > 0  # the low force ramp (3-6 N) made the gate act
 
 
 def test_an_ungated_probe_leaves_every_number_as_it_was():
@@ -79,7 +80,7 @@ def test_an_ungated_probe_leaves_every_number_as_it_was():
         ob, rb, *_ = b.step(SOFT)
         np.testing.assert_array_equal(oa, ob)
         assert ra == rb
-    assert np.all(a.chain_state.gate[0, :2] == (1.0, 0.0))
+    assert np.all(a.chain_state.gate[0, :3] == (1.0, 1.0, 0.0))
 
 
 def test_the_old_probe_saturates_the_shoulder_and_the_gated_one_does_not():
