@@ -264,14 +264,20 @@ class Signals:
 
 
 def control_rate_run(
-    case: Case, profile: dict[str, Any], hold: int = HOLD, actions: Sequence[Array] | None = None
+    case: Case,
+    profile: dict[str, Any],
+    hold: int = HOLD,
+    actions: Sequence[Array] | None = None,
+    limits: SafetyLimits = DEFAULT_LIMITS,
 ) -> tuple[Signals, Trace, float, RehabArmEnv, list[Array]]:
     """The twin: the monitor off, ``action_rate`` = the control rate, each action of the
     policy (or of ``actions``, a replay) held for ``hold`` control steps; the plant's
     :class:`Signals` at the reset and after every control step (the monitor checks both),
     its :class:`Trace` every ``hold`` steps, eq. 8's mean per control step, the env (closed;
-    for its geometry) and the actions taken."""
-    env = RehabArmEnv(**case.env_kwargs(), safety=False, action_rate=CONTROL_RATE)
+    for its geometry) and the actions taken. The monitor is off, with ``limits``' values (the
+    gated probe's fades follow them, so the twin's physics is the monitored run's)."""
+    off = replace(limits, enabled=False)
+    env = RehabArmEnv(**case.env_kwargs(), safety=off, action_rate=CONTROL_RATE)
     policy = make_policy(case.policy, env)
     obs, info = env.reset(seed=case.seed, options={"human": profile})
     policy.reset(seed=case.seed)
@@ -355,7 +361,7 @@ def measured_peaks(
     limit crossed anywhere (``crossed_limits``, ";"-joined in :data:`LIMITS`'s order) and
     eq. 8's mean ``mean_reward_unmonitored``; the twin's :class:`Trace` and its actions
     (``actions``: replay these instead of running the policy)."""
-    signals, trace, mean_eq8, env, taken = control_rate_run(case, profile, actions=actions)
+    signals, trace, mean_eq8, env, taken = control_rate_run(case, profile, actions=actions, limits=limits)
     r_in, r_out = reachable_annulus(*env.plant.link_lengths)
     margin = limits.workspace_margin
     crossed = crossings(signals, limits, r_in + margin, r_out - margin, env.passivity_filter)
