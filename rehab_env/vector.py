@@ -339,12 +339,13 @@ class BatchedArms:
                 info["trial"], info["session"] = self.envs[i].trial, self.envs[i].session_index
         power, error = reward[:, 0].copy(), reward[:, 1].copy()
         total = power + error
-        stopped = np.zeros(len(total), dtype=bool)
-        for k, i in enumerate(range(self.num_envs) if rows is None else rows):
-            stop = e0._stop_report_of(st.safety[i], self.n_steps - int(elapsed[k]))
-            if stop is not None:  # the safety monitor stopped arm i: as the single env reports it
-                infos[k]["safety"], stopped[k] = stop, True
-                total[k] -= stop["penalty"]
+        arms = np.arange(self.num_envs) if rows is None else np.asarray(rows)
+        stopped = st.safety[arms, 0] != 0
+        for k in np.flatnonzero(stopped):  # the arms the safety monitor stopped, as single envs report it
+            stop = e0._stop_report_of(st.safety[arms[k]], self.n_steps - int(elapsed[k]))
+            assert stop is not None
+            infos[k]["safety"] = stop
+            total[k] -= stop["penalty"]
         terminated = (bad != 0) | stopped | ~np.all(np.isfinite(obs), axis=1) | ~np.isfinite(power + error)
         truncated = elapsed >= self.n_steps
         return obs, total, terminated, truncated, infos

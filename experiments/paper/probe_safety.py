@@ -29,6 +29,7 @@ import numpy as np
 import pandas as pd
 
 from controllers.identification import ESTIMATORS
+from controllers.kinematics import reachable_annulus
 from controllers.safety import LIMITS, SafetyLimits, first_violation
 from controllers.stiffness import stiffness_to_action
 from experiments.evaluation.heldout import load as load_heldout
@@ -82,8 +83,7 @@ def sidestep_episode(probe: str, seed: int, offset: float = 0.03) -> dict[str, A
     env = RehabArmEnv(estimator=estimator(probe), action_rate=100.0, safety=False)
     env.reset(seed=seed, options={"human": {**SIDESTEP, "intent_offset": [0, offset]}})
     action = stiffness_to_action(np.full(2, 10.0), env.k_min, env.k_max).astype(np.float32)
-    limits, (r_in, r_out) = SafetyLimits(), (abs(env.plant.link_lengths[0] - env.plant.link_lengths[1]),
-                                             sum(env.plant.link_lengths))  # fmt: skip
+    limits, (r_in, r_out) = SafetyLimits(), reachable_annulus(*env.plant.link_lengths)
     shoulder = env.plant.model.actuator("servo_1").id  # the shoulder's servo (rehab_arm.xml)
     torque_limit = float(env.plant.model.actuator_forcerange[shoulder, 1])
     peak_f = peak_v = 0.0
