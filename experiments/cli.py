@@ -306,7 +306,8 @@ def _evaluate(args: argparse.Namespace) -> str:
     )
     before = {**snapshot(out), **snapshot(cache)}
     summary = sc.scorecard([name], args.suites or ["heldout"], args.people, out, args.workers,
-                           optimum=not args.no_optimum, cache=cache)  # fmt: skip
+                           optimum=not args.no_optimum, cache=cache,
+                           rewards=args.rewards or ["eq8"])  # fmt: skip
     written = sorted(set(written_since(out, before)) | set(written_since(cache, before)))
     pairs = pd.read_csv(out / "scorecard_paired.csv")
     return "\n".join(
@@ -327,6 +328,11 @@ def _evaluate_custom(args: argparse.Namespace, name: str) -> str:
     if args.suites:
         raise ValueError(
             f"give --suite ({' '.join(args.suites)}) or custom cases (--people FILE.json / --task), not both"
+        )
+    if args.rewards and list(args.rewards) != ["eq8"]:
+        raise ValueError(
+            f"--rewards {' '.join(args.rewards)} is for suites; custom cases are scored under the env's "
+            "reward: put \"reward\" in the task's environment or score a suite (--suite NAME --rewards ...)"
         )
     if isinstance(args.people, str):
         people: Any = args.people
@@ -351,7 +357,8 @@ def _scorecard(args: argparse.Namespace) -> str:
     people = sc.capped_people(suites, args.people)
     summary = sc.scorecard(args.policies or list(sc.DEFAULT_POLICIES), suites, people, Path(args.out),
                            args.workers, optimum=not args.no_optimum,
-                           cache=Path(args.cache) if args.cache else None)  # fmt: skip
+                           cache=Path(args.cache) if args.cache else None,
+                           rewards=args.rewards or list(sc.DEFAULT_REWARDS))  # fmt: skip
     pairs = pd.read_csv(Path(args.out) / "scorecard_paired.csv")
     return sc.summary_text(summary, pairs)
 
@@ -538,15 +545,17 @@ def _headline_scorecard(args: argparse.Namespace) -> str:
         policies = list(sc.DEFAULT_POLICIES)
     people = {s: sc.SCORECARD_PEOPLE[s] for s in HEADLINE_SUITES}
     cache, settings = sc.OptimumCache(cache_dir), asdict(PlannerSettings())
-    missing = [ep.unit for ep in sc.suite_episodes(HEADLINE_SUITES, people)
-               if cache.get(sc.cache_key(ep, settings)) is None]  # fmt: skip
+    eps = sc.suite_episodes(HEADLINE_SUITES, people, sc.DEFAULT_REWARDS)
+    missing = [f"{ep.suite}/{ep.unit}" for ep in eps if cache.get(sc.cache_key(ep, settings)) is None]
     if missing:
         raise ValueError(
             f"the shipped optimum cache {cache_dir} lacks {len(missing)} of the headline's episodes "
             f"(first: {missing[0]}); restore it (git checkout results/scorecard) or run `rehab scorecard`"
         )
     out = Path(args.out) / HEADLINE_CARD
-    summary = sc.scorecard(policies, HEADLINE_SUITES, people, out, cache=cache_dir)
+    summary = sc.scorecard(
+        policies, HEADLINE_SUITES, people, out, cache=cache_dir, rewards=sc.DEFAULT_REWARDS
+    )
     text = sc.summary_text(summary, pd.read_csv(out / "scorecard_paired.csv"))
     runs = pd.read_csv(out / "scorecard_runs.csv")
     shipped = SHIPPED_CARD / "scorecard_runs.csv"
@@ -911,6 +920,18 @@ def _add_scorecard_flags(p: argparse.ArgumentParser, out: str, suites: str, eval
         "experiments.evaluation.scorecard.SCORECARD_PEOPLE)",
     )
     p.add_argument("--out", default=None if evaluate else out, help=f"output directory (default: {out})")
+    p.add_argument(
+        "--reward",
+        "--rewards",
+        dest="rewards",
+        nargs="+",
+        action="extend",
+        default=None,
+        choices=("eq8", "assist_as_needed"),
+        metavar="REWARD",
+        help="rewards to score under: eq8, assist_as_needed (a suite under the latter is named "
+        f"SUITE@aan; default: {'eq8' if evaluate else 'both'})",
+    )
     p.add_argument("--no-optimum", action="store_true", help="no optimum planner: no regret (faster)")
     p.add_argument(
         "--workers", type=positive_int, default=None, metavar="N", help="processes (default: all cores)"

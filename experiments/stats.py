@@ -303,6 +303,8 @@ def paired_said(r: Any, wilcoxon: bool = True) -> str:
 #: person, the unit is the run (the seed).
 CI_METHODS = {
     "t": "Student t over people",
+    "paired_t": "Student t over people of the paired difference (each person's episodes averaged first)",
+    "ratio_bootstrap": "paired percentile bootstrap over people of a ratio of means",
     "bootstrap": "BCa bootstrap over people",
     "percentile_bootstrap": "percentile bootstrap over people",
     "clustered_bootstrap": "two-stage percentile bootstrap: people, then seeds within each person",

@@ -61,6 +61,10 @@ METRICS = (
     "robot_work",
     "person_work_fraction",
     "mean_voluntary_effort",
+    "sparc",
+    "ldlj",
+    "force_rms",
+    "task_completion",
 )
 #: The references of the paired table and of :func:`verdict`.
 REFERENCES = ("adaptive (paper)", "oracle (privileged)")

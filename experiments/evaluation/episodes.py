@@ -9,6 +9,7 @@ import numpy as np
 import pandas as pd
 
 from controllers.policies import Policy
+from experiments.evaluation import clinical
 from rehab_env.env import RehabArmEnv
 
 #: The person's participation, accumulated over the episode (``info`` keys; the last step's
@@ -37,7 +38,8 @@ def run_policy_episode(
     ``"workspace"``, ``"joint_1"``, ``"joint_2"``, ``"energy"``; ``""`` on every other row)
     and whose ``stop_penalty`` is the penalty ``info["safety"]["penalty"]`` (10 per action
     step left by default; 0 elsewhere). ``reward`` is the env's, penalty included:
-    ``reward = reward_power + reward_error - stop_penalty`` on every row."""
+    ``reward = reward_power + reward_error - stop_penalty`` on every row. ``task_path_length``
+    (m, the same on every row) is the whole task's planned path (:func:`task_path_length`)."""
     obs, info = env.reset(seed=seed, options=options)
     policy.reset(seed=seed)
     rows, done = [], False
@@ -45,7 +47,15 @@ def run_policy_episode(
         obs, reward, terminated, truncated, info = env.step(policy.act(obs))
         rows.append(_row(reward, info, env))
         done = terminated or truncated
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows).assign(task_path_length=task_path_length(env))
+
+
+def task_path_length(env: RehabArmEnv) -> float:
+    """The length (m) of the whole task's planned path, sampled at the action rate from
+    t = 0 to the last step: what :func:`experiments.evaluation.clinical.task_completion` divides
+    by, so a stopped episode completes only the part it travelled."""
+    x_d, _, _ = env.task.evaluate(np.arange(env.n_steps + 1) * env.action_dt)
+    return clinical.path_length(x_d)
 
 
 def _row(reward: float, info: dict[str, Any], env: RehabArmEnv) -> dict[str, float | str]:
@@ -95,7 +105,16 @@ def episode_metrics(df: pd.DataFrame, k_min: float, k_max: float) -> dict[str, f
     ``mean_reward = mean_reward_power + mean_reward_error - mean_stop_penalty``), so it
     is far below any episode that ran to its end; it is a count to report, not a
     performance to rank (:func:`experiments.stats.reading`). A table written before the
-    monitor (no ``safety_stop`` column) counts no stop."""
+    monitor (no ``safety_stop`` column) counts no stop.
+
+    Clinical measures beside eq. 8 (:mod:`experiments.evaluation.clinical`), from the rows at
+    the action rate (``fs = 1 / dt``): ``sparc`` and ``ldlj`` (smoothness of the handle's
+    speed and velocity, dimensionless, the more negative the less smooth; at 10 Hz LDLJ reads a
+    handle oscillation near the Nyquist frequency more than the reach's shape, SPARC much less),
+    ``force_rms`` (N, the interaction force's RMS; its peak is ``peak_force``) and
+    ``task_completion`` (the fraction of the whole task's path followed in order within 1 cm;
+    NaN for a table without ``task_path_length``). The person's share of the work is
+    ``person_work_fraction``."""
     k = df[["robot_stiffness_x", "robot_stiffness_y"]].to_numpy()
     dt = float(df.time.diff().median()) if len(df) > 1 else 1.0
     err = df[["tracking_error_x", "tracking_error_y"]].to_numpy()
@@ -123,6 +142,22 @@ def episode_metrics(df: pd.DataFrame, k_min: float, k_max: float) -> dict[str, f
         "safety_stops": float(stopped.any()),
         "stop_time": float(df.time.to_numpy()[stopped][0]) if stopped.any() else math.nan,
         "mean_stop_penalty": float(df.stop_penalty.mean()) if "stop_penalty" in df else 0.0,
+        **clinical_measures(df, dt, force, vel),
+    }
+
+
+def clinical_measures(df: pd.DataFrame, dt: float, force: np.ndarray, vel: np.ndarray) -> dict[str, float]:
+    """SPARC, LDLJ, force RMS (N) and task completion of an episode table (:func:`episode_metrics`)."""
+    fs = 1.0 / dt
+    path = df[["x_desired", "y_desired"]].to_numpy()
+    total = float(df.task_path_length.iloc[0]) if "task_path_length" in df else math.nan
+    done = (clinical.task_completion(df[["x", "y"]].to_numpy(), path, total_length=total)
+            if math.isfinite(total) else math.nan)  # fmt: skip
+    return {
+        "sparc": clinical.sparc(clinical.speed_of(vel), fs) if len(df) > 2 else math.nan,
+        "ldlj": clinical.ldlj(vel, fs) if len(df) > 2 else math.nan,
+        "force_rms": clinical.force_rms(force),
+        "task_completion": done,
     }
 
 

@@ -41,6 +41,7 @@ column of the stops on every suite that has one, and the figure marks each stopp
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import json
@@ -64,7 +65,15 @@ from experiments.evaluation.optimum import GOAL, LAW, PlannerSettings, plan, rep
 from experiments.evaluation.suites import Episode
 from experiments.io import UNITS, atomic_write_text, plt, save_figure, stored_unit, write_table
 from experiments.parallel import run_jobs
-from experiments.stats import STOPS, bootstrap_ci, number, paired_table, row_reading, row_stopped_said
+from experiments.stats import (
+    CI_METHODS,
+    STOPS,
+    bootstrap_ci,
+    number,
+    paired_table,
+    row_reading,
+    row_stopped_said,
+)
 from experiments.stats import interval as stats_interval
 from rehab_env.env import RehabArmEnv
 
@@ -72,16 +81,38 @@ OPTIMUM = "optimum"
 REFERENCE = LAW  # "adaptive": the paper's law
 DEFAULT_ROOT = Path("results") / "evaluate"
 CACHE_DIR = "optimum_cache"
+#: The privileged per-person best constant (:func:`with_best_constant`).
+BEST_CONSTANT = "best_constant"
+#: The constant baselines every card carries: the ends of the default range [K_min, K_max].
+K_MIN_POLICY, K_MAX_POLICY = "constant:10", "constant:400"
+#: The non-privileged baselines, and the privileged rows (they know the person, or the
+#: person and the noise): what each is, for the tables.
+BASELINES = (K_MIN_POLICY, K_MAX_POLICY, "identify_commit")
+PRIVILEGED = {
+    "oracle": "eq. 15 fed the true K_h, B_h (privileged: knows the person)",
+    BEST_CONSTANT: "the best constant K_r of a 9-point log grid per person and task, chosen on the "
+                   "person's own episodes (privileged: knows the person)",
+    OPTIMUM: "the planner's schedule (privileged: knows the person and the noise)",
+}  # fmt: skip
 #: ``rehab scorecard``'s policies: the shipped comparison.
-DEFAULT_POLICIES = ("constant:100", "adaptive", "adaptive:closed_loop", "oracle", "model:agents/models/sac",
-                    "model:agents/models/ppo", "model:agents/models/sac_passive", OPTIMUM)  # fmt: skip
+DEFAULT_POLICIES = (K_MIN_POLICY, K_MAX_POLICY, "constant:100", BEST_CONSTANT, "identify_commit", "adaptive",
+                    "adaptive:closed_loop", "oracle", "model:agents/models/sac", "model:agents/models/ppo",
+                    "model:agents/models/sac_passive", OPTIMUM)  # fmt: skip
+#: The rewards a card can score under (``RehabArmEnv(reward=...)``): eq. 8 (the paper's, the
+#: default) and the assist-as-needed cost (:mod:`controllers.reward`). A suite scored under
+#: another reward than eq. 8 is named ``<suite>@<tag>``.
+REWARD_TAGS = {"eq8": "", "assist_as_needed": "aan"}
+#: ``rehab scorecard``'s rewards: both.
+DEFAULT_REWARDS = ("eq8", "assist_as_needed")
+#: Points of the best constant's log grid over [k_min, k_max].
+BEST_CONSTANT_POINTS = 9
 #: ``rehab scorecard``'s people per suite (None: the suite's default size): 8 held-out, 2 of
-#: each OOD group, 3 gallery people (x 3 seeds), 1 person x 8 centre-out targets, 4 circles,
-#: 4 of each test group: 47 episodes. The optimum costs about 30 s of one core per 10 s
-#: episode on a 2.0 GHz Xeon (15 s per 4.7 s centre-out reach), the 6 other policies about
-#: 3.5 s together: about 1500 s of CPU with an empty cache (12-13 min on 2 free cores); with
-#: the cache, about 2 min.
-SCORECARD_PEOPLE: dict[str, int | None] = {"heldout": 8, "ood": 2, "gallery": 3, "centre_out": 1,
+#: each OOD group, 3 gallery people (x 3 seeds), 2 people x 8 centre-out targets, 4 circles,
+#: 4 of each test group: 55 episodes per reward. The optimum costs about 30 s of one core per
+#: 10 s episode on a 2.0 GHz Xeon (15 s per 4.7 s centre-out reach), the other policies a few
+#: seconds together: about 1500 s of CPU per reward with an empty cache (12-13 min on 2 free
+#: cores); with the cache, a few minutes.
+SCORECARD_PEOPLE: dict[str, int | None] = {"heldout": 8, "ood": 2, "gallery": 3, "centre_out": 2,
                                            "circle": 4, "test": 4}  # fmt: skip
 #: The metrics the paired tables compare (all of compare's).
 PAIRED_METRICS = METRICS
@@ -94,15 +125,15 @@ def resolve_policy(text: str) -> str:
     path (a run directory) as ``model:PATH`` (relative to the repository when inside it).
     ``ValueError`` naming the value and the forms."""
     if not isinstance(text, str) or not text:
-        raise ValueError(f"a policy is {FORMS}, optimum, or a run directory; got {text!r}")
-    if text == OPTIMUM:
+        raise ValueError(f"a policy is {FORMS}, optimum, best_constant, or a run directory; got {text!r}")
+    if text in (OPTIMUM, BEST_CONSTANT):
         return text
     if text.partition(":")[0] not in KINDS:
         path = Path(text).expanduser()
         if not path.exists():
             raise ValueError(
-                f"policy {text!r} is neither a policy name ({FORMS}, optimum) nor an existing run "
-                "directory (`rehab train`'s or an rl_zoo3 output folder)"
+                f"policy {text!r} is neither a policy name ({FORMS}, optimum, best_constant) nor an "
+                "existing run directory (`rehab train`'s or an rl_zoo3 output folder)"
             )
         path = path.resolve()
         text = f"model:{path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}"
@@ -151,6 +182,71 @@ def run_episode(name: str, ep: Episode) -> dict[str, Any]:
             **episode_metrics(df, env.k_min, env.k_max)}  # fmt: skip
 
 
+# ------------------------------------------------------------------ rewards and the best constant
+def reward_suite(suite: str, reward: str) -> str:
+    """The name of ``suite`` scored under ``reward``: the suite's own name under eq. 8,
+    ``<suite>@<tag>`` under another (:data:`REWARD_TAGS`)."""
+    if reward not in REWARD_TAGS:
+        raise ValueError(f"unknown reward {reward!r}; the score card's rewards are {', '.join(REWARD_TAGS)}")
+    tag = REWARD_TAGS[reward]
+    return f"{suite}@{tag}" if tag else suite
+
+
+def split_suite(name: str) -> tuple[str, str]:
+    """``(suite, reward)`` of a card's suite name (:func:`reward_suite` inverted)."""
+    base, _, tag = name.partition("@")
+    rewards = {t: r for r, t in REWARD_TAGS.items()}
+    if tag not in rewards:
+        tags = ", ".join(filter(None, rewards))
+        raise ValueError(f"unknown reward tag {tag!r} in suite {name!r}; tags: {tags}")
+    return base, rewards[tag]
+
+
+def under_reward(ep: Episode, reward: str) -> Episode:
+    """``ep`` scored under ``reward``: the same person, task and seed, in a suite of its own
+    name (:func:`reward_suite`); eq. 8's episode is ``ep`` itself (its optimum's cache key unchanged)."""
+    if reward == "eq8":
+        return ep
+    return dataclasses.replace(ep, suite=reward_suite(ep.suite, reward),
+                               env_kwargs={**ep.env_kwargs, "reward": reward})  # fmt: skip
+
+
+def constant_grid(env: dict[str, Any], points: int = BEST_CONSTANT_POINTS) -> list[str]:
+    """The best constant's candidates for an episode's environment: ``points`` constants
+    log-spaced over its [k_min, k_max] (N/m; the env's defaults 10-400), as registry names
+    to 3 significant digits (``constant:10``, ``constant:15.8``, ..., ``constant:400``)."""
+    k_min, k_max = float(env.get("k_min", 10.0)), float(env.get("k_max", 400.0))
+    return [f"constant:{k:.3g}" for k in np.geomspace(k_min, k_max, points)]
+
+
+def _best_of(grid: list[str], means: pd.Series, key: tuple[str, str, str]) -> str:
+    """The constant of ``grid`` with the highest mean reward for ``key`` (the first of equals)."""
+    scores = [float(means.get((*key, n), -math.inf)) for n in grid]
+    return grid[int(np.argmax(scores))]
+
+
+def with_best_constant(
+    runs: pd.DataFrame, grids: dict[tuple[str, str], list[str]], keep: set[str]
+) -> pd.DataFrame:
+    """``runs`` with the rows of :data:`BEST_CONSTANT`: for each suite, person and task, the
+    constant of its grid (``grids[(suite, unit)]``, :func:`constant_grid`) whose mean reward
+    over the person's seeds on that task is highest (the first of equals: the softest), its
+    rows relabelled, with the chosen K_r in ``best_constant_k`` (N/m). Privileged: it is
+    chosen on the very episodes it is scored on. The grid's rows of constants not in
+    ``keep`` are dropped."""
+    who = list(zip(runs.suite, runs.person, runs.task, strict=True))
+    grid = [grids[(s, u)] for s, u in zip(runs.suite, runs.unit, strict=True)]
+    on_grid = np.array([p in g for p, g in zip(runs.policy, grid, strict=True)])
+    order = {k: g for k, g in zip(who, grid, strict=True)}
+    means = runs[on_grid].groupby(["suite", "person", "task", "policy"], sort=False).mean_reward.mean()
+    best = {k: _best_of(order[k], means, k) for k in dict.fromkeys(who)}
+    chosen = np.array([on_grid[i] and runs.policy.iat[i] == best[k] for i, k in enumerate(who)])
+    picked = runs[chosen]
+    picked = picked.assign(policy=BEST_CONSTANT,
+                           best_constant_k=[float(p.split(":")[1]) for p in picked.policy])  # fmt: skip
+    return pd.concat([runs[~on_grid | runs.policy.isin(list(keep)).to_numpy()], picked], ignore_index=True)
+
+
 # ------------------------------------------------------------------ the optimum, cached
 def cache_key(ep: Episode, settings: dict[str, Any]) -> str:
     """What the optimum of an episode depends on: person, seed, environment, planner."""
@@ -168,7 +264,24 @@ def plan_episode(ep: Episode, settings: dict[str, Any]) -> dict[str, Any]:
             "planned_reward": reward, "planner_law_reward": info["rewards"][LAW],
             "best_constant": info["best_constant"], "source": info["source"],
             "episodes": info["episodes"] + 1, "wall_s": time.perf_counter() - start,
-            "key": cache_key(ep, settings)}  # fmt: skip
+            "key": cache_key(ep, settings),
+            "actions": np.asarray(actions, dtype=float).ravel().tolist()}  # fmt: skip
+
+
+def refill_episode(row: dict[str, Any], ep: Episode) -> dict[str, Any]:
+    """A cached optimum row whose metrics predate a metric of :data:`METRICS` (a picklable
+    job): its stored actions replayed (:func:`~experiments.evaluation.optimum.replay`), every
+    metric recomputed, the plan and its cost kept."""
+    actions = np.asarray(row["actions"], dtype=float).reshape(-1, 2)
+    return {**row, **replay(actions, ep.profile, ep.seed, ep.env())}
+
+
+def stale(row: dict[str, Any] | None) -> bool:
+    """Whether a cached optimum row lacks a metric of :data:`METRICS` (made by older code)."""
+    if row is None:
+        return False
+    return any(m not in row or row[m] is None or (isinstance(row[m], float) and math.isnan(row[m]))
+               for m in METRICS)  # fmt: skip
 
 
 class OptimumCache:
@@ -196,6 +309,11 @@ class OptimumCache:
         self.rows.update({r["key"]: r for r in rows})
 
 
+def _no_actions(row: dict[str, Any] | None) -> bool:
+    a = None if row is None else row.get("actions")
+    return a is None or (isinstance(a, float) and math.isnan(a)) or len(a) == 0
+
+
 def optimum_rows(
     eps: list[Episode], settings: dict[str, Any], cache: OptimumCache, workers: int | None
 ) -> tuple[list[dict[str, Any]], dict[str, Any]]:
@@ -203,12 +321,19 @@ def optimum_rows(
     suite: an interrupted run keeps the suites it finished) and the cost: episodes planned
     now and their wall seconds, rows reused."""
     keys = [cache_key(ep, settings) for ep in eps]
-    todo = {k: ep for k, ep in zip(keys, eps, strict=True) if cache.get(k) is None}
+    hits = {k: cache.get(k) for k in keys}
+    # a row without its actions cannot be replayed: planned again, as a missing one
+    todo = {k: ep for k, ep in zip(keys, eps, strict=True)
+            if hits[k] is None or (stale(hits[k]) and _no_actions(hits[k]))}  # fmt: skip
+    refill = [(hits[k], ep) for k, ep in zip(keys, eps, strict=True) if k not in todo and stale(hits[k])]
     start = time.perf_counter()
     for suite in dict.fromkeys(ep.suite for ep in todo.values()):
         jobs = [(ep, settings) for ep in todo.values() if ep.suite == suite]
         cache.add(run_jobs(plan_episode, jobs, f"optimum ({suite})", workers))
-    rows = [{**cache.rows[k], **ep.keys(), "cached": k not in todo} for k, ep in zip(keys, eps, strict=True)]
+    if refill:
+        cache.add(run_jobs(refill_episode, refill, "optimum (new metrics, replayed)", workers))
+    rows = [{**{c: v for c, v in cache.rows[k].items() if c != "actions"}, **ep.keys(),
+             "cached": k not in todo} for k, ep in zip(keys, eps, strict=True)]  # fmt: skip
     cost = {"planned": len(todo), "reused": len(eps) - len(todo),
             "planner_wall_s": time.perf_counter() - start,
             "planner_episodes": int(sum(r["episodes"] for r in rows if not r["cached"])),
@@ -232,19 +357,27 @@ def collect(
     without the optimum), and the planner's cost."""
     settings = settings if settings is not None else asdict(PlannerSettings())
     names = list(dict.fromkeys([*policies, reference] + ([OPTIMUM] if optimum else [])))
-    run_names = [n for n in names if n != OPTIMUM]
+    run_names = [n for n in names if n not in (OPTIMUM, BEST_CONSTANT)]
     cost: dict[str, Any] = {"planned": 0, "reused": 0, "planner_wall_s": 0.0, "planner_episodes": 0}
     rows: list[dict[str, Any]] = []
     if optimum:
         rows, cost = optimum_rows(eps, settings, cache or OptimumCache(Path(CACHE_DIR)), workers)
     order = sorted(run_names, key=lambda n: not n.startswith("model:"))  # slow ones first
-    rows += run_jobs(run_episode, [(n, ep) for n in order for ep in eps], "scorecard", workers)
+    jobs = [(n, ep) for n in order for ep in eps]
+    grids = {(ep.suite, ep.unit): constant_grid(ep.env()) for ep in eps}
+    if BEST_CONSTANT in names:  # the grid's other constants, on every episode
+        jobs += [(k, ep) for ep in eps for k in grids[(ep.suite, ep.unit)] if k not in run_names]
+    rows += run_jobs(run_episode, jobs, "scorecard", workers)
     runs = pd.DataFrame(rows)
+    if BEST_CONSTANT in names:
+        runs = with_best_constant(runs, grids, set(names))
     runs["policy"] = pd.Categorical(runs.policy, names, ordered=True)
     suite_order = list(dict.fromkeys(ep.suite for ep in eps))
     runs["suite"] = pd.Categorical(runs.suite, suite_order, ordered=True)
-    runs = runs.sort_values(["suite", "policy"], kind="stable").reset_index(drop=True)
-    runs = runs.astype({"suite": str, "policy": str})
+    pos = {(ep.suite, ep.unit): i for i, ep in enumerate(eps)}
+    runs["_episode"] = [pos[k] for k in zip(runs.suite, runs.unit, strict=True)]
+    runs = runs.sort_values(["suite", "policy", "_episode"], kind="stable").reset_index(drop=True)
+    runs = runs.drop(columns="_episode").astype({"suite": str, "policy": str})
     return with_regret(runs, optimum), cost
 
 
@@ -276,31 +409,49 @@ def ratio_ci(policy: np.ndarray, law: np.ndarray, seed: int = 0) -> tuple[float,
     return value, float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 
+#: The metrics of scorecard.csv: compare's, the time at each end of the range, the mean K_r.
+SCORE_METRICS = (*METRICS, "at_k_min", "at_k_max", "mean_robot_stiffness")
+
+
+def person_values(runs: pd.DataFrame, metric: str) -> pd.Series:
+    """The person-unit reduction of one policy's runs on one suite: each person's mean of
+    ``metric`` over their episodes (seeds and tasks), by person (sorted); NaN values dropped."""
+    return runs.dropna(subset=[metric]).groupby("person", sort=True)[metric].mean()
+
+
 def summarize(runs: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
-    """scorecard.csv: per suite, policy and metric (compare's, ``regret``, ``regret_ratio``):
-    the metric's stored unit (SI, :func:`experiments.io.stored_unit`), n, mean and the 95 % CI
-    (bootstrap, :func:`experiments.stats.bootstrap_ci`: it stays
-    inside the episodes' range, so a tracking error's or a force's interval is never
-    negative, as a Student-t interval of a few episodes can be; the ratio's: paired bootstrap),
-    and on every row ``safety_stops``: how many of the suite's episodes of the policy the
-    safety monitor stopped (0 for runs written before it)."""
+    """scorecard.csv: per suite, policy and metric (:data:`SCORE_METRICS`, ``regret``,
+    ``regret_ratio``): the metric's stored unit (SI, :func:`experiments.io.stored_unit`).
+
+    **The person is the unit**: each person's episodes (seeds, tasks) are averaged first;
+    ``n`` is the number of people, ``episodes`` the episodes, ``mean`` the mean over the
+    people, and the 95 % CI the BCa bootstrap over the people (``ci_method``;
+    :func:`experiments.stats.bootstrap_ci`: it stays inside the people's range, so a
+    tracking error's or a force's interval is never negative, as a Student-t interval of a
+    few people can be; NaN with one person). ``regret_ratio``: the policy's mean regret over
+    the law's, its CI a paired percentile bootstrap over the people. On every row
+    ``safety_stops``: how many of the suite's episodes of the policy the safety monitor
+    stopped (0 for runs written before it)."""
     out = []
     for (suite, name), g in runs.groupby(["suite", "policy"], sort=False):
         stops = stop_count(g)
-        for metric in [*METRICS, "regret"]:
-            x = g[metric].to_numpy(dtype=float)
-            if metric == "regret" and np.isnan(x).all():
+        for metric in [*SCORE_METRICS, "regret"]:
+            if metric not in g or (metric == "regret" and g[metric].isna().all()):
                 continue
-            m, lo, hi = bootstrap_ci(x)
-            out.append({"suite": suite, "policy": name, "metric": metric, "n": len(x), "mean": m,
-                        "ci_low": lo, "ci_high": hi, STOPS: stops})  # fmt: skip
-        law = runs[(runs.suite == suite) & (runs.policy == reference)].set_index("unit").regret
-        if name != reference and not law.isna().all():
-            mine = g.set_index("unit").regret.reindex(law.index).to_numpy(dtype=float)
+            x = person_values(g, metric)
+            m, lo, hi = bootstrap_ci(x.to_numpy(dtype=float))
+            out.append({"suite": suite, "policy": name, "metric": metric, "n": len(x), "episodes": len(g),
+                        "mean": m, "ci_low": lo, "ci_high": hi, "ci_method": CI_METHODS["bootstrap"],
+                        STOPS: stops})  # fmt: skip
+        law = person_values(runs[(runs.suite == suite) & (runs.policy == reference)], "regret")
+        if name != reference and len(law):
+            mine = person_values(g, "regret").reindex(law.index).to_numpy(dtype=float)
             m, lo, hi = ratio_ci(mine, law.to_numpy(dtype=float))
-            out.append({"suite": suite, "policy": name, "metric": "regret_ratio", "n": len(law), "mean": m,
-                        "ci_low": lo, "ci_high": hi, STOPS: stops})  # fmt: skip
-    table = pd.DataFrame(out, columns=["suite", "policy", "metric", "n", "mean", "ci_low", "ci_high", STOPS])
+            out.append({"suite": suite, "policy": name, "metric": "regret_ratio", "n": len(law),
+                        "episodes": len(g), "mean": m, "ci_low": lo, "ci_high": hi,
+                        "ci_method": CI_METHODS["ratio_bootstrap"], STOPS: stops})  # fmt: skip
+    cols = ["suite", "policy", "metric", "n", "episodes", "mean", "ci_low", "ci_high", "ci_method", STOPS]
+    table = pd.DataFrame(out, columns=cols)
     table.insert(3, "si_unit", [stored_unit(m) for m in table.metric])  # ("unit" is the pairing unit)
     return table
 
@@ -312,11 +463,15 @@ def stop_count(runs: pd.DataFrame) -> int:
 
 
 def paired(runs: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
-    """scorecard_paired.csv: every policy against the law and against the optimum (when
-    run), paired over the same episodes of each suite (policy minus baseline)."""
-    baselines = [reference] + ([OPTIMUM] if OPTIMUM in set(runs.policy) else [])
-    parts = [paired_table(runs, "unit", "policy", list(PAIRED_METRICS), b, by=["suite"]) for b in baselines]
-    return pd.concat(parts, ignore_index=True)
+    """scorecard_paired.csv: every policy against the law, the non-privileged baselines
+    (:data:`BASELINES`) and the optimum, where each ran, paired per suite with **the person
+    as the unit** (each person's episodes averaged first; ``n`` people, ``episodes`` and
+    ``stops`` each side's episodes): policy minus baseline, the Student-t 95 % CI over the
+    people (``ci_method``), wins, losses and ties over the people, the Wilcoxon p."""
+    present = set(runs.policy)
+    baselines = [b for b in dict.fromkeys([reference, *BASELINES, OPTIMUM]) if b in present]
+    parts = [paired_table(runs, "person", "policy", list(PAIRED_METRICS), b, by=["suite"]) for b in baselines]
+    return pd.concat(parts, ignore_index=True).assign(ci_method=CI_METHODS["paired_t"])
 
 
 #: The verdict of a paired difference to a baseline, by :func:`experiments.stats.side`.
@@ -356,7 +511,10 @@ def _cell(r: Any, factor: float = 1.0, digits: int = 3) -> str:
 
 MD_METRICS = (("mean_reward_power", "power term", 1.0, 3), ("mean_reward_error", "error term", 1.0, 5),
               ("tracking_rms", "tracking (mm)", 1e3, 2), ("peak_force", "peak force (N)", 1.0, 2),
-              ("person_work_fraction", "person's work share", 1.0, 2))  # fmt: skip
+              ("force_rms", "force RMS (N)", 1.0, 2), ("sparc", "SPARC", 1.0, 3),
+              ("task_completion", "task completion", 1.0, 2),
+              ("person_work_fraction", "person's work share", 1.0, 2),
+              ("at_k_min", "time at K_min", 1.0, 2))  # fmt: skip
 
 
 def suite_markdown(summary: pd.DataFrame, pairs: pd.DataFrame, suite: str, reference: str) -> str:
@@ -376,7 +534,7 @@ def suite_markdown(summary: pd.DataFrame, pairs: pd.DataFrame, suite: str, refer
         cells = [f"`{name}`", _cell(_stat(summary, suite, name, "mean_reward"))]
         if any(stops.values()):
             r = _stat(summary, suite, name, "mean_reward")
-            cells.insert(1, f"{stops[name]} of {int(r['n']) if r is not None else 0}")
+            cells.insert(1, f"{stops[name]} of {int(r['episodes']) if r is not None else 0}")
         cells += [_cell(_stat(summary, suite, name, m), f, k) for m, _, f, k in MD_METRICS]
         if name == reference:
             cells += [
@@ -415,7 +573,7 @@ def goal_sentence(summary: pd.DataFrame, suite: str, name: str) -> str | None:
     if r is None or not math.isfinite(r["mean"]):
         return None
     if k := suite_stops(summary, suite, name):
-        n = int(_stat(summary, suite, name, "mean_reward")["n"])
+        n = int(_stat(summary, suite, name, "mean_reward")["episodes"])
         return f"`{name}`: stopped by the safety monitor in {k} of {n} episodes: no verdict on the goal"
     met = r["mean"] <= GOAL
     text = f"`{name}`: regret {100 * r['mean']:.1f} % of the law's"
@@ -430,24 +588,54 @@ def goal_sentence(summary: pd.DataFrame, suite: str, name: str) -> str | None:
 
 
 def markdown(summary: pd.DataFrame, pairs: pd.DataFrame, meta: dict[str, Any]) -> str:
-    """scorecard.md: what ran, the planner's cost, one table per suite, the regret goal."""
+    """scorecard.md: what ran, the statistics, the planner's cost, one table per suite, the goals."""
     ref = meta["reference"]
+    rewards = meta.get("rewards", ["eq8"])
     lines = ["# Score card", "",
              f"Policies: {', '.join(f'`{p}`' for p in meta['policies'])}; reference: the paper's law "
-             f"(`{ref}`); every policy met the same episodes (paired). Reward: eq. 8's episode mean per "
-             "step (power term + error term). A verdict word appears only where the paired 95 % CI "
-             "excludes 0 and the safety monitor stopped neither side's episodes. Regret: the optimum's "
-             "reward minus the policy's (a lower bound of the true "
-             f"regret: the planner may miss); goal for learned policies: <= {100 * GOAL:.0f} % of the "
-             "law's.", ""]  # fmt: skip
+             f"(`{ref}`); every policy met the same episodes (paired). Rewards: "
+             f"{', '.join(REWARD_WORDS[r] for r in rewards)}, each an episode mean per step; a suite "
+             "scored under the assist-as-needed cost is named `<suite>@aan` (the learned policies were "
+             "trained under eq. 8 and are scored as they are). **The person is the unit**: each "
+             "person's episodes (seeds, tasks) are averaged first; a mean's 95 % CI is the "
+             f"{CI_METHODS['bootstrap']}, a paired difference's the {CI_METHODS['paired_t']}, the regret "
+             f"ratio's the {CI_METHODS['ratio_bootstrap']}. A verdict word appears only where the paired "
+             "95 % CI excludes 0 and the safety monitor stopped neither side's episodes. Regret: the "
+             "optimum's reward minus the policy's (a lower bound of the true regret: the planner may "
+             f"miss); goal for learned policies: <= {100 * GOAL:.0f} % of the law's, and no worse than "
+             "`identify_commit`, paired per person.", "",
+             "Privileged rows: " + "; ".join(f"`{k}`: {v}" for k, v in PRIVILEGED.items()) + ". "
+             f"`{K_MIN_POLICY}` and `{K_MAX_POLICY}` are the ends of the stiffness range; `identify_commit` "
+             "watches the first second and commits to one of them (non-privileged).", ""]  # fmt: skip
     lines.append(meta["planner_text"])
     for suite, info in meta["suites"].items():
-        lines += ["", f"## {suite}: {info['episodes']} episodes", "", info["description"], "",
-                  suite_markdown(summary, pairs, suite, ref)]  # fmt: skip
+        lines += ["", f"## {suite}: {info['episodes']} episodes, reward {info.get('reward', 'eq8')}", "",
+                  info["description"], "", suite_markdown(summary, pairs, suite, ref)]  # fmt: skip
         goals = [goal_sentence(summary, suite, n) for n in meta["policies"] if n.startswith("model:")]
+        goals += [baseline_sentence(pairs, suite, n) for n in meta["policies"] if n.startswith("model:")]
         if any(goals):
             lines += [""] + [f"- {g}." for g in goals if g]
     return "\n".join(lines) + "\n"
+
+
+#: How each reward is named in words.
+REWARD_WORDS = {"eq8": "eq. 8 (the paper's: power term + error term)",
+                "assist_as_needed": "the assist-as-needed cost (controllers.reward: error beyond a 1 cm "
+                                    "band + robot force)"}  # fmt: skip
+
+
+def baseline_sentence(
+    pairs: pd.DataFrame, suite: str, name: str, baseline: str = "identify_commit"
+) -> str | None:
+    """Whether a learned policy scores no worse than ``baseline`` on ``suite``, paired per
+    person (the goal's second half); None where that pair did not run."""
+    d = _pair(pairs, suite, name, baseline)
+    if d is None:
+        return None
+    word = verdict(d, f"`{baseline}`")
+    worse = row_reading(d) == "behind"
+    return (f"`{name}` − `{baseline}`: {interval(d.mean_diff, d.ci_low, d.ci_high, sign=True)} over "
+            f"{int(d.n)} people, {word}: the goal (no worse) is {'not met' if worse else 'met'}")  # fmt: skip
 
 
 def planner_text(cost: dict[str, Any], settings: dict[str, Any] | None, consistent: float | None) -> str:
@@ -482,20 +670,24 @@ def plot(runs: pd.DataFrame, summary: pd.DataFrame, reference: str = REFERENCE) 
     safety monitor stopped (either side's) circled in red, with its own legend entry; below,
     each policy's mean regret with its 95 % CI (the policies named on the axis), a row drawn
     only when the optimum ran on some suite (the regret needs it), a suite without it
-    saying so."""
+    saying so. One column per suite, a row (or a pair of rows) per reward."""
     names = list(dict.fromkeys(runs.policy))
     colour = {n: f"C{i % 10}" for i, n in enumerate(names)}
     suite_names = list(dict.fromkeys(runs.suite))
+    bases = list(dict.fromkeys(split_suite(s)[0] for s in suite_names))
+    rewards = list(dict.fromkeys(split_suite(s)[1] for s in suite_names))
     regret = summary[(summary.metric == "regret") & summary["mean"].notna()]
-    rows = 2 if len(regret) else 1
-    fig, axes = plt.subplots(
-        rows, len(suite_names), figsize=(4.8 * len(suite_names), 4.25 * rows), squeeze=False
-    )
-    for j, suite in enumerate(suite_names):
+    per = 2 if len(regret) else 1  # rows per reward: the scatter, then the regret
+    size = (4.8 * len(bases), 4.25 * per * len(rewards))
+    fig, axes = plt.subplots(per * len(rewards), len(bases), figsize=size, squeeze=False)
+    for suite in suite_names:
+        base, reward = split_suite(suite)
+        j, top = bases.index(base), per * rewards.index(reward)
+        label = "eq. 8" if reward == "eq8" else "assist-as-needed cost"
         g = runs[runs.suite == suite]
         law = g[g.policy == reference].set_index("unit").mean_reward
         law_stopped = _stopped(g[g.policy == reference].set_index("unit")).reindex(law.index)
-        ax = axes[0][j]
+        ax = axes[top][j]
         marked = False
         for n in [n for n in names if n != reference]:
             mine = g[g.policy == n].set_index("unit")
@@ -511,13 +703,17 @@ def plot(runs: pd.DataFrame, summary: pd.DataFrame, reference: str = REFERENCE) 
         ax.plot([lo, hi], [lo, hi], color="k", lw=0.6, label="equal to the law")
         ax.annotate("ahead of the law", xy=(0.04, 0.94), xycoords="axes fraction", fontsize=7, va="top")
         ax.annotate("behind the law", xy=(0.96, 0.04), xycoords="axes fraction", fontsize=7, ha="right")
-        ax.set(title=f"{suite}: per episode", xlabel=f"{reference} (the law): reward (eq. 8 per step)",
-               ylabel="policy: reward (eq. 8 per step)")  # fmt: skip
+        ax.set(title=f"{suite}: per episode", xlabel=f"{reference} (the law): reward ({label} per step)",
+               ylabel=f"policy: reward ({label} per step)")  # fmt: skip
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="best")
-        if rows == 2:
-            _regret_bars(axes[1][j], summary[summary.suite == suite], names, colour)
-            axes[1][j].set_title(f"{suite}: regret (optimum - policy)")
+        ax.legend(fontsize=6, loc="best")
+        if per == 2:
+            _regret_bars(axes[top + 1][j], summary[summary.suite == suite], names, colour)
+            axes[top + 1][j].set_title(f"{suite}: regret (optimum - policy)")
+    for row in axes:  # a suite not scored under some reward
+        for ax in row:
+            if not ax.has_data() and not ax.texts:
+                ax.set_axis_off()
     fig.tight_layout()
     return fig
 
@@ -557,14 +753,22 @@ def capped_people(suite_names: Sequence[str], people: int | None) -> dict[str, i
     return {s: min(people, suites_mod.get_suite(s).largest()) for s in suite_names}
 
 
-def suite_episodes(suite_names: Sequence[str], people: int | dict[str, int | None] | None) -> list[Episode]:
-    """Every episode of the suites (``people``: for every suite, or per suite name)."""
+def suite_episodes(
+    suite_names: Sequence[str], people: int | dict[str, int | None] | None, rewards: Sequence[str] = ("eq8",)
+) -> list[Episode]:
+    """Every episode of the suites (``people``: for every suite, or per suite name), under
+    each reward in turn (:func:`under_reward`: eq. 8's suites first, then ``<suite>@aan``)."""
     if isinstance(suite_names, str) or not suite_names:
         raise ValueError(f"give a list of suites ({', '.join(suites_mod.SUITES)}), got {suite_names!r}")
+    if isinstance(rewards, str) or not rewards:
+        raise ValueError(f"give a list of rewards ({', '.join(REWARD_TAGS)}), got {rewards!r}")
     for name in suite_names:
         suites_mod.get_suite(name)  # an unknown name: the list of suites, before anything runs
+    for r in rewards:
+        reward_suite("", r)  # an unknown reward: the list of rewards, before anything runs
     per = people if isinstance(people, dict) else dict.fromkeys(suite_names, people)
-    return [ep for name in dict.fromkeys(suite_names) for ep in suites_mod.episodes(name, per.get(name))]
+    eps = [ep for name in dict.fromkeys(suite_names) for ep in suites_mod.episodes(name, per.get(name))]
+    return [under_reward(ep, r) for r in dict.fromkeys(rewards) for ep in eps]
 
 
 def scorecard(
@@ -577,16 +781,18 @@ def scorecard(
     optimum: bool = True,
     settings: PlannerSettings | dict[str, Any] | None = None,
     cache: Path | None = None,
+    rewards: Sequence[str] = ("eq8",),
 ) -> pd.DataFrame:
-    """Run ``policies`` (with the reference and the optimum) on the suites' episodes and
-    write the score card into ``out`` (module docstring); returns scorecard.csv's table.
-    ``settings``: the planner's (:class:`PlannerSettings` or its fields); ``cache``: the
-    optimum's cache directory (default ``out/optimum_cache``)."""
+    """Run ``policies`` (with the reference and the optimum) on the suites' episodes, under
+    each of ``rewards`` (:data:`REWARD_TAGS`), and write the score card into ``out`` (module
+    docstring); returns scorecard.csv's table. ``settings``: the planner's
+    (:class:`PlannerSettings` or its fields); ``cache``: the optimum's cache directory
+    (default ``out/optimum_cache``)."""
     names = [resolve_policy(p) for p in policies]
     reference = resolve_policy(reference)
     if reference == OPTIMUM:
         raise ValueError("the reference is a policy the optimum is measured against; give e.g. adaptive")
-    eps = suite_episodes(suites, people)
+    eps = suite_episodes(suites, people, rewards)
     cfg = (
         asdict(settings)
         if isinstance(settings, PlannerSettings)
@@ -600,9 +806,11 @@ def scorecard(
     summary, pairs = summarize(runs, reference), paired(runs, reference)
     counts = runs.groupby("suite", sort=False).size() // runs.policy.nunique()
     meta = {"policies": list(dict.fromkeys(runs.policy)), "reference": reference,
-            "suites": {s: {"episodes": int(n), "description": suites_mod.get_suite(s).description}
+            "suites": {s: {"episodes": int(n), "reward": split_suite(s)[1],
+                           "description": suites_mod.get_suite(split_suite(s)[0]).description}
                        for s, n in counts.items()},
-            "people": people, "planner": cfg if optimum else None, "planner_cost": cost}  # fmt: skip
+            "rewards": list(dict.fromkeys(rewards)), "people": people,
+            "planner": cfg if optimum else None, "planner_cost": cost}  # fmt: skip
     meta["planner_text"] = planner_text(
         cost, cfg if optimum else None, law_consistency(runs) if reference == LAW else None
     )
@@ -624,13 +832,14 @@ def evaluate(
     optimum: bool = True,
     settings: PlannerSettings | dict[str, Any] | None = None,
     cache: Path | None = None,
+    rewards: Sequence[str] = ("eq8",),
 ) -> pd.DataFrame:
     """One policy's score card (:func:`scorecard`); ``out`` defaults to
     ``results/evaluate/<policy-slug>/`` and then the cache to ``results/evaluate/optimum_cache``,
     shared by every policy evaluated there."""
     name = resolve_policy(policy)
     out, cache = evaluate_paths(name, out, cache)
-    return scorecard([name], suites, people, out, workers, reference, optimum, settings, cache)
+    return scorecard([name], suites, people, out, workers, reference, optimum, settings, cache, rewards)
 
 
 def evaluate_paths(name: str, out: Path | None, cache: Path | None) -> tuple[Path, Path]:
@@ -662,7 +871,7 @@ def metric_lines(
         lines.append(f"  {metric:22s} {mine:34s} {law_mean:>10s} {opt_mean:>10s}  {diff:36s} {unit}")
     stops = {w: suite_stops(summary, suite, w) for w in dict.fromkeys((name, reference, OPTIMUM))}
     if any(stops.values()):
-        n = int(_stat(summary, suite, name, "mean_reward")["n"])
+        n = int(_stat(summary, suite, name, "mean_reward")["episodes"])
         lines.append(
             f"  {'safety_stops':22s} "
             + ", ".join(f"{w}: {k} of {n}" for w, k in stops.items())
@@ -674,7 +883,7 @@ def metric_lines(
 def what_ran(suite: str, episodes: int) -> str:
     """How much of ``suite`` ``episodes`` episodes are: ``"all 30 episodes"`` or ``"the first
     8 of its 30 episodes"`` (``"of each group"`` for suites sized per group)."""
-    s = suites_mod.get_suite(suite)
+    s = suites_mod.get_suite(split_suite(suite)[0])
     full = len(s.build(s.largest()))
     if episodes >= full:
         return f"all {full} episodes"
@@ -688,8 +897,10 @@ def summary_text(summary: pd.DataFrame, pairs: pd.DataFrame, reference: str = RE
     names = [n for n in dict.fromkeys(summary.policy) if n not in (reference, OPTIMUM)] or [reference]
     blocks = []
     for suite in dict.fromkeys(summary.suite):
-        n = int(_stat(summary, suite, reference, "mean_reward")["n"])
-        head = f"suite {suite}, {what_ran(suite, n)}: {suites_mod.get_suite(suite).description}"
+        n = int(_stat(summary, suite, reference, "mean_reward")["episodes"])
+        base, reward = split_suite(suite)
+        head = (f"suite {suite}, {what_ran(suite, n)} (reward {reward}): "
+                f"{suites_mod.get_suite(base).description}")  # fmt: skip
         if len(names) == 1:
             blocks.append("\n".join([head, *metric_lines(summary, pairs, suite, names[0], reference)]))
             continue

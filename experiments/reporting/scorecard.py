@@ -24,8 +24,12 @@ from experiments.stats import interval, row_count, row_reading, row_stopped_said
 #: How the README names the score card's policies (others keep their registry name).
 LABELS = {
     "constant:100": "constant K=100",
+    "constant:10": "constant K_min = 10",
+    "constant:400": "constant K_max = 400",
+    "best_constant": "best constant (privileged)",
+    "identify_commit": "identify-then-commit",
     "adaptive": "adaptive (paper)",
-    "oracle": "oracle (privileged)",
+    "oracle": "oracle (eq. 15 fed the truth; privileged)",
     "model:agents/models/sac": "SAC",
     "model:agents/models/ppo": "PPO",
     "model:agents/models/sac_passive": "SAC (trained with filter)",
@@ -193,4 +197,98 @@ def scorecard_blocks(results: Path) -> dict[str, str]:
     return {
         "scorecard": scorecard_markdown(summary, paired, law),
         "scorecard_reading": " ".join(s for s in sentences if s),
+        "adaptation_table": adaptation_markdown(summary, paired),
+        "adaptation_reading": adaptation_reading(summary, paired) or "No optimum on the card: no reading.",
     }
+
+
+# ------------------------------------------------------------------ what adapting can pay (issue 24 item 9)
+#: The non-privileged rows a learned policy is measured against (they know neither the
+#: person nor the noise), and the privileged best constant.
+NON_PRIVILEGED = ("constant:10", "constant:400", "identify_commit", "adaptive")
+BEST_CONSTANT = "best_constant"
+OPTIMUM = "optimum"
+
+
+def _base(suite: str) -> tuple[str, str]:
+    base, _, tag = suite.partition("@")
+    return base, "eq8" if not tag else "assist_as_needed"
+
+
+def nearest_baseline(summary: pd.DataFrame, suite: str) -> str | None:
+    """The non-privileged row (:data:`NON_PRIVILEGED`) with the smallest mean regret on
+    ``suite`` (None without the optimum)."""
+    regrets = {n: _row(summary, suite=suite, policy=n, metric="regret") for n in NON_PRIVILEGED}
+    found = {n: float(r["mean"]) for n, r in regrets.items() if r is not None and math.isfinite(r["mean"])}
+    return min(found, key=lambda n: found[n]) if found else None
+
+
+def adaptation_rows(summary: pd.DataFrame, paired: pd.DataFrame) -> list[dict[str, Any]]:
+    """Per suite: what adapting within an episode can pay (the optimum minus the per-person
+    best constant, paired per person), the nearest non-privileged baseline and its regret,
+    and each learned policy minus that baseline, paired per person."""
+    rows = []
+    for suite in dict.fromkeys(summary.suite):
+        pay = _row(paired, suite=suite, policy=BEST_CONSTANT, baseline=OPTIMUM, metric="mean_reward")
+        near = nearest_baseline(summary, suite)
+        if pay is None or near is None:
+            continue
+        regret = _row(summary, suite=suite, policy=near, metric="regret")
+        row: dict[str, Any] = {"suite": suite, "reward": _base(suite)[1], "pay": pay, "nearest": near,
+                               "nearest_regret": regret}  # fmt: skip
+        for name in LEARNED:
+            row[name] = _row(paired, suite=suite, policy=name, baseline=near, metric="mean_reward")
+        rows.append(row)
+    return rows
+
+
+def adaptation_markdown(summary: pd.DataFrame, paired: pd.DataFrame) -> str:
+    """The table of :func:`adaptation_rows`."""
+    rows = adaptation_rows(summary, paired)
+    learned = [n for n in LEARNED if any(r[n] is not None for r in rows)]
+    head = ["suite", "reward", "optimum − best constant (what adapting can pay)", "nearest non-privileged",
+            "its regret", *[f"{label(n)} − it, paired" for n in learned]]  # fmt: skip
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        p, g = r["pay"], r["nearest_regret"]
+        cells = [r["suite"], r["reward"], interval(-p.mean_diff, -p.ci_high, -p.ci_low, sign=True),
+                 label(r["nearest"]), interval(g["mean"], g.ci_low, g.ci_high)]  # fmt: skip
+        for n in learned:
+            d = r[n]
+            cells.append("–" if d is None else f"{interval(d.mean_diff, d.ci_low, d.ci_high, sign=True)} "
+                                               f"({verdict_words(d, 'it')})")  # fmt: skip
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def adaptation_reading(summary: pd.DataFrame, paired: pd.DataFrame) -> str | None:
+    """Per reward, in words: how much adaptive stiffness can pay (the optimum over the
+    per-person best constant), which non-privileged baseline comes nearest the optimum, and
+    whether the learned policies get the rest (ahead of that baseline, paired per person)."""
+    rows = adaptation_rows(summary, paired)
+    if not rows:
+        return None
+    parts = []
+    for reward in dict.fromkeys(r["reward"] for r in rows):
+        mine = [r for r in rows if r["reward"] == reward]
+        pays = [-r["pay"].mean_diff for r in mine]
+        nearest: dict[str, int] = {}
+        for r in mine:
+            nearest[r["nearest"]] = nearest.get(r["nearest"], 0) + 1
+        top = max(nearest, key=lambda n: nearest[n])
+        name = "eq. 8" if reward == "eq8" else "the assist-as-needed cost"
+        text = (f"Under {name}, adapting K_r within an episode can pay {min(pays):+.4f} to {max(pays):+.4f} "
+                f"per step over the per-person best constant (the optimum minus it, by suite, on "
+                f"{len(mine)} suites); the non-privileged baseline nearest the optimum is "
+                f"{label(top)} on {nearest[top]} of {len(mine)} suites")  # fmt: skip
+        for n in LEARNED:
+            ds = [r[n] for r in mine if r[n] is not None]
+            if not ds:
+                continue
+            count = {w: sum(reading(d) == w for d in ds) for w in ("ahead", "behind", "undecided", "stopped")}
+            text += (f"; {label(n)} is ahead of it on {count['ahead']}, behind on {count['behind']} and not "
+                     f"distinguishable on {count['undecided']} of {len(ds)}")  # fmt: skip
+            if count["stopped"]:
+                text += f" (no verdict on {count['stopped']}: safety stops)"
+        parts.append(text + ".")
+    return " ".join(parts)
