@@ -120,10 +120,13 @@ def config_from_hyperparams(
     n_envs: int | None = None,
     overrides: dict[str, Any] | None = None,
     path: Path | None = None,
+    env_id: str = ENV_ID,
 ) -> TrainConfig:
-    """Build a :class:`TrainConfig` from the YAML (rl_zoo3 semantics for ``normalize``);
-    ``n_envs`` other than the YAML's scales the settings that depend on it (:func:`scaled_to`)."""
-    hp = load_hyperparams(algo, path)
+    """Build a :class:`TrainConfig` from the YAML's entry for ``env_id`` (rl_zoo3 semantics
+    for ``normalize``; ``vec_env`` ``dummy`` where the env draws a task per episode, which
+    the batched arms, sharing one plan, cannot, else ``batched``); ``n_envs`` other than the
+    YAML's scales the settings that depend on it (:func:`scaled_to`)."""
+    hp = load_hyperparams(algo, path, env_id)
     normalize = hp.get("normalize", False)
     if isinstance(normalize, str):
         normalize = eval(normalize)
@@ -146,4 +149,5 @@ def config_from_hyperparams(
         normalize=normalize or None,
         env_kwargs=env_kwargs,
         algo_kwargs=algo_kwargs,
+        vec_env="dummy" if env_kwargs.get("task_distribution") is not None else "batched",
     )

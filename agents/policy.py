@@ -23,7 +23,7 @@ from stable_baselines3.common.utils import ConstantSchedule
 
 from agents.config import ALGOS
 from agents.runs import RunFiles, find_run
-from controllers.observation import OBS_SIZE
+from controllers.observation import OBSERVATIONS
 from rehab_env import ENV_ID
 
 #: The one algorithm table (training and loading); its keys are ``agents.config.ALGOS``
@@ -147,6 +147,9 @@ class SB3Policy:
             if vn.norm_obs:  # as VecNormalize.normalize_obs (norm_reward only: raw observations)
                 self.obs_rms, self.clip_obs, self.epsilon = vn.obs_rms, vn.clip_obs, vn.epsilon
         self.name = f"{self.algo.upper()} ({run.directory.name})"
+        #: the observation layout the model was trained on ("v0" or "v1", RehabArmEnv's argument)
+        self.observation = str(self.env_kwargs.get("observation", "v0"))
+        self.obs_size = OBSERVATIONS[self.observation][1]
 
     def reset(self, seed: int | None = None) -> None:
         """Stateless: nothing to reset."""
@@ -158,11 +161,13 @@ class SB3Policy:
         return np.clip(z, -self.clip_obs, self.clip_obs).astype(np.float32)
 
     def act(self, obs: ArrayLike) -> NDArray[np.float32]:
-        """Deterministic action for one observation (19,) or a batch (n, 19)."""
+        """Deterministic action for one observation (obs_size,) or a batch (n, obs_size)."""
         o = np.asarray(obs, dtype=float)
-        if o.shape[-1:] != (OBS_SIZE,):
+        if o.shape[-1:] != (self.obs_size,):
             raise ValueError(
-                f"observation must have {OBS_SIZE} entries in its last axis, got shape {o.shape}"
+                f"{self.name} was trained on observation {self.observation!r}: it takes {self.obs_size} "
+                f"entries in the last axis, got shape {o.shape} (run it in "
+                f"RehabArmEnv(observation={self.observation!r}))"
             )
         action, _ = self.model.predict(self._normalize(o), deterministic=True)
         return np.asarray(action, dtype=np.float32)

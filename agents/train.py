@@ -71,6 +71,12 @@ def make_env(config: TrainConfig, seed: int, n_envs: int, log_dir: Path | None, 
     the config says. ``threads``: the batched arms' physics threads (speed only: the same
     numbers for any count)."""
     venv: VecEnv
+    if config.vec_env == "batched" and config.env_kwargs.get("task_distribution") is not None:
+        raise ValueError(
+            "the batched arms share one plan, so they cannot draw a task per episode "
+            f"(env_kwargs task_distribution={config.env_kwargs['task_distribution']!r}); "
+            "train with vec_env 'dummy' (rehab train --vec-env dummy), as RehabArm-v1's YAML entry does"
+        )
     if config.vec_env == "batched":
         from agents.vec_env import BatchedRehabArm
 

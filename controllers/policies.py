@@ -77,7 +77,9 @@ class StiffnessPolicy:
         o = np.asarray(obs, dtype=float)
         if o.shape[-1] != OBS_SIZE:
             raise ValueError(
-                f"observation must have {OBS_SIZE} entries in its last axis, got shape {o.shape}"
+                f"observation must have {OBS_SIZE} entries in its last axis (RehabArm-v0's layout), got "
+                f"shape {o.shape}; the analytic policies read v0's fields: run them in RehabArm-v0 or "
+                "RehabArmEnv(observation='v0') (the physics is the same)"
             )
         k = np.clip(self.stiffness(o), self.k_min, self.k_max)
         return stiffness_to_action(k, self.k_min, self.k_max).astype(np.float32)

@@ -15,7 +15,9 @@ error are taken along).
 
 Presets (:data:`TASKS`): the paper's two tasks, the eight centre-out reaches of the
 MIT-Manus protocol (:data:`CENTRE_OUT`) and a circle (see :data:`CENTRE_OUT_CENTRE` and
-:data:`CIRCLE` for the constants and why).
+:data:`CIRCLE` for the constants and why). A :class:`TaskDistribution` (presets
+:data:`TASK_DISTRIBUTIONS`) draws a task per episode from a seeded generator: random reaches
+across the workspace at the paper's speed, the centre-out reaches, random circles and A -> C.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ import bisect
 import math
 import numbers
 from collections.abc import Iterable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from functools import cached_property
 from typing import Any, TypeAlias, TypedDict, cast
 
@@ -32,6 +34,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from controllers.config import reject_unknown_keys
+from controllers.safety import SafetyLimits
 
 Array = NDArray[np.float64]
 
@@ -725,3 +728,284 @@ def _first_outside(points: NDArray[Any], r_min: float, r_max: float) -> tuple[in
         return None, math.nan
     i = int(np.argmax(outside))
     return i, float(radius[i])
+
+
+# ---------------------------------------------------------------- tasks drawn per episode
+#: The average speed (m/s) of the paper's A -> C reach, 0.3 m in 10 s (§3.3): a sampled reach
+#: keeps it, so its peak speed is the paper's 1.875 x 0.03 = 0.056 m/s whatever its length.
+REACH_SPEED = float(np.linalg.norm(TASKS["reach_ac"].end - TASKS["reach_ac"].start)) / sum(
+    TASKS["reach_ac"].durations
+)
+#: The average tangential speed (m/s) of the circle preset, 2 pi x 0.08 m in 10 s: a sampled
+#: circle keeps it, so its peak speed is the preset's 1.875 x 0.050 = 0.094 m/s.
+CIRCLE_SPEED = 2.0 * math.pi * CIRCLE.radius / CIRCLE.duration
+#: The kinds a :class:`TaskDistribution` draws from, in the order its draws use.
+DISTRIBUTION_KINDS = ("reach", "centre_out", "circle", "reach_ac")
+#: The peak speed (m/s) of each kind, closed form (1.875 x the average speed of a quintic).
+_KIND_PEAK_SPEED = {
+    "reach": 1.875 * REACH_SPEED,
+    "circle": 1.875 * CIRCLE_SPEED,
+    "centre_out": max(peak_speed(get_task(name))[0] for name in CENTRE_OUT),
+    "reach_ac": peak_speed(TASKS["reach_ac"])[0],
+}
+
+
+def _default_weights() -> dict[str, float]:
+    return {"reach": 0.4, "centre_out": 0.2, "circle": 0.2, "reach_ac": 0.2}
+
+
+@dataclass(frozen=True)
+class TaskDistribution:
+    """Tasks to draw from at every episode (plain data): :meth:`sample` picks a kind by
+    ``weights``, then draws its task from the given generator.
+
+    Kinds (:data:`DISTRIBUTION_KINDS`):
+
+    - ``"reach"``: one quintic from a point drawn uniformly (by area) in the workspace, in a
+      direction drawn uniformly, over a length in ``reach_length``, the whole segment inside
+      the workspace (redrawn, at most ``max_tries`` times, until it is). Its duration is a
+      whole number of ``duration_step`` and its length :data:`REACH_SPEED` x duration: the
+      paper's average speed, so its peak speed is the paper's (0.056 m/s).
+    - ``"centre_out"``: one of the eight :data:`CENTRE_OUT` presets, uniformly.
+    - ``"circle"``: one turn, clockwise or not (even odds) from a uniform start angle, of a
+      radius in ``circle_radius`` about a centre drawn uniformly (by area) where the whole
+      circle lies in the workspace; its duration a whole number of ``duration_step`` and its
+      circumference :data:`CIRCLE_SPEED` x duration, the preset circle's speed (peak 0.094 m/s).
+    - ``"reach_ac"``: the paper's A -> C reach.
+
+    The workspace is the arm's reachable annulus |l1 - l2| <= |x| <= l1 + l2 less
+    ``workspace_margin`` (what :class:`~rehab_env.env.RehabArmEnv` checks a task against), or
+    ``radius_range`` inside it. Every task drawn passes the environment's checks,
+    :func:`check_in_workspace` with that annulus and :func:`check_speed` with ``max_speed``.
+
+    Attributes:
+        weights: kind -> relative weight (>= 0, not all zero); kinds left out are not drawn.
+        reach_length: (low, high) length (m) of a reach.
+        circle_radius: (low, high) radius (m) of a circle.
+        radius_range: (low, high) distance (m) from the shoulder of every point drawn; None:
+            the reachable annulus less ``workspace_margin``.
+        link_lengths: the arm's links l1, l2 (m); the defaults are the MJCF's.
+        workspace_margin: the environment's margin inside the reachable annulus (m).
+        max_speed: the safety monitor's speed limit (m/s) every task must stay below.
+        duration_step: a drawn duration is a whole number of these (s): the default action
+            period, so an episode ends with its task.
+        max_tries: draws of a reach before giving up (a RuntimeError).
+    """
+
+    weights: dict[str, float] = field(default_factory=_default_weights)
+    reach_length: tuple[float, float] = (0.1, 0.3)
+    circle_radius: tuple[float, float] = (0.04, 0.12)
+    radius_range: tuple[float, float] | None = None
+    link_lengths: tuple[float, float] = (0.4, 0.4)
+    workspace_margin: float = 0.02
+    max_speed: float = SafetyLimits().max_speed
+    duration_step: float = 0.1
+    max_tries: int = 100
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "weights", _check_weights(self.weights))
+        put = object.__setattr__
+        for name in ("reach_length", "circle_radius", "link_lengths"):
+            put(self, name, _range(name, getattr(self, name), ordered=name != "link_lengths"))
+        if self.radius_range is not None:
+            put(self, "radius_range", _range("radius_range", self.radius_range, ordered=True))
+        for name in ("workspace_margin", "max_speed", "duration_step"):
+            value = getattr(self, name)
+            if not _finite(value) or value < 0 or (name != "workspace_margin" and value == 0):
+                raise ValueError(f"task distribution {name} must be a finite number > 0, got {value!r}")
+            put(self, name, float(value))
+        if not (
+            isinstance(self.max_tries, int) and not isinstance(self.max_tries, bool) and self.max_tries >= 1
+        ):
+            raise ValueError(f"task distribution max_tries must be an integer >= 1, got {self.max_tries!r}")
+        self._check_feasible()
+
+    @property
+    def workspace(self) -> tuple[float, float]:
+        """The radii (m) the environment lets a task reach: the annulus less the margin."""
+        r_in, r_out = abs(self.link_lengths[0] - self.link_lengths[1]), sum(self.link_lengths)
+        return r_in + self.workspace_margin, r_out - self.workspace_margin
+
+    @property
+    def region(self) -> tuple[float, float]:
+        """The radii (m) every drawn point lies within: ``radius_range`` or :attr:`workspace`."""
+        return self.radius_range or self.workspace
+
+    def _steps(self, span: tuple[float, float], speed: float) -> tuple[int, int]:
+        """The whole numbers of ``duration_step`` whose paths, at ``speed`` (m/s), are ``span`` (m) long."""
+        per_step = speed * self.duration_step
+        return math.ceil(span[0] / per_step - 1e-9), math.floor(span[1] / per_step + 1e-9)
+
+    def _check_feasible(self) -> None:
+        """Raise ``ValueError`` where a kind with weight could never be drawn inside the limits."""
+        (lo, hi), (w_lo, w_hi) = self.region, self.workspace
+        if lo < w_lo - 1e-12 or hi > w_hi + 1e-12 or lo >= hi:
+            raise ValueError(
+                f"task distribution radius_range {self.radius_range!r} must lie in the workspace "
+                f"{w_lo:.3f}-{w_hi:.3f} m (the reachable annulus less workspace_margin), low below high"
+            )
+        for kind, weight in self.weights.items():
+            if weight > 0 and _KIND_PEAK_SPEED[kind] > self.max_speed:
+                raise ValueError(
+                    f"task distribution kind {kind!r} peaks at {_KIND_PEAK_SPEED[kind]:.3f} m/s, above "
+                    f"max_speed {self.max_speed:g} m/s; give it weight 0 or raise max_speed"
+                )
+        checks = (
+            ("reach", "reach_length", REACH_SPEED, 1.0),
+            ("circle", "circle_radius", CIRCLE_SPEED, 2 * math.pi),
+        )
+        for kind, name, speed, per_unit in checks:
+            span = getattr(self, name)
+            n_lo, n_hi = self._steps((span[0] * per_unit, span[1] * per_unit), speed)
+            if self.weights.get(kind, 0.0) > 0 and n_lo > n_hi:
+                raise ValueError(
+                    f"task distribution {name} {span!r} m holds no duration of whole "
+                    f"{self.duration_step:g} s steps at {speed:.4f} m/s; widen it"
+                )
+        longest_chord = 2.0 * math.sqrt(hi * hi - lo * lo)  # the chord tangent to the inner circle
+        if self.weights.get("reach", 0.0) > 0 and self.reach_length[0] > longest_chord:
+            raise ValueError(
+                f"task distribution reach_length {self.reach_length!r} m: no segment that long fits in "
+                f"radii {lo:.3f}-{hi:.3f} m (longest {longest_chord:.3f} m); shorten it or widen radius_range"
+            )
+        if self.weights.get("circle", 0.0) > 0 and 2.0 * self.circle_radius[1] > hi - lo:
+            raise ValueError(
+                f"task distribution circle_radius {self.circle_radius!r} m: a circle that wide does not "
+                f"fit in radii {lo:.3f}-{hi:.3f} m; shrink it or widen radius_range"
+            )
+
+    def draw(self, rng: np.random.Generator) -> tuple[str, AnyTask]:
+        """(the kind drawn, its task); all draws from ``rng``."""
+        kinds = [k for k in DISTRIBUTION_KINDS if k in self.weights]
+        w = np.array([self.weights[k] for k in kinds])
+        kind = kinds[int(rng.choice(len(kinds), p=w / w.sum()))]
+        if kind == "reach":
+            return kind, self._reach(rng)
+        if kind == "circle":
+            return kind, self._circle(rng)
+        if kind == "centre_out":
+            return kind, get_task(CENTRE_OUT[int(rng.integers(len(CENTRE_OUT)))])
+        return kind, TASKS["reach_ac"]
+
+    def sample(self, rng: np.random.Generator) -> AnyTask:
+        """One task (:meth:`draw` without its kind); all draws from ``rng``."""
+        return self.draw(rng)[1]
+
+    def _duration(self, rng: np.random.Generator, span: tuple[float, float], speed: float) -> float:
+        """A duration (s), a whole number of ``duration_step``, for a path of ``span`` (m) at ``speed``."""
+        n_lo, n_hi = self._steps(span, speed)
+        return round(int(rng.integers(n_lo, n_hi + 1)) * self.duration_step, 9)
+
+    def _reach(self, rng: np.random.Generator) -> Task:
+        lo, hi = self.region
+        for _ in range(self.max_tries):
+            duration = self._duration(rng, self.reach_length, REACH_SPEED)
+            start = _point_in_annulus(rng, lo, hi)
+            heading = rng.uniform(0.0, 2.0 * math.pi)
+            end = start + REACH_SPEED * duration * np.array([math.cos(heading), math.sin(heading)])
+            task = Task(waypoints=(tuple(start), tuple(end)), durations=(duration,))
+            if _segment_within(start, end, lo, hi) and self._passes(task):
+                return task
+        raise RuntimeError(
+            f"no reach of {self.reach_length} m inside radii {lo:.3f}-{hi:.3f} m in {self.max_tries} "
+            "draws; widen radius_range, shorten reach_length or raise max_tries"
+        )
+
+    def _circle(self, rng: np.random.Generator) -> Circle:
+        lo, hi = self.region
+        span = (2.0 * math.pi * self.circle_radius[0], 2.0 * math.pi * self.circle_radius[1])
+        duration = self._duration(rng, span, CIRCLE_SPEED)
+        radius = CIRCLE_SPEED * duration / (2.0 * math.pi)
+        centre = _point_in_annulus(rng, lo + radius, hi - radius)  # so |x| stays in [lo, hi]
+        circle = Circle(
+            centre=(float(centre[0]), float(centre[1])),
+            radius=radius,
+            duration=duration,
+            start_angle=float(rng.uniform(0.0, 360.0)),
+            clockwise=bool(rng.random() < 0.5),
+        )
+        if not self._passes(circle):  # cannot happen by construction; a guard against a slip
+            raise RuntimeError(f"a drawn circle fails the environment's checks: {circle.to_dict()}")
+        return circle
+
+    def _passes(self, task: AnyTask) -> bool:
+        """Whether ``task`` passes the environment's checks (workspace and speed)."""
+        try:
+            check_in_workspace(task, *self.workspace)
+            check_speed(task, self.max_speed)
+        except ValueError:
+            return False
+        return True
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data (:meth:`get` reads it back)."""
+        return {**asdict(self), "weights": dict(self.weights)}
+
+    @classmethod
+    def get(cls, spec: str | dict[str, Any] | TaskDistribution) -> TaskDistribution:
+        """A preset name of :data:`TASK_DISTRIBUTIONS`, a dict of fields (unknown keys raise
+        ``ValueError`` naming them) or a distribution."""
+        if isinstance(spec, TaskDistribution):
+            return spec
+        if isinstance(spec, dict):
+            reject_unknown_keys(cls, spec, "task distribution")
+            kwargs: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in spec.items()}
+            return cls(**kwargs)
+        if spec not in TASK_DISTRIBUTIONS:
+            raise ValueError(f"unknown task distribution {spec!r}; presets are {sorted(TASK_DISTRIBUTIONS)}")
+        return TASK_DISTRIBUTIONS[spec]
+
+
+def _check_weights(weights: Any) -> dict[str, float]:
+    """``weights`` as a dict of kind -> float, or a ``ValueError`` naming the bad kind or value."""
+    if not isinstance(weights, dict) or not weights:
+        raise ValueError(
+            f"task distribution weights must be a dict of kind -> weight, got {weights!r}; "
+            f"e.g. {_default_weights()}"
+        )
+    for kind, weight in weights.items():
+        if kind not in DISTRIBUTION_KINDS:
+            raise ValueError(f"unknown task distribution kind {kind!r}; kinds are {list(DISTRIBUTION_KINDS)}")
+        if not _finite(weight) or weight < 0:
+            raise ValueError(
+                f"task distribution weight of {kind!r} must be a finite number >= 0, got {weight!r}"
+            )
+    if sum(weights.values()) <= 0:
+        raise ValueError(f"task distribution weights must not all be zero, got {weights!r}")
+    return {kind: float(w) for kind, w in weights.items()}
+
+
+def _range(name: str, value: Any, ordered: bool) -> tuple[float, float]:
+    """A pair of positive finite numbers (m) (low <= high with ``ordered``), or a ValueError."""
+    ok = isinstance(value, tuple | list) and len(value) == 2 and all(_finite(v) and v > 0 for v in value)
+    if not ok or (ordered and value[0] > value[1]):
+        order = " (low, high), low <= high" if ordered else ""
+        raise ValueError(f"task distribution {name} must be two positive lengths in m{order}, got {value!r}")
+    return float(value[0]), float(value[1])
+
+
+def _point_in_annulus(rng: np.random.Generator, r_min: float, r_max: float) -> Array:
+    """A point (m) uniform by area in ``r_min <= |x| <= r_max``: r = sqrt(U(r_min^2, r_max^2))."""
+    radius = math.sqrt(rng.uniform(r_min * r_min, r_max * r_max))
+    angle = rng.uniform(-math.pi, math.pi)
+    return np.array([radius * math.cos(angle), radius * math.sin(angle)])
+
+
+def _segment_within(a: Array, b: Array, r_min: float, r_max: float) -> bool:
+    """Whether the whole segment a-b (m) lies in ``r_min <= |x| <= r_max`` (closed form: the
+    farthest point is an end, the nearest the foot of the perpendicular from the origin, clipped)."""
+    h = b - a
+    u = min(max(-float(a @ h) / max(float(h @ h), 1e-300), 0.0), 1.0)
+    nearest = float(np.hypot(*(a + u * h)))
+    return nearest >= r_min and max(float(np.hypot(*a)), float(np.hypot(*b))) <= r_max
+
+
+#: Presets. ``workspace``: what RehabArm-v1 trains on. Weights: the random reaches, the
+#: broadest family (any place, direction and length in the annulus), get 0.4 so that most
+#: of the experience is of tasks never seen twice; the paper's A -> C reach (the task the
+#: paper's results are on), the eight centre-out reaches and circles (the benchmark's two
+#: other families) each 0.2, so that every evaluated task is met in training about once in
+#: five episodes. Speeds are the paper's (see :data:`REACH_SPEED`, :data:`CIRCLE_SPEED`).
+TASK_DISTRIBUTIONS: dict[str, TaskDistribution] = {
+    "workspace": TaskDistribution(),
+}

@@ -244,6 +244,8 @@ def _train(args: argparse.Namespace) -> str:
         label, task = load_task(args.task)
         check_task(label, task)  # the arm's workspace and speed, before anything trains
         env_kwargs["task"] = task
+    from rehab_env import ENV_ID, ENV_ID_V1
+
     config = config_from_hyperparams(
         args.algo,
         seed=args.seed,
@@ -251,8 +253,10 @@ def _train(args: argparse.Namespace) -> str:
         n_envs=args.n_envs,
         overrides={"env_kwargs": env_kwargs} if env_kwargs else None,
         path=Path(args.hyperparams) if args.hyperparams else None,
+        env_id=ENV_ID_V1 if args.env == "v1" else ENV_ID,
     )
-    config = dataclasses.replace(config, vec_env=args.vec_env)
+    if args.vec_env is not None:
+        config = dataclasses.replace(config, vec_env=args.vec_env)
     out = Path(args.model_dir or f"runs/{args.algo}{'_passive' if args.passivity else ''}_seed{args.seed}")
     prepare_run_folder(out, args.overwrite)  # before anything is printed or trained
     print(
@@ -984,8 +988,16 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument(
         "--vec-env",
         choices=("batched", "dummy"),
-        default="batched",
-        help="batched: BatchedRehabArm (compiled, default); dummy: SB3 DummyVecEnv (same numbers, slower)",
+        default=None,
+        help="batched: BatchedRehabArm (compiled); dummy: SB3 DummyVecEnv (same numbers, slower); "
+        "default: batched, or dummy where the env draws a task per episode (RehabArm-v1)",
+    )
+    t.add_argument(
+        "--env",
+        choices=("v0", "v1"),
+        default="v0",
+        help="the YAML entry to train with: v0 (rehab_env/RehabArm-v0, the published models) or v1 "
+        "(rehab_env/RehabArm-v1: a person and a task drawn per episode, a relative observation)",
     )
     t.add_argument("--passivity", action="store_true", help="train with the passivity filter on")
     t.add_argument(

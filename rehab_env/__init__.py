@@ -1,7 +1,8 @@
 """MuJoCo plant and Gymnasium environment of the flexible-joint rehabilitation robot.
 
-``import rehab_env`` registers ``rehab_env/RehabArm-v0``: ``gymnasium.make`` gives one
-arm, ``gymnasium.make_vec(ENV_ID, num_envs=N)`` the native batch
+``import rehab_env`` registers ``rehab_env/RehabArm-v0`` and ``rehab_env/RehabArm-v1``
+(a person and a task drawn at every reset, an observation relative to the handle). v0:
+``gymnasium.make`` gives one arm, ``gymnasium.make_vec(ENV_ID, num_envs=N)`` the native batch
 (:class:`rehab_env.vector.RehabArmVectorEnv`, compiled chain and batched physics),
 ``vectorization_mode="sync"`` N single environments. Nothing here imports
 stable-baselines3: the same arms as an SB3 ``VecEnv`` are :class:`agents.vec_env.BatchedRehabArm`.
@@ -43,3 +44,9 @@ if ENV_ID not in gymnasium.registry:
         vector_entry_point="rehab_env.vector:RehabArmVectorEnv",
         disable_env_checker=False,
     )
+#: RehabArm-v1: v0's physics and rewards, a person and a task drawn at every reset, and an
+#: observation relative to the handle (rehab_env.env.V1_DEFAULTS). The batched arms share one
+#: plan, so its vector form is N single environments (``vectorization_mode="sync"``).
+ENV_ID_V1 = "rehab_env/RehabArm-v1"
+if ENV_ID_V1 not in gymnasium.registry:
+    gymnasium.register(id=ENV_ID_V1, entry_point="rehab_env.env:make_rehab_arm_v1", disable_env_checker=False)

@@ -22,12 +22,19 @@ from numpy.typing import NDArray
 from controllers.config import check_number, reject_unknown_keys
 from controllers.identification import estimator_probe
 from controllers.kinematics import reachable_annulus
-from controllers.observation import OBS_SIZE, build_observation
+from controllers.observation import OBS_SIZE, OBSERVATIONS, build_observation, lookahead_rows
 from controllers.probe import ProbeConfig, probe_phases, probe_signal
 from controllers.reward import RewardConfig
 from controllers.safety import LIMITS, SafetyLimits
 from controllers.stiffness import action_to_stiffness
-from controllers.trajectory import AnyTask, check_in_workspace, check_speed, get_task, peak_speed
+from controllers.trajectory import (
+    AnyTask,
+    TaskDistribution,
+    check_in_workspace,
+    check_speed,
+    get_task,
+    peak_speed,
+)
 from rehab_env.chain import ChainConfig
 from rehab_env.hotpath import (
     INFO_FIELDS,
@@ -59,6 +66,7 @@ from rehab_env.human import (
     work_fraction,
 )
 from rehab_env.mjc import ArmPointers
+from rehab_env.observation import observe_v1
 from rehab_env.plant import RehabPlant, SensorNoise
 from rehab_env.simulation import substeps
 
@@ -219,6 +227,10 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     | passivity_filter | False | rate-bound and energy-tank filter on K_r (:mod:`controllers.passivity`) |
     | safety | None | the safety monitor: None its defaults, False off, a dict of its limits (below) |
     | human_distribution | None | draw a person at each reset: a ``human.DISTRIBUTIONS`` key or a dict |
+    | person | None | the same as ``human`` (v1's name; give one of the two) |
+    | person_distribution | None | the same as ``human_distribution`` (v1's name; give one of the two) |
+    | task_distribution | None | draw a task at each reset: a ``TASK_DISTRIBUTIONS`` key or a dict |
+    | observation | "v0" | the observation: "v0" (absolute, :mod:`controllers.observation`) or "v1" |
     | session | None | repeated trials of one person: a :class:`Session`, its dict, or a number of trials |
     | render_mode | None | "rgb_array" or "human" |
     | width | 480 | render width (px) |
@@ -284,9 +296,22 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     default): the signals at the end of the action period, the reward terms averaged over
     its control steps (``control_rate``, 100 Hz). The per-step metrics and plots of
     :mod:`experiments.evaluation.episodes` and ``rehab episode`` are at that rate too.
-    The person is called ``human`` in the arguments (``human=``, ``human_distribution=``)
-    and in ``info`` keys (``human_stiffness``), as in the published v0 API; the docs say
-    "the person" for the same thing (:class:`~rehab_env.human.HumanProfile`).
+    The person is called ``human`` in v0's arguments (``human=``, ``human_distribution=``)
+    and in ``info`` keys (``human_stiffness``), as in the published v0 API; ``person=``,
+    ``person_distribution=`` and ``reset(options={"person": ...})`` are the same arguments
+    under v1's name, and the docs say "the person" (:class:`~rehab_env.human.HumanProfile`).
+
+    ## RehabArm-v1
+    ``RehabArm-v1`` is this env with ``observation="v1"``, ``person_distribution=
+    "every_feature"`` and ``task_distribution="workspace"``: each reset draws a person with
+    every feature the person model has and a task across the workspace (reaches, centre-out,
+    circles, A->C), and the observation is relative to the handle, so a policy is not tied to
+    one path or one place (:func:`controllers.observation.fill_observation_v1`: the tracking
+    error, the plan's next points and its target relative to the handle, the velocities, the
+    plan's direction, the force, K_r, the estimate and the time to go; no absolute position,
+    no phase). Its physics, rewards and info are v0's. ``RehabArm-v0`` stays as published.
+    A task drawn at a reset sets the episode's length (``n_steps``); the task of an episode is
+    ``env.task``, and its dict ``info["task"]`` on the reset.
 
     ## Rendering
     ``render_mode="rgb_array"`` draws the arm from the MJCF's ``top`` camera, one frame per
@@ -325,6 +350,10 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         safety: SafetyLimits | dict[str, Any] | bool | None = None,
         human_distribution: str | dict[str, Any] | None = None,
         session: Session | dict[str, Any] | int | None = None,
+        person: HumanProfile | dict[str, Any] | str | None = None,
+        person_distribution: str | dict[str, Any] | None = None,
+        task_distribution: str | dict[str, Any] | None = None,
+        observation: str = "v0",
         render_mode: str | None = None,
         width: int = 480,
         height: int = 480,
@@ -332,7 +361,15 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ) -> None:
         if physics not in PHYSICS:
             raise ValueError(f"physics must be one of {PHYSICS}, got {physics!r}")
-        self.physics = physics
+        if observation not in OBSERVATIONS:
+            raise ValueError(f"observation must be one of {sorted(OBSERVATIONS)}, got {observation!r}")
+        human = _one_of("human", human, "person", person)
+        human_distribution = _one_of("human_distribution", human_distribution, "person_distribution",
+                                     person_distribution)  # fmt: skip
+        self.physics, self.observation = physics, observation
+        self.task_distribution = (
+            None if task_distribution is None else TaskDistribution.get(task_distribution)
+        )
         self.k_min, self.k_max = _stiffness_range(k_min, k_max, passivity_filter)
         check_number("control_rate (Hz)", control_rate, minimum=1e-6)
         check_number("action_rate (Hz)", action_rate, minimum=1e-6)
@@ -374,11 +411,7 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             reward=RewardConfig.get(reward),
         )
         self._reward_columns = REWARD_COLUMNS[self.chain_config.reward.kind]  # the step reward's terms
-        r_in, r_out = reachable_annulus(*self.plant.link_lengths)
-        margin = self.chain_config.workspace_margin
-        check_in_workspace(self.task, r_in + margin, r_out - margin)  # before anything is built on it
-        if self.safety.enabled:
-            check_speed(self.task, self.safety.max_speed)
+        self._check_task(self.task)  # before anything is built on it
         probe = self.probe_config
         v_lo, v_hi, _, _ = probe.fades()
         if probe.enabled and probe.gated and (top := peak_speed(self.task)[0]) > v_lo:
@@ -399,7 +432,9 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._bind_plant()
         self._rows = np.zeros(1, dtype=np.int64)  # the compiled action's arms: this one
         self._actions = np.zeros((1, 2))
-        self._obs_buffer = np.zeros((1, OBS_SIZE), dtype=np.float32)
+        self._obs_buffer = np.zeros((1, OBS_SIZE), dtype=np.float32)  # v0's, which the chain writes
+        self._ahead = np.array(lookahead_rows(self.control_dt), dtype=np.int64)
+        self._obs_v1 = np.zeros((1, OBSERVATIONS["v1"][1]), dtype=np.float32)
         self._info_buffer = np.zeros((1, INFO_SIZE))
         self._plan = np.zeros((0, len(PLAN_COLUMNS)))
         self._plan_task: AnyTask | None = None  # the task self._plan is of
@@ -409,7 +444,7 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._noise_buffer = np.empty((1, self.n_ctrl, NOISE_PER_STEP))
         self._reset_noise = np.empty((1, 1, NOISE_PER_STEP))
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
-        self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (OBSERVATIONS[observation][1],), np.float32)
         self._renderer: mujoco.Renderer | None = None
         self.scene_callback: Callable[[mujoco.MjvScene], None] | None = None
         self._viewer: Any = None
@@ -434,6 +469,8 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             continuing = self.session is not None and seed is None and self.trial >= 0
             self.trial, self.session_index = 0, self.session_index + 1
             super().reset(seed=seed)
+            if self.task_distribution is not None:  # from a child of the episode's seed
+                self._set_task(self.task_distribution.sample(self.np_random.spawn(1)[0]))
             if given is not None:
                 profile = given
             elif self.human_distribution is not None:
@@ -463,7 +500,33 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self.render()
         self._bound.observe(self._plan, self._person, self._sensordata, self.task.total_time, self._rows,
                             self._obs_buffer, self._info_buffer)  # fmt: skip
-        return self._obs_buffer[0].copy(), self._info_of_buffer()
+        info = self._info_of_buffer()
+        if self.task_distribution is not None:
+            info["task"] = self.task.to_dict()
+        return self._observe(), info
+
+    def _check_task(self, task: AnyTask) -> None:
+        """``task`` inside the workspace (less the monitor's margin) and, with the monitor on,
+        slower than its speed limit; ValueError naming what is not."""
+        r_in, r_out = reachable_annulus(*self.plant.link_lengths)
+        margin = self.chain_config.workspace_margin
+        check_in_workspace(task, r_in + margin, r_out - margin)
+        if self.safety.enabled:
+            check_speed(task, self.safety.max_speed)
+
+    def _set_task(self, task: AnyTask) -> None:
+        """The episode's task (drawn at a reset): checked, then its length in agent steps."""
+        self._check_task(task)
+        self.task = task
+        self.n_steps = int(round(task.total_time / self.action_dt))
+
+    def _observe(self) -> NDArray[np.float32]:
+        """The observation the policy gets, from the v0 observation the chain wrote."""
+        if self.observation == "v0":
+            return self._obs_buffer[0].copy()
+        observe_v1(self._obs_buffer, self._plan, self.chain_state.step, self._rows, self._ahead,
+                   self.task.total_time, self.control_dt, self._obs_v1)  # fmt: skip
+        return self._obs_v1[0].copy()
 
     @staticmethod
     def parse_reset_options(
@@ -474,7 +537,9 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         the carried state), whether ``new_session`` asks for a new session); a bad option
         raises ``ValueError``."""
         options = dict(options or {})
-        profile = _profile(options.pop("human")) if "human" in options else None
+        given = _one_of("reset option 'human'", options.pop("human", None), "'person'",
+                        options.pop("person", None))  # fmt: skip
+        profile = None if given is None else _profile(given)
         state = options.pop("person_state", None)
         if state is None or isinstance(state, PersonState):
             person_state = state
@@ -485,8 +550,8 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             raise ValueError(f"reset option new_session must be True or False, got {new_session!r}")
         if options:
             raise ValueError(
-                f"unknown reset option(s) {sorted(options)}; the options are 'human', 'person_state' "
-                "and 'new_session'"
+                f"unknown reset option(s) {sorted(options)}; the options are 'human' (or 'person'), "
+                "'person_state' and 'new_session'"
             )
         return profile, person_state, new_session
 
@@ -526,7 +591,7 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         power, error = float(st.reward[0, 0]), float(st.reward[0, 1])
         a, b = self._reward_columns  # eq. 8's (power, error) or the assist-as-needed cost's terms
         reward = float(st.reward[0, a]) + float(st.reward[0, b])
-        obs = self._obs_buffer[0].copy()
+        obs = self._observe()
         stop = self._stop_report(0, self.n_steps - self.elapsed_steps)
         terminated = (
             bool(st.bad[0])
@@ -986,6 +1051,13 @@ def _probe(estimator: str | dict[str, Any], amplitude: float | None) -> ProbeCon
     return ProbeConfig.from_dict({**probe.to_dict(), "amplitude": float(amplitude)})
 
 
+def _one_of(name: str, value: Any, alias: str, alias_value: Any) -> Any:
+    """``value`` or, under v1's name, ``alias_value``: the same argument; giving both raises."""
+    if value is not None and alias_value is not None:
+        raise ValueError(f"give {name}= or {alias}= (the same argument under v1's name), not both")
+    return alias_value if value is None else value
+
+
 def _profile(human: HumanProfile | dict[str, Any] | str | None) -> HumanProfile:
     """A person: a profile, its dict, a name of the gallery (:func:`rehab_env.human.gallery`),
     or None (participation 1)."""
@@ -1007,3 +1079,27 @@ def make_rehab_arm(**kwargs: Any) -> gym.Env:
     """
     env = RehabArmEnv(**kwargs)
     return gym.wrappers.TimeLimit(env, max_episode_steps=env.n_steps)
+
+
+#: What ``RehabArm-v1`` changes from v0's defaults (the env's docstring, "RehabArm-v1").
+V1_DEFAULTS: dict[str, Any] = {
+    "observation": "v1",
+    "person_distribution": "every_feature",
+    "task_distribution": "workspace",
+}
+
+
+def v1_kwargs(**kwargs: Any) -> dict[str, Any]:
+    """``RehabArm-v1``'s arguments: :data:`V1_DEFAULTS` under ``kwargs`` (a v0 name given,
+    ``human_distribution=``, replaces its v1 default)."""
+    defaults = dict(V1_DEFAULTS)
+    if "human_distribution" in kwargs:
+        defaults.pop("person_distribution")
+    return {**defaults, **kwargs}
+
+
+def make_rehab_arm_v1(**kwargs: Any) -> gym.Env:
+    """Registered entry point of ``RehabArm-v1``: :class:`RehabArmEnv` with :data:`V1_DEFAULTS`.
+    No ``TimeLimit``: the task, drawn at each reset, sets the episode's length, and the env
+    truncates the episode at its end itself (``truncated`` after ``env.n_steps`` steps)."""
+    return RehabArmEnv(**v1_kwargs(**kwargs))

@@ -1053,29 +1053,151 @@ def sample_profile(rng: np.random.Generator, participation: float, mass: float =
     return replace(base, stiffness=tuple(k), damping=tuple(b), effort=float(effort), intent_lead=float(lead))
 
 
+Range = tuple[float, float]
+
+
+def _chance(rng: np.random.Generator, probability: float) -> bool:
+    """True with ``probability``; at 0 nothing is drawn from ``rng``, so a preset without the
+    feature keeps the stream (and the people) it had before the feature existed."""
+    return probability > 0.0 and bool(rng.uniform() < probability)
+
+
+#: Allowed values of each (low, high) range of :class:`PersonDistribution` (None: unbounded).
+DISTRIBUTION_RANGES: dict[str, tuple[float | None, float | None]] = {
+    "participation": (0.0, 1.0),
+    "fatigue_end": (0.0, None),
+    "effort_drop_time": (0.0, None),
+    "ellipse_anisotropy": (1.0, None),
+    "ellipse_orientation": (None, None),
+    "tremor_amplitude": (0.0, None),
+    "tremor_frequency_hz": (0.0, None),
+    "spasticity_damping": (0.0, None),
+    "spasticity_threshold": (0.0, None),
+    "slacking_gain": (0.0, None),
+    "slacking_time_constant": (1e-6, None),
+    "fatigue_rate": (0.0, None),
+    "fatigue_recovery": (0.0, None),
+    "fatigue_mvc": (1e-6, None),
+    "learning_retention": (0.0, 1.0),
+    "learning_gain": (0.0, None),
+    "learning_initial": (None, None),
+    "intent_window_offset": (0.0, None),
+    "intent_window_start": (0.0, None),
+    "intent_window_duration": (1e-6, None),
+}
+#: The chance of each feature, in the order :meth:`PersonDistribution.sample` draws them.
+FEATURE_PROBABILITIES = ("fatigue_probability", "effort_drop_probability", "ellipse_probability",
+                         "tremor_probability", "spasticity_probability", "slacking_probability",
+                         "fatigue_model_probability", "learning_probability",
+                         "intent_window_probability")  # fmt: skip
+
+
 @dataclass(frozen=True)
 class PersonDistribution:
     """A population of people to draw from at every episode (plain data).
 
+    Each person is drawn by :func:`sample_profile` around the participation table, then
+    each feature below independently with its probability, in this order, all from the one
+    generator given to :meth:`sample` (same seed, same person). A feature whose probability
+    is 0 draws nothing, so the presets from before the features existed keep their people
+    bit for bit (``tests/test_person_distribution.py``). Every range is (low, high) of a
+    uniform draw; low > high raises ``ValueError`` naming the field.
+
     Attributes:
         participation: (low, high) of a uniform participation level.
-        fatigue_probability: chance that the effort fades over the episode.
+        fatigue_probability: chance that the effort fades over the episode (a ramp of the
+            effort to ``fatigue_end`` and of the stiffness to half-way there, over ``horizon``).
         fatigue_end: (low, high) of the effort factor reached at the episode's end.
         effort_drop_probability: chance of a sudden drop of effort mid-movement.
         effort_drop_time: (low, high) time (s) of that drop; effort_drop_to: factor after it.
-    Each person is then drawn by :func:`sample_profile` around the participation table.
+        horizon: the episode's length (s) the ramp spans.
+
+    The person model's other features (the anchor of each range in brackets; the gallery is
+    ``experiments/data/people_gallery.json``, DESIGN is ``/work/shared/DESIGN.md`` section 3;
+    where the gallery's value is itself our assumption, the range is half to twice it):
+
+        ellipse_probability: stiffness *and* damping become ellipses (:class:`ImpedanceEllipse`)
+            of the drawn person's magnitudes (the geometric mean of its two axes), with one
+            ``ellipse_anisotropy`` (major / minor; [2, 4]: DESIGN, Mussa-Ivaldi, Hogan & Bizzi
+            1985; the gallery's ``anisotropic`` has 3) and ``ellipse_orientation`` of the
+            major axis (deg from +x; [0, 180): every orientation, an ellipse's axis repeats
+            after 180 deg; the gallery has 45).
+        tremor_probability: a tremor (:class:`Tremor`) of ``tremor_amplitude`` N on both axes
+            (the gallery's form; [0.25, 1]: half to twice the gallery's 0.5 N, no amplitude in
+            DESIGN), ``tremor_frequency_hz`` ([4, 12] Hz: essential 4-12 Hz, parkinsonian
+            4-6 Hz, DESIGN and Deuschl, Bain & Brin 1998; the gallery has 5 Hz) and a phase
+            uniform in [0, 2 pi) rad (the tremor does not start with the reach).
+        spasticity_probability: a stretch reflex (:class:`Spasticity`, Lance 1980) of
+            ``spasticity_damping`` N s/m ([20, 50]: DESIGN's "+ 20-50 N s/m"; the gallery has
+            30) above ``spasticity_threshold`` m/s ([0.005, 0.02]: half to twice
+            :data:`SPASTIC_THRESHOLD` = 0.01 m/s, the gallery's and docs/person.md's value;
+            DESIGN's "~0.1 m/s" for fast passive stretches is not used because the paper's
+            reach peaks at 0.056 m/s, so a person drawn near it would have a reflex that never
+            fires, a spastic person in name only).
+        slacking_probability: slacking (:class:`Slacking`) with ``slacking_gain`` 1/N
+            ([0.05, 0.2]) and ``slacking_time_constant`` s ([1, 4]): half to twice the
+            gallery's ``slacker`` (0.1 per N, 2 s), themselves assumptions (docs/person.md).
+        fatigue_model_probability: fatigue of the motor-unit pool (:class:`Fatigue`, Liu,
+            Brown & Yue 2002) with ``fatigue_rate`` F 1/s ([0.25, 1]) and
+            ``fatigue_recovery`` R 1/s ([0.01, 0.04]), half to twice the gallery's
+            ``fatigues`` (0.5/s, 0.02/s), and ``fatigue_mvc`` N ([4, 16]: from the gallery's
+            4 N, a weak post-stroke arm, towards the tens of N of a healthy planar arm
+            (:class:`Fatigue`); below 4 N the sampled efforts of up to 3 N would exceed it).
+            Independent of the effort ramp ``fatigue_probability`` (both may be on).
+        learning_probability: trial-to-trial learning (:class:`Learning`, Emken et al. 2007)
+            with ``learning_retention`` ([0.8, 0.95]), ``learning_gain`` N/m ([50, 100]) and
+            ``learning_initial`` N ([0, 3]): the span of the gallery's ``slacker`` (0.8, 50,
+            3 N) and ``learner`` (0.95, 100, 0 N).
+        intent_window_probability: an intended path that leaves the line sideways (y, across
+            the paper's x-axis reach) by ``intent_window_offset`` m ([0.015, 0.06]: half to
+            twice the gallery's ``lateral_deviation``, 3 cm; Cirstea & Levin 2000), to either
+            side with equal chance, in a ``window`` schedule from ``intent_window_start`` s
+            ([1, 5]) for ``intent_window_duration`` s ([2, 6]): around the gallery's 3-7 s.
     """
 
-    participation: tuple[float, float] = (0.2, 1.0)
+    participation: Range = (0.2, 1.0)
     fatigue_probability: float = 0.3
-    fatigue_end: tuple[float, float] = (0.4, 1.0)
+    fatigue_end: Range = (0.4, 1.0)
     effort_drop_probability: float = 0.0
-    effort_drop_time: tuple[float, float] = (3.0, 7.0)
+    effort_drop_time: Range = (3.0, 7.0)
     effort_drop_to: float = 0.0
     horizon: float = 10.0
+    ellipse_probability: float = 0.0
+    ellipse_anisotropy: Range = (2.0, 4.0)
+    ellipse_orientation: Range = (0.0, 180.0)
+    tremor_probability: float = 0.0
+    tremor_amplitude: Range = (0.25, 1.0)
+    tremor_frequency_hz: Range = (4.0, 12.0)
+    spasticity_probability: float = 0.0
+    spasticity_damping: Range = (20.0, 50.0)
+    spasticity_threshold: Range = (0.5 * SPASTIC_THRESHOLD, 2.0 * SPASTIC_THRESHOLD)
+    slacking_probability: float = 0.0
+    slacking_gain: Range = (0.05, 0.2)
+    slacking_time_constant: Range = (1.0, 4.0)
+    fatigue_model_probability: float = 0.0
+    fatigue_rate: Range = (0.25, 1.0)
+    fatigue_recovery: Range = (0.01, 0.04)
+    fatigue_mvc: Range = (4.0, 16.0)
+    learning_probability: float = 0.0
+    learning_retention: Range = (0.8, 0.95)
+    learning_gain: Range = (50.0, 100.0)
+    learning_initial: Range = (0.0, 3.0)
+    intent_window_probability: float = 0.0
+    intent_window_offset: Range = (0.015, 0.06)
+    intent_window_start: Range = (1.0, 5.0)
+    intent_window_duration: Range = (2.0, 6.0)
+
+    def __post_init__(self) -> None:
+        for name in FEATURE_PROBABILITIES:
+            _number(f"person distribution {name}", getattr(self, name), 0.0, 1.0)
+        _number("person distribution effort_drop_to", self.effort_drop_to, 0.0)
+        _number("person distribution horizon (s)", self.horizon, 0.0, open_low=True)
+        for name, (low, high) in DISTRIBUTION_RANGES.items():
+            checked = _range(getattr(self, name), f"person distribution {name}", low, high)
+            object.__setattr__(self, name, checked)
 
     def sample(self, rng: np.random.Generator) -> HumanProfile:
-        """One person; all draws from ``rng``."""
+        """One person; all draws from ``rng``, in the order of :data:`FEATURE_PROBABILITIES`."""
         prof = sample_profile(rng, float(rng.uniform(*self.participation)))
         if rng.uniform() < self.fatigue_probability:
             end = float(rng.uniform(*self.fatigue_end))
@@ -1092,6 +1214,43 @@ class PersonDistribution:
             prof = replace(
                 prof, effort_schedule=Schedule("step", value=1.0, end_value=self.effort_drop_to, t_start=t)
             )
+        return self._features(rng, prof)
+
+    def _features(self, rng: np.random.Generator, prof: HumanProfile) -> HumanProfile:
+        """The person model's features, each on with its probability (nothing drawn at 0)."""
+        u = rng.uniform
+        if _chance(rng, self.ellipse_probability):
+            shape = {"anisotropy": float(u(*self.ellipse_anisotropy)),
+                     "orientation": float(u(*self.ellipse_orientation))}  # fmt: skip
+            prof = replace(
+                prof,
+                stiffness=_ellipse_of(prof.stiffness, shape),  # type: ignore[arg-type]
+                damping=_ellipse_of(prof.damping, shape),  # type: ignore[arg-type]
+            )
+        if _chance(rng, self.tremor_probability):
+            a, hz = float(u(*self.tremor_amplitude)), float(u(*self.tremor_frequency_hz))
+            tremor = Tremor(amplitude=(a, a), frequency_hz=hz, phase=float(u(0.0, 2.0 * math.pi)))
+            prof = replace(prof, tremor=tremor)
+        if _chance(rng, self.spasticity_probability):
+            damping, threshold = float(u(*self.spasticity_damping)), float(u(*self.spasticity_threshold))
+            prof = replace(prof, spasticity=Spasticity(damping=damping, threshold=threshold))
+        if _chance(rng, self.slacking_probability):
+            gain, tau = float(u(*self.slacking_gain)), float(u(*self.slacking_time_constant))
+            prof = replace(prof, slacking=Slacking(gain=gain, time_constant=tau))
+        if _chance(rng, self.fatigue_model_probability):
+            rate, recovery = float(u(*self.fatigue_rate)), float(u(*self.fatigue_recovery))
+            fatigue = Fatigue(rate=rate, recovery=recovery, mvc=float(u(*self.fatigue_mvc)))
+            prof = replace(prof, fatigue=fatigue)
+        if _chance(rng, self.learning_probability):
+            f, g = float(u(*self.learning_retention)), float(u(*self.learning_gain))
+            learning = Learning(retention=f, gain=g, initial=float(u(*self.learning_initial)))
+            prof = replace(prof, learning=learning)
+        if _chance(rng, self.intent_window_probability):
+            side = 1.0 if u() < 0.5 else -1.0
+            offset, start = side * float(u(*self.intent_window_offset)), float(u(*self.intent_window_start))
+            end = start + float(u(*self.intent_window_duration))
+            window = Schedule("window", value=0.0, end_value=1.0, t_start=start, t_end=end)
+            prof = replace(prof, intent_offset=(0.0, offset), intent_offset_schedule=(window, window))
         return prof
 
     @classmethod
@@ -1106,12 +1265,46 @@ class PersonDistribution:
         return DISTRIBUTIONS[spec]
 
 
-#: The training distribution, and out-of-distribution populations for held-out tests.
+def _range(value: Any, name: str, low: float | None, high: float | None) -> Range:
+    """A (low, high) pair of numbers within [low, high] with its low <= its high, or a
+    ``ValueError`` naming ``name``."""
+    if not isinstance(value, list | tuple) or len(value) != 2:
+        raise ValueError(f"{name} must be a (low, high) pair of numbers, got {value!r}")
+    lo, hi = (_number(f"{name}[{i}]", v, low, high) for i, v in enumerate(value))
+    if lo > hi:
+        raise ValueError(f"{name} must have low <= high, got low {lo!r} > high {hi!r}; swap them")
+    return lo, hi
+
+
+def _ellipse_of(value: Pair | Matrix, shape: dict[str, float]) -> ImpedanceEllipse:
+    """An ellipse of ``shape`` (anisotropy, orientation deg) whose magnitude is sqrt(det) of
+    ``value`` (the geometric mean of a pair's two axes)."""
+    magnitude = math.sqrt(max(float(np.linalg.det(impedance_matrix(value))), 0.0))
+    return ImpedanceEllipse(magnitude, **shape)
+
+
+#: The training distribution, out-of-distribution populations for held-out tests, and
+#: ``every_feature``: the training population of ``RehabArm-v1`` (issue 24), the "train"
+#: participation range and effort ramp plus every feature of the person model, each on in
+#: 30 % of the people, independently. Why 0.3: the chance the "train" preset already gives
+#: its one feature (the effort ramp); with seven more features at 0.3 a person has 2.1 of
+#: them on average (2.4 with the ramp), 0.7^7 = 8 % have none (the "train" kind of person
+#: stays in the population), and every pair of features meets in 9 % of the people, so
+#: their interactions are trained on. Not chosen from any policy's results.
 DISTRIBUTIONS: dict[str, PersonDistribution] = {
     "train": PersonDistribution(),
     "ood_low_participation": PersonDistribution(participation=(0.0, 0.15), fatigue_probability=0.0),
     "ood_fast_fatigue": PersonDistribution(fatigue_probability=1.0, fatigue_end=(0.0, 0.2)),
     "ood_effort_drop": PersonDistribution(fatigue_probability=0.0, effort_drop_probability=1.0),
+    "every_feature": PersonDistribution(
+        ellipse_probability=0.3,
+        tremor_probability=0.3,
+        spasticity_probability=0.3,
+        slacking_probability=0.3,
+        fatigue_model_probability=0.3,
+        learning_probability=0.3,
+        intent_window_probability=0.3,
+    ),
 }
 
 

@@ -19,3 +19,25 @@ rehab_env/RehabArm-v0:
   train_freq: 1
   gradient_steps: 4
   policy_kwargs: "dict(net_arch=[64, 64])"
+# RehabArm-v1 (a person with every feature and a task across the workspace drawn per episode,
+# an observation relative to the handle): v0's settings, not tuned on v1, with three times the
+# budget for the wider population (chosen before training, not iterated on any suite). The
+# arms draw a task each, so `rehab train --env v1` steps single envs (DummyVecEnv).
+rehab_env/RehabArm-v1:
+  n_timesteps: !!float 60000
+  policy: 'MlpPolicy'
+  n_envs: 8
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
+  env_kwargs:
+    observation: v1
+    person_distribution: every_feature
+    task_distribution: workspace
+  learning_rate: !!float 1e-3
+  buffer_size: 100000
+  batch_size: 256
+  learning_starts: 1000
+  gamma: 0.98
+  tau: 0.02
+  train_freq: 1
+  gradient_steps: 4
+  policy_kwargs: "dict(net_arch=[64, 64])"

@@ -19,13 +19,22 @@ plus 7 baselines and a replay, per episode: about 30 s of one 2.0 GHz core for a
 episode) and reported (episodes and wall seconds, planned now and cached). ``rehab evaluate
 POLICY --cache results/scorecard/optimum_cache`` reuses the score card's optimum.
 
+**Baselines** (:data:`DEFAULT_POLICIES`): constant K_min and K_max, identify-then-commit
+(non-privileged, :data:`BASELINES`), the per-person best constant (:data:`BEST_CONSTANT`,
+privileged: :func:`with_best_constant`), the oracle (eq. 15 fed the truth) and the optimum
+(:data:`PRIVILEGED` says what each knows). **Rewards**: each suite under eq. 8 and, with
+``rewards``, the assist-as-needed cost (:func:`reward_suite`: ``<suite>@aan``).
+**Statistics**: the person is the unit (:func:`summarize`, :func:`paired`); every interval
+names its method (``ci_method``, :data:`experiments.stats.CI_METHODS`).
+
 Writes into ``out``: ``scorecard_runs.csv`` (one row per suite, episode and policy: every
 metric of :data:`experiments.evaluation.compare.METRICS`, SI units, and the regret, optimum minus
-policy), ``scorecard.csv`` (per suite, policy and metric: mean and 95 % bootstrap CI;
-metric ``regret`` and ``regret_ratio``: the policy's mean regret over the law's, with a
-paired bootstrap 95 % CI), ``scorecard_paired.csv`` (every policy against the law and
-against the optimum, paired over the same episodes: mean difference, CI, wins, losses,
-ties, Wilcoxon p, each side's episodes stopped by the safety monitor;
+policy), ``scorecard.csv`` (per suite, policy and metric: the mean over the people and its
+95 % BCa bootstrap CI over the people; metric ``regret`` and ``regret_ratio``: the policy's
+mean regret over the law's, with a paired bootstrap 95 % CI over the people),
+``scorecard_paired.csv`` (every policy against the law, the non-privileged baselines and
+the optimum, paired per person: mean difference, Student-t CI over the people, wins,
+losses, ties, Wilcoxon p, each side's episodes stopped by the safety monitor;
 :func:`experiments.stats.paired_table`), ``scorecard.md`` (a table per suite; a verdict word
 only when the paired CI excludes 0 and neither side was stopped) and ``scorecard.png``.
 
@@ -161,13 +170,17 @@ def _model(path: str) -> Any:
     return SB3Policy(path)
 
 
+#: A learned policy's training arguments a suite replaces with its own person and task.
+TRAINING_ONLY = ("human_distribution", "person_distribution", "task_distribution")
+
+
 def env_kwargs(name: str, ep: Episode) -> dict[str, Any]:
     """The environment ``name`` runs ``ep`` in: a learned policy's training env (its
     env_kwargs without the person distribution) under the suite's, then the policy's needs."""
     spec = parse_policy(name, check_files=False)
     trained = {}
     if spec.kind == "model":
-        trained = {k: v for k, v in _model(str(spec.path)).env_kwargs.items() if k != "human_distribution"}
+        trained = {k: v for k, v in _model(str(spec.path)).env_kwargs.items() if k not in TRAINING_ONLY}
     return {**trained, **ep.env(), **spec.env_kwargs}
 
 
@@ -628,14 +641,19 @@ def baseline_sentence(
     pairs: pd.DataFrame, suite: str, name: str, baseline: str = "identify_commit"
 ) -> str | None:
     """Whether a learned policy scores no worse than ``baseline`` on ``suite``, paired per
-    person (the goal's second half); None where that pair did not run."""
+    person (the goal's second half); None where that pair did not run; no verdict on the
+    goal where the safety monitor stopped either side or there is no interval (one person)."""
     d = _pair(pairs, suite, name, baseline)
     if d is None:
         return None
     word = verdict(d, f"`{baseline}`")
-    worse = row_reading(d) == "behind"
+    side = row_reading(d)
+    if side == "stopped" or not (math.isfinite(d.ci_low) and math.isfinite(d.ci_high)):
+        goal = "no verdict on the goal"
+    else:
+        goal = f"the goal (no worse) is {'not met' if side == 'behind' else 'met'}"
     return (f"`{name}` − `{baseline}`: {interval(d.mean_diff, d.ci_low, d.ci_high, sign=True)} over "
-            f"{int(d.n)} people, {word}: the goal (no worse) is {'not met' if worse else 'met'}")  # fmt: skip
+            f"{int(d.n)} people, {word}: {goal}")  # fmt: skip
 
 
 def planner_text(cost: dict[str, Any], settings: dict[str, Any] | None, consistent: float | None) -> str:
