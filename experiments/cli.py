@@ -257,7 +257,8 @@ def _train(args: argparse.Namespace) -> str:
     )
     if args.vec_env is not None:
         config = dataclasses.replace(config, vec_env=args.vec_env)
-    out = Path(args.model_dir or f"runs/{args.algo}{'_passive' if args.passivity else ''}_seed{args.seed}")
+    tags = ("_v1" if args.env == "v1" else "") + ("_passive" if args.passivity else "")
+    out = Path(args.model_dir or f"runs/{args.algo}{tags}_seed{args.seed}")
     prepare_run_folder(out, args.overwrite)  # before anything is printed or trained
     print(
         f"training {args.algo.upper()} for {config.n_timesteps} steps on {config.n_envs} "

@@ -807,7 +807,9 @@ def test_bench_says_more_of_its_physics_only_when_it_keeps_more():
 # What stays typed by hand is a constant of the method or a design parameter; each test
 # compares the paragraph's number with the code's constant it names. Readings of results/
 # are generated blocks instead (above, and tests/test_results.py).
-BLOCK = re.compile(r"<!-- (\w+) -->\n.*?\n[ \t]*<!-- /\1 -->", re.S)
+# (lazy: an empty block, its markers on consecutive lines, ends at its own closing marker, not at
+# the same name's in a later page)
+BLOCK = re.compile(r"<!-- (\w+) -->\n(?:.*?\n)??[ \t]*<!-- /\1 -->", re.S)
 FENCE = re.compile(r"^[ \t]*```.*?^[ \t]*```", re.S | re.M)  # fenced code, fences at line starts
 CODE = re.compile(r"`[^`]*`")
 #: References that hold digits but are no numbers: equations, figures, tables, sections.

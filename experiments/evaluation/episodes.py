@@ -51,10 +51,11 @@ def run_policy_episode(
 
 
 def task_path_length(env: RehabArmEnv) -> float:
-    """The length (m) of the whole task's planned path, sampled at the action rate from
-    t = 0 to the last step: what :func:`experiments.evaluation.clinical.task_completion` divides
-    by, so a stopped episode completes only the part it travelled."""
-    x_d, _, _ = env.task.evaluate(np.arange(env.n_steps + 1) * env.action_dt)
+    """The length (m) of the task's planned path at the action rate, from the first step's
+    point (t = one action period, the table's first row) to the last step's: what
+    :func:`experiments.evaluation.clinical.task_completion` divides by, so an episode that
+    follows the whole plan completes 1 and a stopped one only the part it travelled."""
+    x_d, _, _ = env.task.evaluate(np.arange(1, env.n_steps + 1) * env.action_dt)
     return clinical.path_length(x_d)
 
 

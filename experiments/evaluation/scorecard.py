@@ -106,7 +106,8 @@ PRIVILEGED = {
 #: ``rehab scorecard``'s policies: the shipped comparison.
 DEFAULT_POLICIES = (K_MIN_POLICY, K_MAX_POLICY, "constant:100", BEST_CONSTANT, "identify_commit", "adaptive",
                     "adaptive:closed_loop", "oracle", "model:agents/models/sac", "model:agents/models/ppo",
-                    "model:agents/models/sac_passive", OPTIMUM)  # fmt: skip
+                    "model:agents/models/sac_passive", "model:agents/models/sac_v1",
+                    "model:agents/models/ppo_v1", OPTIMUM)  # fmt: skip
 #: The rewards a card can score under (``RehabArmEnv(reward=...)``): eq. 8 (the paper's, the
 #: default) and the assist-as-needed cost (:mod:`controllers.reward`). A suite scored under
 #: another reward than eq. 8 is named ``<suite>@<tag>``.
@@ -290,11 +291,15 @@ def refill_episode(row: dict[str, Any], ep: Episode) -> dict[str, Any]:
 
 
 def stale(row: dict[str, Any] | None) -> bool:
-    """Whether a cached optimum row lacks a metric of :data:`METRICS` (made by older code)."""
+    """Whether a cached optimum row lacks a metric of :data:`METRICS` (made by older code):
+    a missing column, or a NaN in a row without actions (an old row in a file with newer
+    ones; a row with its actions may hold a metric that is NaN by definition, e.g. the
+    smoothness of a stop after two steps, and is not replayed for it)."""
     if row is None:
         return False
-    return any(m not in row or row[m] is None or (isinstance(row[m], float) and math.isnan(row[m]))
-               for m in METRICS)  # fmt: skip
+    missing = any(m not in row or row[m] is None for m in METRICS)
+    nan = any(isinstance(row.get(m), float) and math.isnan(row[m]) for m in METRICS)
+    return missing or (nan and _no_actions(row))
 
 
 class OptimumCache:
@@ -406,7 +411,8 @@ def with_regret(runs: pd.DataFrame, optimum: bool) -> pd.DataFrame:
 # ------------------------------------------------------------------ the score card
 def ratio_ci(policy: np.ndarray, law: np.ndarray, seed: int = 0) -> tuple[float, float, float]:
     """mean(policy regret) / mean(law regret) and its paired percentile-bootstrap 95 % CI
-    (episodes resampled together); NaN where the law's mean regret is not positive."""
+    (the units, people in the score card, resampled together); NaN where the law's mean
+    regret is not positive."""
     law_mean = float(np.mean(law)) if len(law) else math.nan
     if not law_mean > 0:
         return math.nan, math.nan, math.nan
@@ -880,6 +886,8 @@ def metric_lines(
         if r is None:
             continue
         unit, factor = UNITS.get(metric, ("eq. 8 per step" if metric == "regret" else "", 1.0))
+        if unit == "eq. 8 per step" and split_suite(suite)[1] != "eq8":
+            unit = "assist-as-needed cost per step"
         law, opt = _stat(summary, suite, reference, metric), _stat(summary, suite, OPTIMUM, metric)
         d = _pair(pairs, suite, name, reference, metric) if metric in METRICS and name != reference else None
         diff = "" if d is None else interval(d.mean_diff, d.ci_low, d.ci_high, factor, 4, True)
@@ -922,7 +930,8 @@ def summary_text(summary: pd.DataFrame, pairs: pd.DataFrame, reference: str = RE
         if len(names) == 1:
             blocks.append("\n".join([head, *metric_lines(summary, pairs, suite, names[0], reference)]))
             continue
-        rows = [head, f"  {'policy':34s} {'reward (eq. 8 per step) [95 % CI]':34s} "
+        per = "eq. 8" if reward == "eq8" else "AAN cost"
+        rows = [head, f"  {'policy':34s} {f'reward ({per} per step) [95 % CI]':34s} "
                       f"{'- law, paired [95 % CI]':30s} {'verdict':34s} regret / law's"]  # fmt: skip
         for name in dict.fromkeys(summary[summary.suite == suite].policy):
             d = _pair(pairs, suite, name, reference)

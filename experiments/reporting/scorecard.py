@@ -33,10 +33,13 @@ LABELS = {
     "model:agents/models/sac": "SAC",
     "model:agents/models/ppo": "PPO",
     "model:agents/models/sac_passive": "SAC (trained with filter)",
+    "model:agents/models/sac_v1": "SAC v1",
+    "model:agents/models/ppo_v1": "PPO v1",
     "optimum": "optimum (privileged)",
 }
 #: The learned policies the reading speaks about.
-LEARNED = ("model:agents/models/sac", "model:agents/models/ppo", "model:agents/models/sac_passive")
+LEARNED = ("model:agents/models/sac", "model:agents/models/ppo", "model:agents/models/sac_passive",
+           "model:agents/models/sac_v1", "model:agents/models/ppo_v1")  # fmt: skip
 SIDE_WORDS = {"ahead": "ahead of", "behind": "behind", "undecided": "not distinguishable from"}
 
 
@@ -285,10 +288,13 @@ def adaptation_reading(summary: pd.DataFrame, paired: pd.DataFrame) -> str | Non
             ds = [r[n] for r in mine if r[n] is not None]
             if not ds:
                 continue
-            count = {w: sum(reading(d) == w for d in ds) for w in ("ahead", "behind", "undecided", "stopped")}
+            words = ("ahead", "behind", "undecided", "stopped", "few")
+            count = {w: sum(reading(d) == w for d in ds) for w in words}
             text += (f"; {label(n)} is ahead of it on {count['ahead']}, behind on {count['behind']} and not "
                      f"distinguishable on {count['undecided']} of {len(ds)}")  # fmt: skip
             if count["stopped"]:
                 text += f" (no verdict on {count['stopped']}: safety stops)"
+            if count["few"]:
+                text += f" (too few people for an interval on {count['few']})"
         parts.append(text + ".")
     return " ".join(parts)
