@@ -18,8 +18,8 @@ Each control step is::
               integrals, fatigue, slack, reflex); the probe's gate
 
 The two halves are also kernels of their own (:func:`command`, :func:`sense`), which the
-env's ``physics="python"`` and the batch's ``rollout`` and ``loop`` physics call around
-``mujoco.mj_step`` / ``mujoco.rollout``, with the same numbers bit for bit.
+env's ``physics="python"`` and the batch's ``loop`` physics call around ``mujoco.mj_step``,
+with the same numbers bit for bit.
 ``docs/howto/compiled-step.md`` says how the call is composed and how to add a term.
 
 The equations are those of ``controllers/`` (plain numpy), which stays the reference:
@@ -29,7 +29,8 @@ objects built in :meth:`CompiledChain.from_config` from a
 :class:`~rehab_env.chain.ChainConfig`; each parameter is declared once in :data:`PARAMS`.
 
 All state has a leading arm axis (:class:`ChainState`): one arm and a batch run the same
-compiled code, the single environment being a batch of one. The plan (with the task's
+compiled code, the single environment being a batch of one. The kernels take the state as
+one record argument ``S`` (:class:`StateRecord`, the same arrays as a named tuple). The plan (with the task's
 direction of motion d(t), :data:`PLAN_COLUMNS`) and the person's time schedules are tables
 on the control grid ``t_m = m dt`` (evaluated once per episode, vectorised), so a control
 step only indexes them; what the person does in reaction (slack, fatigue, reflex, the
@@ -438,6 +439,42 @@ class ChainState:
         for f in fields(self):
             getattr(self, f.name)[i] = getattr(other, f.name)[j]
 
+    def record(self) -> StateRecord:
+        """This state's arrays (the very objects, not copies: the kernels update them in
+        place) in the one record argument the kernels take (:class:`StateRecord`)."""
+        return StateRecord(**{f.name: getattr(self, f.name) for f in fields(self)})
+
+
+class StateRecord(NamedTuple):
+    """:class:`ChainState`'s arrays, in its field order, as the one argument the kernels take
+    (``S``; numba types it as a heterogeneous named tuple of arrays, read as ``S.dx``):
+    build with :meth:`ChainState.record`. Units and shapes as :class:`ChainState`'s."""
+
+    dx: Array
+    dv: Array
+    torque: Array
+    stiffness: Array
+    requested: Array
+    tank: Array
+    filters: Array
+    highpass: Array
+    velocity: Array
+    theta: Array
+    coupling: Array
+    joint_theta: Array
+    joint_cov: Array
+    cov: Array
+    rhs: Array
+    work: Array
+    measured: Array
+    reward: Array
+    step: NDArray[np.int64]
+    bad: NDArray[np.int64]
+    safety: Array
+    gate: Array
+    person_params: Array
+    person_state: Array
+
 
 class CompiledChain:
     """The compiled chain's parameters for one :class:`~rehab_env.chain.ChainConfig` and plant.
@@ -537,28 +574,20 @@ class BoundChain:
     """:class:`CompiledChain` bound to one :class:`ChainState` (whose arrays are updated in
     place, never rebound; the parameter record too).
 
-    A call whose arrays are the very objects of the previous call goes through numba's
-    compiled entry point for their types, which skips the dispatcher's type resolution (about
-    1 us of a 2-3 us call); any other call goes through the dispatcher, which resolves (and
-    checks) the types again. The single env and each group of the batched env pass the same
-    buffers every control step. Pickling and deep copies rebuild the binding (the flat views
-    must alias the copy's own parameter record).
+    The state goes to the kernels as one record, :class:`StateRecord`, built here once: the
+    same object every call. A call whose arrays are the very objects of the previous call
+    goes through numba's compiled entry point for their types, which skips the dispatcher's
+    type resolution (about 1 us of a 2-3 us call); any other call goes through the
+    dispatcher, which resolves (and checks) the types again. The single env and each group
+    of the batched env pass the same buffers every control step. Pickling and deep copies
+    rebuild the binding (the flat views and the record must alias the copy's own arrays).
     """
 
     def __init__(self, chain: CompiledChain, st: ChainState) -> None:
         self._chain, self._st = chain, st
+        self.record = st.record()  # the state's arrays themselves, one argument
         flat, lay = chain.params.view(np.float64), chain.layout.view(np.int64)  # views: set() shows
-        self._command = (flat, lay, st.dx, st.dv, st.torque, st.stiffness, st.requested, st.tank,
-                         st.measured, st.step, st.gate, st.person_params, st.person_state)  # fmt: skip
-        self._sense = (flat, chain.vectors, lay, chain.svf)
-        self._state = (st.step, st.filters, st.highpass, st.velocity, st.theta, st.coupling, st.joint_theta,
-                       st.joint_cov, st.cov, st.rhs,
-                       st.work, st.measured, st.reward, st.bad, st.tank, st.safety, st.gate,
-                       st.person_params, st.person_state)  # fmt: skip
-        self._run_state = (st.dx, st.dv, st.torque, st.stiffness, st.requested, st.tank, st.filters,
-                           st.highpass, st.velocity, st.theta, st.coupling, st.joint_theta, st.joint_cov,
-                           st.cov, st.rhs, st.work, st.measured, st.reward, st.step, st.bad, st.safety,
-                           st.gate, st.person_params, st.person_state)  # fmt: skip
+        self._params = (flat, chain.vectors, lay, chain.svf)
 
     _command_fn: Any = None
     _command_key: tuple[Any, ...] = (None,) * 5
@@ -598,13 +627,13 @@ class BoundChain:
         then each arm's observation into ``obs`` and its info fields into ``info``."""
         kernel = run_actions_parallel if parallel else run_actions
         k = self._run_key
-        tail = (plan, person, probe, noise, pointers, dims, int(n_sub), float(stiffness_range[0]),
-                float(stiffness_range[1]), actions, float(total_time), rows, obs, info)  # fmt: skip
+        args = (*self._params, self.record, plan, person, probe, noise, pointers, dims, int(n_sub),
+                float(stiffness_range[0]), float(stiffness_range[1]), actions, float(total_time), rows,
+                obs, info)  # fmt: skip
         same = kernel is k[0] and plan is k[1] and person is k[2] and probe is k[3] and noise is k[4]
         if same and pointers is k[5] and actions is k[6] and rows is k[7] and obs is k[8] and info is k[9]:
-            self._run_fn(*self._sense, *self._run_state, *tail)
+            self._run_fn(*args)
             return
-        args = (*self._sense, *self._run_state, *tail)
         kernel(*args)  # new buffers: the dispatcher, then its entry point for them
         self._run_fn = _entry_point(kernel, args)
         self._run_key = (kernel, plan, person, probe, noise, pointers, actions, rows, obs, info)
@@ -621,10 +650,8 @@ class BoundChain:
     ) -> None:
         """The observations and info fields of the arms ``rows`` (:func:`observe`) from their
         sensordata (N, nsensordata), without stepping."""
-        st = self._st
-        args = (self._sense[0], self._sense[2], plan, person, sensordata, st.measured, st.velocity,
-                st.stiffness, st.requested, st.theta, st.coupling, st.tank, st.reward, st.step,
-                st.person_state, float(total_time), rows, obs, info)  # fmt: skip
+        P, _, L, _ = self._params
+        args = (P, L, self.record, plan, person, sensordata, float(total_time), rows, obs, info)
         k = self._observe_key
         same = plan is k[0] and person is k[1] and sensordata is k[2] and rows is k[3]
         if same and obs is k[4] and info is k[5]:
@@ -637,11 +664,12 @@ class BoundChain:
     def command(self, plan: Array, person: Array, probe: Array, act: Array, ctrl: Array) -> None:
         """Write the controls for the coming control period into ``ctrl`` (N, nu); ``probe``
         (N, M, 2) is the excitation added to the reference (m)."""
+        P, _, L, _ = self._params
         k = self._command_key
         if plan is k[0] and person is k[1] and probe is k[2] and act is k[3] and ctrl is k[4]:
-            self._command_fn(*self._command, plan, person, probe, act, ctrl)
+            self._command_fn(P, L, self.record, plan, person, probe, act, ctrl)
             return
-        args = (*self._command, plan, person, probe, act, ctrl)  # new buffers: the dispatcher,
+        args = (P, L, self.record, plan, person, probe, act, ctrl)  # new buffers: the dispatcher,
         command(*args)  # then its entry point for them
         self._command_fn, self._command_key = _entry_point(command, args), (plan, person, probe, act, ctrl)
 
@@ -659,9 +687,9 @@ class BoundChain:
         update the identification and, when ``advance``, the reward terms."""
         k = self._sense_key
         if sensordata is k[0] and noise is k[1] and plan is k[2] and probe is k[3] and type(j) is int:
-            self._sense_fn(*self._sense, sensordata, noise, j, plan, probe, *self._state, advance, reset)
+            self._sense_fn(*self._params, self.record, sensordata, noise, j, plan, probe, advance, reset)
             return
-        args = (*self._sense, sensordata, noise, j, plan, probe, *self._state, bool(advance), bool(reset))
+        args = (*self._params, self.record, sensordata, noise, j, plan, probe, bool(advance), bool(reset))
         sense(*args)  # new buffers: the dispatcher, then its entry point for them
         self._sense_fn, self._sense_key = _entry_point(sense, args), (sensordata, noise, plan, probe)
 
@@ -954,20 +982,21 @@ def person_observe(pp, ps, fx, fy, vx, vy, e0, e1, d0, d1, advance):
 
 
 @jit
-def command(P, L, dx, dv, torque, stiffness, requested, tank, measured, step, gate, person_params,
-            person_state, plan, person, probe, act, ctrl):  # fmt: skip
+def command(P, L, S, plan, person, probe, act, ctrl):
     """rehab_env.reference.ReferenceEpisode.control_step up to the physics (the chain of Fig. 3)
-    for every arm; writes ctrl (N, nu). See module docstring."""
-    for i in range(dx.shape[0]):
-        command_arm(P, L, dx, dv, torque, stiffness, requested, tank, measured, step, gate, person_params,
-                    person_state, plan, person, probe, act[i], ctrl[i], i)  # fmt: skip
+    for every arm of the state record ``S`` (:class:`StateRecord`); writes ctrl (N, nu). See
+    module docstring."""
+    for i in range(S.dx.shape[0]):
+        command_arm(P, L, S, plan, person, probe, act[i], ctrl[i], i)
 
 
 @jit
-def command_arm(P, L, dx, dv, torque, stiffness, requested, tank, measured, step, gate, person_params,
-                person_state, plan, person, probe, act, ctrl, i):  # fmt: skip
+def command_arm(P, L, S, plan, person, probe, act, ctrl, i):
     """rehab_env.reference.ReferenceEpisode.control_step up to the physics, as :func:`command`,
     for arm ``i`` alone, whose actuator states are ``act`` (na,) and controls ``ctrl`` (nu,)."""
+    dx, dv, torque, stiffness, requested, tank = S.dx, S.dv, S.torque, S.stiffness, S.requested, S.tank
+    measured, step, gate = S.measured, S.step, S.gate
+    person_params, person_state = S.person_params, S.person_state
     dt = P[Param.dt]
     m = step[i]
     k0, k1, tank[i] = limit_stiffness(P, requested[i], stiffness[i], dx[i], dv[i], tank[i])
@@ -1012,23 +1041,22 @@ def command_arm(P, L, dx, dv, torque, stiffness, requested, tank, measured, step
 
 
 @jit
-def sense(P, vectors, L, svf, sensordata, noise, j, plan, probe, step, filters, highpass, velocity,
-          theta, coupling, joint_theta, joint_cov, cov, rhs, work, measured, reward, bad, tank, safety,
-          gate, person_params, person_state, advance, reset):  # fmt: skip
+def sense(P, vectors, L, svf, S, sensordata, noise, j, plan, probe, advance, reset):
     """rehab_env.reference.ReferenceEpisode.control_step after the physics: sensors,
-    identification and reward for every arm. See module docstring."""
+    identification and reward for every arm of the state record ``S`` (:class:`StateRecord`).
+    See module docstring."""
     for i in range(sensordata.shape[0]):
-        sense_arm(P, vectors, L, svf, sensordata[i], noise[i, j], plan, probe, step, filters, highpass,
-                  velocity, theta, coupling, joint_theta, joint_cov, cov, rhs, work, measured, reward, bad,
-                  tank, safety, gate, person_params, person_state, advance, reset, i)  # fmt: skip
+        sense_arm(P, vectors, L, svf, S, sensordata[i], noise[i, j], plan, probe, advance, reset, i)
 
 
 @jit
-def sense_arm(P, vectors, L, svf, s, nz, plan, probe, step, filters, highpass, velocity, theta, coupling,
-              joint_theta, joint_cov, cov, rhs, work, measured, reward, bad, tank, safety, gate,
-              person_params, person_state, advance, reset, i):  # fmt: skip
+def sense_arm(P, vectors, L, svf, S, s, nz, plan, probe, advance, reset, i):
     """rehab_env.reference.ReferenceEpisode.control_step after the physics, as :func:`sense`,
     for arm ``i`` alone, whose sensordata is ``s`` (nsensordata,) and noise row ``nz`` (6,)."""
+    step, filters, highpass, velocity, theta = S.step, S.filters, S.highpass, S.velocity, S.theta
+    coupling, joint_theta, joint_cov, cov, rhs = S.coupling, S.joint_theta, S.joint_cov, S.cov, S.rhs
+    work, measured, reward, bad, tank, safety = S.work, S.measured, S.reward, S.bad, S.tank, S.safety
+    gate, person_params, person_state = S.gate, S.person_params, S.person_state
     dt = P[Param.dt]
     lower, upper = vectors[Vec.LOWER], vectors[Vec.UPPER]
     n = int(P[Param.n_theta])
@@ -1262,11 +1290,13 @@ INFO_PERSON_COLUMNS = np.array([int(PersonVar[name]) for name in _INFO_PERSON], 
 
 
 @jit
-def observe_arm(P, L, plan, person, sensordata, measured, velocity, stiffness, requested, theta, coupling,
-                tank, reward, step, person_state, total_time, obs, info, i):  # fmt: skip
+def observe_arm(P, L, S, plan, person, sensordata, total_time, obs, info, i):
     """controllers.observation.build_observation of arm ``i`` (as rehab_env.env.chain_observation
     reads the chain state) into ``obs[i]`` (float32), and its info fields (:data:`INFO_FIELDS`)
     into ``info[i]``; ``sensordata`` (nsensordata,) is the arm's, after its last control step."""
+    measured, velocity, stiffness, requested = S.measured, S.velocity, S.stiffness, S.requested
+    theta, coupling, tank, reward = S.theta, S.coupling, S.tank, S.reward
+    step, person_state = S.step, S.person_state
     m, dt, s = step[i], P[Param.dt], sensordata
     o = obs[i]
     x0, x1 = measured[i, MEAS_POSITION, 0], measured[i, MEAS_POSITION, 1]
@@ -1327,56 +1357,44 @@ def observe_arm(P, L, plan, person, sensordata, measured, velocity, stiffness, r
 
 
 @jit
-def action_arm(P, vectors, L, svf, dx, dv, torque, stiffness, requested, tank, filters, highpass, velocity,
-               theta, coupling, joint_theta, joint_cov, cov, rhs, work, measured, reward, step, bad, safety,
-               gate, person_params, person_state, plan, person, probe, noise, pointers, dims, n_sub,
-               k_min, k_max, actions, i):  # fmt: skip
+def action_arm(P, vectors, L, svf, S, plan, person, probe, noise, pointers, dims, n_sub, k_min, k_max,
+               actions, i):  # fmt: skip
     """rehab_env.reference.ReferenceEpisode.control_step, ``n_ctrl`` times: one agent step of arm
-    ``i``, physics included: K_r requested from ``actions[i]`` (controllers.stiffness), then per
-    control step :func:`command_arm`, ``n_sub`` calls of MuJoCo's ``mj_step`` on the arm's
-    MjModel and MjData (``pointers[i]``, :class:`rehab_env.mjc.ArmPointers`) and
-    :func:`sense_arm` with noise row ``noise[i, j]``."""
-    requested[i, 0] = stiffness_of_action(actions[i, 0], k_min, k_max)
-    requested[i, 1] = stiffness_of_action(actions[i, 1], k_min, k_max)
-    reward[i, :] = 0.0
+    ``i`` of the state record ``S`` (:class:`StateRecord`), physics included: K_r requested from
+    ``actions[i]`` (controllers.stiffness), then per control step :func:`command_arm`, ``n_sub``
+    calls of MuJoCo's ``mj_step`` on the arm's MjModel and MjData (``pointers[i]``,
+    :class:`rehab_env.mjc.ArmPointers`) and :func:`sense_arm` with noise row ``noise[i, j]``."""
+    S.requested[i, 0] = stiffness_of_action(actions[i, 0], k_min, k_max)
+    S.requested[i, 1] = stiffness_of_action(actions[i, 1], k_min, k_max)
+    S.reward[i, :] = 0.0
     nu, na, ns = dims
     ctrl = doubles(pointers[i, PTR_CTRL], nu)
     act = doubles(pointers[i, PTR_ACT], na)
     s = doubles(pointers[i, PTR_SENSOR], ns)
     for j in range(int(P[Param.n_ctrl])):
-        command_arm(P, L, dx, dv, torque, stiffness, requested, tank, measured, step, gate, person_params,
-                    person_state, plan, person, probe, act, ctrl, i)  # fmt: skip
+        command_arm(P, L, S, plan, person, probe, act, ctrl, i)
         step_physics(pointers[i, PTR_MODEL], pointers[i, PTR_DATA], n_sub)
-        sense_arm(P, vectors, L, svf, s, noise[i, j], plan, probe, step, filters, highpass, velocity, theta,
-                  coupling, joint_theta, joint_cov, cov, rhs, work, measured, reward, bad, tank, safety, gate,
-                  person_params, person_state, True, False, i)  # fmt: skip
+        sense_arm(P, vectors, L, svf, S, s, noise[i, j], plan, probe, True, False, i)
     return s
 
 
 @jit
-def run_actions(P, vectors, L, svf, dx, dv, torque, stiffness, requested, tank, filters, highpass,
-                velocity, theta, coupling, joint_theta, joint_cov, cov, rhs, work, measured, reward, step,
-                bad, safety, gate, person_params, person_state, plan, person, probe, noise, pointers, dims,
-                n_sub, k_min, k_max, actions, total_time, rows, obs, info):  # fmt: skip
+def run_actions(P, vectors, L, svf, S, plan, person, probe, noise, pointers, dims, n_sub, k_min, k_max,
+                actions, total_time, rows, obs, info):  # fmt: skip
     """rehab_env.reference.ReferenceEpisode.control_step for one agent step of each arm in
     ``rows``, one after another (:func:`action_arm`), then its observation and info
-    (:func:`observe_arm`). The single env's call (``rows`` = [0])."""
+    (:func:`observe_arm`); ``S`` the state record (:class:`StateRecord`). The single env's
+    call (``rows`` = [0])."""
     for k in range(rows.shape[0]):
         i = rows[k]
-        s = action_arm(P, vectors, L, svf, dx, dv, torque, stiffness, requested, tank, filters,
-                       highpass, velocity, theta, coupling, joint_theta, joint_cov, cov, rhs, work,
-                       measured, reward, step, bad, safety, gate, person_params, person_state, plan,
-                       person, probe, noise, pointers, dims, n_sub, k_min, k_max, actions, i)  # fmt: skip
-        observe_arm(P, L, plan, person, s, measured, velocity, stiffness, requested, theta, coupling, tank,
-                    reward, step, person_state, total_time, obs, info, i)  # fmt: skip
+        s = action_arm(P, vectors, L, svf, S, plan, person, probe, noise, pointers, dims, n_sub, k_min, k_max,
+                       actions, i)  # fmt: skip
+        observe_arm(P, L, S, plan, person, s, total_time, obs, info, i)
 
 
 @numba.njit(cache=True, nogil=True, parallel=True)
-def run_actions_parallel(P, vectors, L, svf, dx, dv, torque, stiffness, requested, tank, filters, highpass,
-                         velocity, theta, coupling, joint_theta, joint_cov, cov, rhs, work, measured, reward,
-                         step, bad, safety, gate, person_params, person_state, plan, person, probe,
-                         noise, pointers, dims, n_sub, k_min, k_max, actions, total_time, rows, obs,
-                         info):  # fmt: skip
+def run_actions_parallel(P, vectors, L, svf, S, plan, person, probe, noise, pointers, dims, n_sub, k_min,
+                         k_max, actions, total_time, rows, obs, info):  # fmt: skip
     """rehab_env.reference.ReferenceEpisode.control_step as :func:`run_actions`, the arms shared
     out over numba's threads (``prange``; each arm's numbers do not depend on the others').
     The same body as :func:`run_actions` but for ``prange``: one Python function compiled
@@ -1384,21 +1402,16 @@ def run_actions_parallel(P, vectors, L, svf, dx, dv, torque, stiffness, requeste
     not by ``parallel``)."""
     for k in numba.prange(rows.shape[0]):
         i = rows[k]
-        s = action_arm(P, vectors, L, svf, dx, dv, torque, stiffness, requested, tank, filters,
-                       highpass, velocity, theta, coupling, joint_theta, joint_cov, cov, rhs, work,
-                       measured, reward, step, bad, safety, gate, person_params, person_state, plan,
-                       person, probe, noise, pointers, dims, n_sub, k_min, k_max, actions, i)  # fmt: skip
-        observe_arm(P, L, plan, person, s, measured, velocity, stiffness, requested, theta, coupling, tank,
-                    reward, step, person_state, total_time, obs, info, i)  # fmt: skip
+        s = action_arm(P, vectors, L, svf, S, plan, person, probe, noise, pointers, dims, n_sub, k_min, k_max,
+                       actions, i)  # fmt: skip
+        observe_arm(P, L, S, plan, person, s, total_time, obs, info, i)
 
 
 @jit
-def observe(P, L, plan, person, sensordata, measured, velocity, stiffness, requested, theta, coupling, tank,
-            reward, step, person_state, total_time, rows, obs, info):  # fmt: skip
-    """controllers.observation.build_observation as :func:`observe_arm`, for the arms ``rows``,
-    from their sensordata (N, nsensordata): after a reset, or after physics stepped outside the
-    compiled action (``mujoco.rollout``, the Python loop)."""
+def observe(P, L, S, plan, person, sensordata, total_time, rows, obs, info):
+    """controllers.observation.build_observation as :func:`observe_arm`, for the arms ``rows``
+    of the state record ``S`` (:class:`StateRecord`), from their sensordata (N, nsensordata):
+    after a reset, or after physics stepped outside the compiled action (the Python loops)."""
     for k in range(rows.shape[0]):
         i = rows[k]
-        observe_arm(P, L, plan, person, sensordata[i], measured, velocity, stiffness, requested, theta,
-                    coupling, tank, reward, step, person_state, total_time, obs, info, i)  # fmt: skip
+        observe_arm(P, L, S, plan, person, sensordata[i], total_time, obs, info, i)

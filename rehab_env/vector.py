@@ -9,18 +9,14 @@ runs as a batch of one). How the physics is stepped:
                        the arms on ``threads`` of numba's threads, each arm's whole action
                        period (chain and MuJoCo's ``mj_step`` from C, :mod:`rehab_env.mjc`)
                        on its own env's MjData, in place; no Python per control step
-    physics="rollout"  the arms are split into ``threads`` groups; each group runs the
-                       whole action period (every control step: chain, then
-                       ``mujoco.rollout`` of its arms) on its own Python thread. The
-                       compiled chain and rollout both release the GIL, and the threads meet
-                       once per action instead of once per control step
-    physics="loop"     one ``mj_step(nstep)`` per arm from Python, in this thread (the
-                       reference)
+    physics="loop"     per control step, the chain's two kernels for all the arms and one
+                       ``mj_step(nstep)`` per arm from Python, in this thread (the
+                       reference the compiled batch is tested equal to)
 
-All three give every number of N single environments with the same seeds, bit for bit
-(tests): the MJCF disables the solver's warm start, so the physics state is exactly
-``mjSTATE_FULLPHYSICS`` and rollout's restart from it each control step changes nothing;
-an arm's numbers do not depend on the thread that runs it or on the other arms.
+Both give every number of N single environments with the same seeds, bit for bit (tests);
+an arm's numbers do not depend on the thread that runs it or on the other arms. (A third
+physics, ``mujoco.rollout`` on groups of arms in Python threads, was removed: at 64 arms
+the compiled batch was faster on one thread and on two, measured, issue 23.)
 
 Per arm, and only at reset: the person (each arm's own seeded generator), the plan and
 person tables, the hand mass (each arm keeps its own ``MjModel``), and the person's
@@ -29,12 +25,11 @@ parameters and starting adaptive state (rows of ``ChainState.person_params`` and
 arm its own, ``get_attr("person_state")`` reads them back). Per agent step, each
 arm draws its sensor noise from its own generator in the single env's order. The arms'
 :class:`RehabArmEnv` objects in ``envs`` serve resets, random streams and rendering; their
-chain states (and, with rollout physics, their plants) are brought up to date by
-:meth:`BatchedArms.sync_plants`. (Compiled physics steps each env's own MjData; the batch's
-``ctrl``, ``_act``, ``_sens`` and ``_phys`` arrays belong to the rollout and loop paths and
-hold the reset state only. The batch then owns those MjData: an env's ``reset``, ``step``
-or plant call made through ``env_method`` moves that arm's physics under the batch's
-chain state; reset arms through the batch.)
+chain states are brought up to date by :meth:`BatchedArms.sync_plants`. (Both physics step
+each env's own MjData; the batch's ``ctrl``, ``_act`` and ``_sens`` arrays belong to the
+loop path and hold the reset state only with compiled physics. The batch then owns those
+MjData: an env's ``reset``, ``step`` or plant call made through ``env_method`` moves that
+arm's physics under the batch's chain state; reset arms through the batch.)
 
 Autoreset. Episodes are all the same length, so arms usually finish together; an arm can
 end alone after a reset of its own (or a diverged simulation, ``terminated``).
@@ -49,17 +44,17 @@ end alone after a reset of its own (or a diverged simulation, ``terminated``).
                         SB3 step underneath) or ``DISABLED`` (the caller resets the arms with
                         ``reset(options={"reset_mask": mask})``).
 
-A ``NEXT_STEP`` step in which some arms reset steps only the others (each group's
-remaining arms in copies of their rows, :meth:`BatchedArms._subgroup`), so the
-resetting arms' physics and random streams stay those of their single envs; when every
-arm resets, nothing is stepped. A step of every arm runs the groups in place, as before.
+A ``NEXT_STEP`` step in which some arms reset steps only the others (the compiled call's
+``rows``; with loop physics the remaining arms in copies of their rows,
+:meth:`BatchedArms._subgroup`), so the resetting arms' physics and random streams stay
+those of their single envs; when every arm resets, nothing is stepped. A step of every arm
+runs in place.
 """
 
 from __future__ import annotations
 
 import copy
 from collections.abc import Mapping
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -68,7 +63,6 @@ import mujoco
 import numpy as np
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
-from mujoco import rollout as mj_rollout
 
 from controllers.observation import OBS_SIZE
 from controllers.stiffness import action_to_stiffness
@@ -86,25 +80,18 @@ from rehab_env.hotpath import (
 )
 from rehab_env.mjc import ArmPointers
 
-STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
 #: How :class:`BatchedArms` steps its arms' physics (module docstring).
-BATCH_PHYSICS = ("compiled", "rollout", "loop")
-#: Groups of arms per thread for rollout physics: the threads take groups as they come free,
-#: so a core that a shared machine slows for a while does less of the work.
-GROUPS_PER_THREAD = 1
+BATCH_PHYSICS = ("compiled", "loop")
 #: Settings every arm of a batch shares (the kernels run on ``envs[0]``'s parameters).
 SHARED_SETTINGS = ("power_reward_weight", "error_cost_weight", "passivity_filter", "noise", "k_min", "k_max")
 
 
 @dataclass
 class _Group:
-    """Arms ``lo:hi`` and the views of the batch's arrays they own (for one thread).
+    """Arms stepped by the loop physics and the batch's arrays they use: every arm in the
+    batch's own arrays, or (a subgroup, :meth:`BatchedArms._subgroup`, a step of some arms
+    only) the arms ``arms`` in copies of the batch's rows, written back after the step."""
 
-    A subgroup (:meth:`BatchedArms._subgroup`, a step of some arms only) holds the arms
-    ``arms`` of a group in copies of the batch's rows, written back after the step."""
-
-    lo: int
-    hi: int
     state: ChainState
     person: np.ndarray
     probe: np.ndarray
@@ -112,15 +99,8 @@ class _Group:
     ctrl: np.ndarray
     act: np.ndarray
     sens: np.ndarray
-    phys: np.ndarray
-    models: list
-    arms: list[int]  # the arms, in order (all of lo:hi for a group)
+    arms: list[int]  # the arms, in order
     chain: Any = None
-    rollout: Any = None
-    data: list | None = None
-    control: np.ndarray | None = None
-    state_out: np.ndarray | None = None
-    sens_out: np.ndarray | None = None
 
 
 @dataclass
@@ -149,10 +129,9 @@ class BatchedArms:
     Args:
         n_envs: number of arms.
         physics: ``"compiled"`` (one compiled call per action, the arms over ``threads`` of
-            numba's threads), ``"rollout"`` (``threads`` groups of arms on Python threads)
-            or ``"loop"`` (one thread, one ``mj_step`` per arm).
-        threads: threads for ``"compiled"`` (at most numba's ``NUMBA_NUM_THREADS``, the
-            cores by default) and ``"rollout"`` (at most ``n_envs``).
+            numba's threads) or ``"loop"`` (one thread, one ``mj_step`` per arm).
+        threads: threads for ``"compiled"`` (at most ``n_envs`` and numba's
+            ``NUMBA_NUM_THREADS``, the cores by default); ``"loop"`` runs on one.
         **env_kwargs: arguments of :class:`~rehab_env.env.RehabArmEnv`, the same for every arm.
     """
 
@@ -165,6 +144,14 @@ class BatchedArms:
             raise ValueError(f"n_envs must be a positive integer, got {n_envs!r}")
         if int(threads) != threads or threads < 1:
             raise ValueError(f"threads must be a positive integer, got {threads!r}")
+        if env_kwargs.get("task_distribution") is not None or env_kwargs.get("observation", "v0") != "v0":
+            raise ValueError(
+                "the batched arms share one plan and write v0's observation, so they take neither "
+                f"task_distribution={env_kwargs.get('task_distribution')!r} nor "
+                f"observation={env_kwargs.get('observation', 'v0')!r} (RehabArm-v1's settings); step "
+                "RehabArm-v1 as single envs: gymnasium.make_vec(..., vectorization_mode='sync') or "
+                "SB3's DummyVecEnv (rehab train --env v1 does)"
+            )
         self.envs = [RehabArmEnv(**env_kwargs) for _ in range(n_envs)]
         e = self.envs[0]
         self._plants_synced = True
@@ -175,9 +162,8 @@ class BatchedArms:
         self.metadata = {"render_modes": ["human", "rgb_array"] if self.render_mode == "rgb_array" else
                          [self.render_mode] if self.render_mode is not None else []}  # fmt: skip
         self.physics = physics
-        self.threads = 1 if physics == "loop" else min(int(threads), n_envs)
-        if physics == "compiled":  # numba's threads: at most those it started with
-            self.threads = min(self.threads, NUMBA_THREADS)
+        # numba's threads: at most those it started with
+        self.threads = 1 if physics == "loop" else min(int(threads), n_envs, NUMBA_THREADS)
         self.chain = e.compiled  # the same parameters for every arm
         self.dt, self.n_sub, self.n_ctrl, self.n_steps = e.control_dt, e.n_sub, e.n_ctrl, e.n_steps
         model = e.plant.model
@@ -189,19 +175,8 @@ class BatchedArms:
         self._person = np.zeros((n_envs, rows, len(PERSON_COLUMNS)))
         self._probe = np.zeros((n_envs, rows, 2))
         self._noise = np.zeros((n_envs, self.n_ctrl, NOISE_PER_STEP))
-        nstate = mujoco.mj_stateSize(model, STATE)
-        act0 = mujoco.mj_stateSize(
-            model, mujoco.mjtState.mjSTATE_TIME | mujoco.mjtState.mjSTATE_QPOS | mujoco.mjtState.mjSTATE_QVEL
-        )
-        self._phys = np.zeros((n_envs, nstate))  # physics state of every arm
-        self._act_columns = slice(act0, act0 + model.na)  # the actuators' states in a physics state
-        if physics == "rollout":
-            self._sens_out = np.zeros((n_envs, self.n_sub, model.nsensordata))
-            self._act = self._phys[:, self._act_columns]  # views: what the chain reads
-            self._sens = self._sens_out[:, -1]
-        else:
-            self._act = np.zeros((n_envs, model.na))
-            self._sens = np.zeros((n_envs, model.nsensordata))
+        self._act = np.zeros((n_envs, model.na))
+        self._sens = np.zeros((n_envs, model.nsensordata))
         # the compiled action: every arm on its own env's MjData, in place (rows of the batch)
         self._all_rows = np.arange(n_envs, dtype=np.int64)
         self._actions64 = np.zeros((n_envs, 2))
@@ -210,44 +185,16 @@ class BatchedArms:
         arms = [(e.plant.model, e.plant.data) for e in self.envs]
         self._pointers = ArmPointers(arms) if physics == "compiled" else None
         self._bound = self.chain.bind(self.state)
-        n_groups = min(n_envs, self.threads * GROUPS_PER_THREAD) if self.threads > 1 else 1
-        bounds = np.linspace(0, n_envs, n_groups + 1).round().astype(int)
-        self._groups = [self._group(lo, hi) for lo, hi in zip(bounds[:-1], bounds[1:], strict=True)]
-        self._group_of = {i: g for g in self._groups for i in range(g.lo, g.hi)}
+        # the loop physics' arms: every arm, in the batch's own arrays and binding
+        self._group = _Group(self.state, self._person, self._probe, self._noise, self.ctrl, self._act,
+                             self._sens, list(range(n_envs)), self._bound)  # fmt: skip
         self._models_by_mass: dict[tuple[float, ...], mujoco.MjModel] = {}
-        self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 and physics != "compiled" else None
         self._seeds: list[int | None] = [None] * n_envs
         self._options_list: list[dict | None] = [None] * n_envs
         self._actions = np.zeros((n_envs, 2))
         self.reset_infos: list[dict[str, Any]] = [{} for _ in range(n_envs)]
         self.last_terminated, self.last_truncated = np.zeros(n_envs, dtype=bool), np.zeros(n_envs, dtype=bool)
         self.last_rewards = np.zeros(n_envs)
-
-    def _group(self, lo: int, hi: int) -> _Group:
-        view = ChainState(**{f.name: getattr(self.state, f.name)[lo:hi] for f in fields(ChainState)})
-        g = _Group(
-            lo,
-            hi,
-            view,
-            self._person[lo:hi],
-            self._probe[lo:hi],
-            self._noise[lo:hi],
-            self.ctrl[lo:hi],
-            self._act[lo:hi],
-            self._sens[lo:hi],
-            self._phys[lo:hi],
-            [e.plant.model for e in self.envs[lo:hi]],
-            list(range(lo, hi)),
-        )
-        g.chain = self.chain.bind(view)
-        if self.physics == "rollout":
-            model = self.envs[0].plant.model
-            g.rollout = mj_rollout.Rollout(nthread=0)  # runs on the calling thread, GIL released
-            g.data = [mujoco.MjData(model)]
-            g.control = np.zeros((hi - lo, self.n_sub, model.nu))
-            g.state_out = np.zeros((hi - lo, self.n_sub, self._phys.shape[1]))
-            g.sens_out = self._sens_out[lo:hi]
-        return g
 
     # ------------------------------------------------------------------ VecEnv API
     def _get_indices(self, indices: None | int | Any) -> list[int]:
@@ -294,13 +241,6 @@ class BatchedArms:
 
     def close(self) -> None:
         self.sync_plants()
-        if self._pool is not None:
-            self._pool.shutdown()
-            self._pool = None
-        for g in self._groups:
-            if g.rollout is not None:
-                g.rollout.close()
-                g.rollout = None
         for e in self.envs:
             e.close()
 
@@ -335,8 +275,7 @@ class BatchedArms:
         return [e.render() for e in self.envs]
 
     #: The batch's arrays a :class:`BatchSnapshot` keeps (those the physics in use has).
-    SNAPSHOT_ARRAYS = ("ctrl", "_phys", "_sens_out", "_sens", "_act", "_plan", "_person", "_probe",
-                       "elapsed_steps")  # fmt: skip
+    SNAPSHOT_ARRAYS = ("ctrl", "_sens", "_act", "_plan", "_person", "_probe", "elapsed_steps")
 
     def snapshot(self) -> BatchSnapshot:
         """Every arm as it is now. Taken right after a reset of every arm, :meth:`restore` is
@@ -348,7 +287,7 @@ class BatchedArms:
             mujoco.mj_copyData(d, e.plant.model, e.plant.data)
             data.append(d)
         return BatchSnapshot(
-            {a: getattr(self, a).copy() for a in self.SNAPSHOT_ARRAYS if hasattr(self, a)},
+            {a: getattr(self, a).copy() for a in self.SNAPSHOT_ARRAYS},
             {f.name: getattr(self.state, f.name).copy() for f in fields(ChainState)},
             data,
             [e.np_random.bit_generator.state for e in self.envs],
@@ -367,22 +306,15 @@ class BatchedArms:
         self._plants_synced = False
 
     def sync_plants(self) -> None:
-        """Bring each arm's ``envs[i]`` up to the batch: its chain state and step count,
-        and (rollout physics steps copies of the arms' states) its MjData, recomputed at
-        the state by ``mj_forward`` with the sensors as ``mj_step`` left them. The batch
-        steps the arms without their envs, so these lag until this runs; :meth:`get_images`,
-        :meth:`get_attr`, :meth:`env_method` and :meth:`close` call it first."""
+        """Bring each arm's ``envs[i]`` up to the batch: its chain state and step count (the
+        physics steps the env's own MjData). The batch steps the arms without their envs, so
+        these lag until this runs; :meth:`get_images`, :meth:`get_attr`, :meth:`env_method`
+        and :meth:`close` call it first."""
         if self._plants_synced:
             return
         for i, e in enumerate(self.envs):
             e.chain_state.copy_row(0, self.state, i)
             e.elapsed_steps = int(self.elapsed_steps[i])
-            if self.physics == "rollout":  # (compiled physics steps the env's own MjData)
-                m, d = e.plant.model, e.plant.data
-                mujoco.mj_setState(m, d, self._phys[i], STATE)
-                d.ctrl[:] = self.ctrl[i]
-                mujoco.mj_forward(m, d)
-                d.sensordata[:] = self._sens[i]
         self._plants_synced = True
 
     # ------------------------------------------------------------------ internals
@@ -395,29 +327,20 @@ class BatchedArms:
         st, e0 = self.state, self.envs[0]
         if self.physics == "compiled":
             obs, infos = self._run_compiled(actions, rows)
-            groups = []
-        elif rows is None:  # the common path: every group, in place
+        elif rows is None:  # the common path: every arm, in place
             st.requested[:] = action_to_stiffness(actions, e0.k_min, e0.k_max)
             st.reward[:] = 0.0
-            groups = self._groups
+            obs, infos = self._run_group(self._group)
         else:
             st.requested[rows] = action_to_stiffness(actions[rows], e0.k_min, e0.k_max)
             st.reward[rows] = 0.0
-            groups = [self._subgroup(g, rows[(rows >= g.lo) & (rows < g.hi)]) for g in self._groups]
-            groups = [g for g in groups if g.arms]
-        if self.physics != "compiled":
-            if self._pool is None or len(groups) == 1:
-                parts = [self._run_group(g) for g in groups]
-            else:  # the threads take groups as they come free: a slow core gets fewer
-                parts = list(self._pool.map(self._run_group, groups))
-            obs = np.concatenate([p[0] for p in parts])
-            infos = [info for p in parts for info in p[1]]
+            sub = self._subgroup(rows)
+            obs, infos = self._run_group(sub)
+            self._scatter(sub)
         if rows is None:
             self.elapsed_steps += 1
             reward, bad, elapsed = st.reward, st.bad, self.elapsed_steps
         else:
-            for g in groups:
-                self._scatter(g)
             self.elapsed_steps[rows] += 1
             reward, bad, elapsed = st.reward[rows], st.bad[rows], self.elapsed_steps[rows]
         self._plants_synced = False
@@ -467,39 +390,22 @@ class BatchedArms:
             self._bound.run(*args)
         return self._obs_buffer[arms], infos_from_buffer(self._info_buffer, arms)
 
-    def _subgroup(self, g: _Group, rows: np.ndarray) -> _Group:
-        """The arms ``rows`` of group ``g`` in copies of their rows of the batch's arrays (the
-        chain bound to the copy of their state); :meth:`_scatter` writes them back. With
-        rollout physics it shares ``g``'s rollout, MjData and buffers (one subgroup per group)."""
+    def _subgroup(self, rows: np.ndarray) -> _Group:
+        """The arms ``rows`` in copies of their rows of the batch's arrays (the chain bound
+        to the copy of their state); :meth:`_scatter` writes them back."""
         rows = np.asarray(rows, dtype=np.intp)
         state = ChainState(**{f.name: getattr(self.state, f.name)[rows] for f in fields(ChainState)})
-        phys = self._phys[rows]
-        if self.physics == "rollout":
-            sens_out = self._sens_out[rows]
-            act = phys[:, self._act_columns]  # a view, as the group's: what the chain reads
-            sens = sens_out[:, -1]
-        else:
-            sens_out, act, sens = None, self._act[rows], self._sens[rows]
         sub = _Group(
-            g.lo,
-            g.hi,
             state,
             self._person[rows],
             self._probe[rows],
             np.zeros((len(rows), self.n_ctrl, NOISE_PER_STEP)),
             self.ctrl[rows],
-            act,
-            sens,
-            phys,
-            [g.models[i - g.lo] for i in rows],
+            self._act[rows],
+            self._sens[rows],
             rows.tolist(),
         )
         sub.chain = self.chain.bind(state)
-        if self.physics == "rollout":
-            assert g.control is not None and g.state_out is not None
-            sub.rollout, sub.data = g.rollout, g.data
-            sub.control, sub.state_out = g.control[: len(rows)], g.state_out[: len(rows)]
-            sub.sens_out = sens_out
         return sub
 
     def _scatter(self, sub: _Group) -> None:
@@ -508,46 +414,26 @@ class BatchedArms:
         for f in fields(ChainState):
             getattr(self.state, f.name)[rows] = getattr(sub.state, f.name)
         self.ctrl[rows] = sub.ctrl
-        self._phys[rows] = sub.phys
-        if self.physics == "rollout":
-            self._sens_out[rows] = sub.sens_out
-        else:
-            self._act[rows] = sub.act
-            self._sens[rows] = sub.sens
+        self._act[rows] = sub.act
+        self._sens[rows] = sub.sens
 
     def _run_group(self, g: _Group) -> tuple[np.ndarray, list[dict[str, Any]]]:
-        """One action period of the arms of ``g`` on the calling thread: their sensor noise
-        (each arm's own stream, in the single env's order), every control step's compiled
-        chain and ``n_sub`` physics steps, then their observations and infos. Per-arm Python
-        here overlaps the other groups' physics (which runs without the GIL)."""
+        """One action period of the arms of ``g`` from Python (the loop physics): their sensor
+        noise (each arm's own stream, in the single env's order), every control step's
+        compiled chain and each arm's ``n_sub`` physics steps, then their observations and
+        infos."""
         envs = [self.envs[i] for i in g.arms]
         for k, e in enumerate(envs):
             e.np_random.standard_normal(out=g.noise[k])
-        chain, plan, n = g.chain, self._plan, len(envs)
+        chain, plan = g.chain, self._plan
         for j in range(self.n_ctrl):
             chain.command(plan, g.person, g.probe, g.act, g.ctrl)
-            if self.physics == "loop":
-                for i, e in enumerate(envs):
-                    d = e.plant.data
-                    d.ctrl[:] = g.ctrl[i]
-                    mujoco.mj_step(e.plant.model, d, nstep=self.n_sub)
-                    g.sens[i] = d.sensordata
-                    g.act[i] = d.act
-            else:
-                assert g.control is not None and g.state_out is not None  # set for rollout physics
-                g.control[:] = g.ctrl[:, None, :]
-                g.rollout.rollout(
-                    g.models,
-                    g.data,
-                    g.phys,
-                    g.control,
-                    nstep=self.n_sub,
-                    state=g.state_out,
-                    sensordata=g.sens_out,
-                    skip_checks=True,
-                    chunk_size=n,
-                )
-                g.phys[:] = g.state_out[:, -1]
+            for i, e in enumerate(envs):
+                d = e.plant.data
+                d.ctrl[:] = g.ctrl[i]
+                mujoco.mj_step(e.plant.model, d, nstep=self.n_sub)
+                g.sens[i] = d.sensordata
+                g.act[i] = d.act
             chain.sense(g.sens, g.noise, j, plan, g.probe)
         st = g.state
         obs = chain_observation(st, plan, self.dt, self.envs[0].task.total_time)
@@ -573,13 +459,9 @@ class BatchedArms:
             self._plan[:] = e._plan
             self._person[i] = e._person[0]
             self._probe[i] = e._probe[0]
-            if self.physics == "rollout":  # arms with the same hand mass step one shared model
-                g = self._group_of[i]
-                g.models[i - g.lo] = self._shared_model(e)
-            elif self._pointers is not None:  # compiled physics
+            if self._pointers is not None:  # compiled physics: arms of one hand mass share a model
                 self._pointers.set_model(i, self._shared_model(e))
             self.state.copy_row(i, e.chain_state)
-            mujoco.mj_getState(e.plant.model, e.plant.data, self._phys[i], STATE)
             self._sens[i] = e.plant.data.sensordata
             self._act[i] = e.plant.data.act
             self.ctrl[i] = e.plant.data.ctrl

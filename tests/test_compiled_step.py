@@ -181,9 +181,8 @@ def test_observe_kernel_equals_build_observation_on_a_live_batch():
 
     def observe():
         obs, info = np.zeros((3, OBS_SIZE), np.float32), np.zeros((3, hotpath.INFO_SIZE))
-        hotpath.observe(chain.params.view(np.float64), chain.layout.view(np.int64), plan, person, sensordata,
-                        st.measured, st.velocity, st.stiffness, st.requested, st.theta, st.coupling, st.tank,
-                        st.reward, st.step, st.person_state, total, rows, obs, info)  # fmt: skip
+        hotpath.observe(chain.params.view(np.float64), chain.layout.view(np.int64), st.record(), plan, person,
+                        sensordata, total, rows, obs, info)  # fmt: skip
         return obs, info
 
     obs, info = observe()
@@ -371,3 +370,54 @@ def test_a_step_of_repeated_or_foreign_rows_is_refused():
     batch._advance(actions, np.array([0, 2]))  # distinct and in range: stepped
     assert batch.elapsed_steps.tolist() == [1, 0, 1]
     batch.close()
+
+
+# ------------------------------------------------------------------ the state record
+def test_the_state_record_holds_the_chain_states_own_arrays_in_every_binding():
+    """The kernels' one state argument (hotpath.StateRecord) is ChainState's fields in order,
+    the very arrays (what a kernel writes is the env's state); a deep copy's and an unpickled
+    env's record hold their own state's arrays, and stepping the copy leaves the original's."""
+    import copy
+    import pickle
+
+    assert hotpath.StateRecord._fields == tuple(f.name for f in fields(hotpath.ChainState))
+    env = RehabArmEnv()
+    env.reset(seed=1)
+    for other in (copy.deepcopy(env), pickle.loads(pickle.dumps(env))):
+        for e in (env, other):
+            record = e._bound.record
+            for f in fields(e.chain_state):
+                assert getattr(record, f.name) is getattr(e.chain_state, f.name), f.name
+        kept = {f.name: getattr(env.chain_state, f.name).copy() for f in fields(env.chain_state)}
+        other.step(np.array([0.3, -0.2], dtype=np.float32))
+        assert other.chain_state.step[0] == env.n_ctrl
+        for name, values in kept.items():
+            np.testing.assert_array_equal(getattr(env.chain_state, name), values, err_msg=name)
+    batch = BatchedArms(4, physics="loop", **SHORT)  # the batch's binding, and a subgroup's copies
+    batch.seed(3)
+    batch.reset()
+    sub = batch._subgroup(np.array([1, 3]))
+    for f in fields(hotpath.ChainState):
+        assert getattr(batch._bound.record, f.name) is getattr(batch.state, f.name), f.name
+        copied, rows = getattr(sub.chain.record, f.name), getattr(batch.state, f.name)
+        assert copied is getattr(sub.state, f.name) and not np.shares_memory(copied, rows), f.name
+    batch.close()
+
+
+@pytest.mark.parametrize("physics", PHYSICS)
+def test_the_bound_chain_reuses_the_compiled_entry_point_for_the_same_buffers(physics):
+    """After the first call with the env's buffers, BoundChain calls the entry point numba
+    compiled for their types (the state record included), not the dispatcher; the record is
+    one object for the binding's lifetime."""
+    env = RehabArmEnv(physics=physics)
+    env.reset(seed=2)
+    bound, record = env._bound, env._bound.record
+    split = {"_command_fn": hotpath.command, "_sense_fn": hotpath.sense, "_observe_fn": hotpath.observe}
+    kernels = {"_run_fn": hotpath.run_actions} if physics == "compiled" else split
+    for _ in range(2):
+        env.step(np.zeros(2, dtype=np.float32))
+        for name, kernel in kernels.items():
+            fn = getattr(bound, name)
+            assert fn is not kernel, name  # _entry_point found the exact overload
+            assert fn in [o.entry_point for o in kernel.overloads.values()], name
+    assert env._bound is bound and bound.record is record

@@ -144,7 +144,7 @@ def test_bad_arguments_raise_naming_the_value(kwargs, match):
 
 def test_bad_reset_options_and_actions_raise(env):
     with pytest.raises(ValueError, match="unknown reset option"):
-        env.reset(seed=0, options={"person": {}})
+        env.reset(seed=0, options={"persona": {}})
     env.reset(seed=0)
     with pytest.raises(ValueError, match="finite array of shape"):
         env.step(np.array([np.nan, 0.0], np.float32))
@@ -223,7 +223,7 @@ def test_reward_weights_and_filter_set_after_construction_take_effect():
     assert env.compiled.params[0]["passivity_filter"] == 1.0
 
 
-@pytest.mark.parametrize("physics", [None, "python", "compiled", "rollout"])
+@pytest.mark.parametrize("physics", [None, "python", "compiled", "loop"])
 def test_a_diverging_simulation_terminates_the_episode(physics):
     """MuJoCo's auto-reset is off: a blown-up state is reported, not silently replaced."""
     if physics in (None, "python"):
@@ -240,10 +240,7 @@ def test_a_diverging_simulation_terminates_the_episode(physics):
     venv.seed(0)
     venv.reset()
     venv.step(np.zeros((2, 2), np.float32))
-    if physics == "compiled":  # arm 1 steps its own env's MjData
-        venv.envs[1].plant.data.qvel[0] = np.nan
-    else:
-        venv._phys[1, 1 + 6] = np.nan  # arm 1's first qvel in its saved state
+    venv.envs[1].plant.data.qvel[0] = np.nan  # arm 1 steps its own env's MjData
     obs, _, dones, infos = venv.step(np.zeros((2, 2), np.float32))
     assert dones.tolist() == [False, True] and "terminal_observation" in infos[1]
     assert np.all(np.isfinite(obs)) and venv.elapsed_steps.tolist() == [2, 0]  # arm 1 reset, arm 0 goes on

@@ -50,12 +50,12 @@ def test_the_batch_scores_any_schedule_as_a_plain_env_does(person):
 
 def test_the_batch_scores_each_step_as_a_plain_env_does_on_every_physics(person):
     """The planner's same answer on any arms: every step's reward is the plain env's, bit for
-    bit, whether the arms run compiled (1 or 2 of numba's threads), on rollout or in a loop,
+    bit, whether the arms run compiled (1 or 2 of numba's threads) or in a loop,
     and in a chunk shorter than the arms (only its arms are stepped)."""
     profile, seed = person
     seqs = np.random.default_rng(2).uniform(-1, 1, (3, 100, 2))
     plain = [run_policy_episode(RehabArmEnv(), optimum.Schedule(s), seed, {"human": profile}) for s in seqs]
-    for physics, threads, n in (("compiled", 1, 2), ("compiled", 2, 4), ("rollout", 1, 2), ("loop", 1, 2)):
+    for physics, threads, n in (("compiled", 1, 2), ("compiled", 2, 4), ("loop", 1, 2)):
         evaluate = optimum.Evaluator(profile, seed, n, physics=physics, threads=threads)
         try:
             rewards = evaluate(seqs)
@@ -65,16 +65,16 @@ def test_the_batch_scores_each_step_as_a_plain_env_does_on_every_physics(person)
             np.testing.assert_array_equal(row, df.reward.to_numpy(), err_msg=f"{physics}, {threads} threads")
 
 
-def test_a_stopped_arm_is_not_stepped_again_and_scores_as_on_rollout():
+def test_a_stopped_arm_is_not_stepped_again_and_scores_as_in_the_loop():
     """An arm the safety monitor stops ends there (no reset, no more physics); the others run
-    on, and every score is the rollout arms' (the SB3 step the planner used before). The next
+    on, and every score is the loop physics' arms' (the Python reference of the batch). The next
     call starts every arm from the first call's reset, put back: the same scores, whichever
     arm a schedule runs on."""
     env_kwargs = {"safety": {"max_force": 5.0}}  # N: K_r = 400 N/m stops the passive limb, 10 N/m does not
     passive = profile_from_participation(0.0).to_dict()
     seqs = np.stack([np.ones((100, 2)), -np.ones((100, 2)), np.full((100, 2), 0.9)])
     scores = {}
-    for physics in ("compiled", "rollout"):
+    for physics in ("compiled", "loop"):
         evaluate = optimum.Evaluator(passive, 0, 3, env_kwargs, physics=physics)
         try:
             scores[physics] = evaluate(seqs)
@@ -85,7 +85,7 @@ def test_a_stopped_arm_is_not_stepped_again_and_scores_as_on_rollout():
         assert stopped[0] and not stopped[1]
         assert steps[1] == 100 and steps[0] < 100  # the stopped arm ran to its stopping step only
         np.testing.assert_array_equal(again, scores[physics][::-1])
-    np.testing.assert_array_equal(scores["compiled"], scores["rollout"])
+    np.testing.assert_array_equal(scores["compiled"], scores["loop"])
 
 
 def test_the_constant_grid_on_the_arms_is_its_closed_loop_episode():
@@ -108,7 +108,7 @@ def test_the_constant_grid_on_the_arms_is_its_closed_loop_episode():
 
 def test_the_plan_is_the_same_on_every_physics(person, planned):
     profile, seed = person
-    actions, reward, info = optimum.plan(profile, seed, physics="rollout", **SMALL)
+    actions, reward, info = optimum.plan(profile, seed, physics="loop", **SMALL)
     np.testing.assert_array_equal(actions, planned[0])
     assert reward == planned[1] and info["history"] == planned[2]["history"]
 

@@ -332,7 +332,7 @@ def test_batched_arms_with_different_people_equal_their_single_envs():
         out = [e.step(a[i]) for i, e in enumerate(singles)]
         want.append([o[0] for o in out])
         want_infos.append([o[4] for o in out])
-    for physics in ("compiled", "rollout", "loop"):
+    for physics in ("compiled", "loop"):
         venv = BatchedRehabArm(4, physics=physics, task=SHORT_TASK)
         venv.seed(20)
         venv.set_options(people)

@@ -189,7 +189,7 @@ def test_the_numpy_reference_stops_where_the_compiled_chain_does():
     assert term and reference.safety[0] == 1  # the force stopped both
 
 
-@pytest.mark.parametrize("physics", ["compiled", "rollout", "loop"])
+@pytest.mark.parametrize("physics", ["compiled", "loop"])
 def test_batched_arms_stop_each_arm_as_its_single_env(physics):
     kwargs = {"human_distribution": "train", "safety": {"max_force": 3.0}}
     n = 4

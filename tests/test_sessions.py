@@ -91,7 +91,7 @@ def _episode_after_reset(env):
     return _episode(env)["person_work"]
 
 
-@pytest.mark.parametrize("physics", ["compiled", "rollout", "loop"])
+@pytest.mark.parametrize("physics", ["compiled", "loop"])
 def test_batched_sessions_equal_single_env_sessions(physics):
     """Two arms with different people through 5 trials (two sessions of 3): the batch's
     autoreset carries each arm's state as its single env does."""

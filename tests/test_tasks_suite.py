@@ -220,7 +220,7 @@ def test_compiled_person_equals_the_numpy_reference_along_a_changing_direction(t
 def test_a_batch_on_the_circle_equals_single_envs():
     """vector.py carries the plan's direction columns: each arm equals its single env."""
     people = [{"human": SLACKING_LEARNER}, {"human": {"effort": 2.0}}]
-    batch = BatchedRehabArm(n_envs=2, physics="rollout", threads=2, task="circle")
+    batch = BatchedRehabArm(n_envs=2, physics="loop", task="circle")
     batch.seed(7)
     batch.set_options(people)
     obs = [batch.reset()]

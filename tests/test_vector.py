@@ -34,7 +34,7 @@ def batched_rollout(actions, seed, physics, **kwargs):
         obs.append(np.stack([info["terminal_observation"] if d[i] else o[i] for i, info in enumerate(infos)]))
         rewards.append(r)
         dones.append(d)
-        venv.sync_plants()  # rollout physics steps copies of the arms' MjData
+        venv.sync_plants()  # the envs' chain states (their MjData are the batch's physics)
         positions.append(np.stack([e.plant.handle_position() for e in venv.envs]))
     venv.close()
     return obs, np.array(rewards), positions, np.array(dones)
@@ -47,8 +47,7 @@ def actions():
 
 @pytest.mark.parametrize(
     "physics, estimator",
-    [("compiled", "FFRLS"), ("rollout", "FFRLS"), ("loop", "FFRLS"), ("compiled", "closed_loop"),
-     ("rollout", "closed_loop")],
+    [("compiled", "FFRLS"), ("loop", "FFRLS"), ("compiled", "closed_loop"), ("loop", "closed_loop")],
 )
 def test_batched_episodes_equal_single_environment_episodes(actions, physics, estimator):
     """Also with the closed-loop estimator: each arm's own probe, drawn from its own stream."""
@@ -217,10 +216,10 @@ def test_shared_settings_are_set_for_the_whole_batch_or_refused():
 
 
 def test_arms_with_different_hand_masses_equal_their_single_envs():
-    """Rollout steps one shared model per distinct hand mass: still bit for bit."""
+    """Compiled physics steps one shared model per distinct hand mass: still bit for bit."""
     people = [profile_from_participation(0.3, mass=m).to_dict() for m in (1.2, 2.0, 1.2)]
     people[2]["mass"] = [1.2, 1.9]
-    venv = BatchedRehabArm(N, physics="rollout")
+    venv = BatchedRehabArm(N, physics="compiled")
     venv.seed(4)
     venv.set_options([{"human": p} for p in people])
     obs = venv.reset()

@@ -104,7 +104,7 @@ def assert_plants_equal(sync, vec):
         np.testing.assert_array_equal(want.handle_position(), got.handle_position())
 
 
-@pytest.mark.parametrize("form", ["compiled", "rollout", "loop", "make_vec"])
+@pytest.mark.parametrize("form", ["compiled", "loop", "make_vec"])
 @pytest.mark.parametrize("mode", MODES, ids=[m.value for m in MODES])
 def test_each_autoreset_mode_equals_sync_vector_env(mode, form):
     """Past three episode ends (all arms end together: equal-length episodes)."""
@@ -118,7 +118,7 @@ def test_each_autoreset_mode_equals_sync_vector_env(mode, form):
     sync.close()
 
 
-@pytest.mark.parametrize("physics", ["compiled", "rollout", "loop"])
+@pytest.mark.parametrize("physics", ["compiled", "loop"])
 @pytest.mark.parametrize("mode", MODES, ids=[m.value for m in MODES])
 def test_arms_that_end_at_different_times_equal_sync_vector_env(mode, physics):
     """A masked reset of some arms moves their episodes: later steps end some arms while the

@@ -9,10 +9,14 @@ optimum.Evaluator`'s arms, and the replay of the optimum in a plain env: 136 epi
 Two ways of running them:
 
     before  the planner as it was up to commit ae8372a: the 7 baselines closed loop in plain
-            envs (:func:`plain_baselines`), the search on :class:`RolloutEvaluator`: the arms
-            on ``physics="rollout"``, one thread, every arm stepped every step through the
-            batch's SB3 step (the chunk padded to the population, an arm stopped by the
-            monitor reset and stepped on, every arm reset again at the episode's end)
+            envs (:func:`plain_baselines`), the search on :class:`PaddedEvaluator`: every
+            arm stepped every step through the batch's SB3 step (the chunk padded to the
+            population, an arm stopped by the monitor reset and stepped on, every arm reset
+            again at the episode's end), on one thread. That planner ran the arms on
+            ``physics="rollout"`` (``mujoco.rollout`` per control step), which the batch no
+            longer has (issue 23: the compiled batch measured faster); this side runs them on
+            ``physics="loop"``, the Python loop that remains, one ``mj_step`` per arm and
+            control step, so its figures are not those of the planner at ae8372a
     after   the constant grid open loop on the search's arms, the law and the oracle in plain
             envs; :class:`~experiments.evaluation.optimum.Evaluator`: ``physics="compiled"``
             (one compiled call per action for every arm), the arms reset once and put back
@@ -48,17 +52,18 @@ import pandas as pd
 from experiments.evaluation import optimum
 from experiments.io import write_table
 from rehab_env.env import RehabArmEnv
-from rehab_env.mjc import step_physics
+from rehab_env.mjc import mj_step_n
 from rehab_env.vector import RehabArmVectorEnv
 
 
-class RolloutEvaluator(optimum.Evaluator):
-    """The planner's evaluation up to commit ae8372a, kept to measure against: rollout
-    physics on one thread, a padded chunk, the batch's SB3 step (autoreset included)."""
+class PaddedEvaluator(optimum.Evaluator):
+    """The planner's evaluation up to commit ae8372a, kept to measure against: a padded
+    chunk, the batch's SB3 step (autoreset included), on one thread; loop physics (that
+    planner's rollout physics is gone: module docstring)."""
 
     def __init__(self, profile: dict, seed: int, n: int, env_kwargs: dict[str, Any] | None = None,
-                 physics: str = "rollout", threads: int = 1) -> None:  # fmt: skip
-        self.vec = RehabArmVectorEnv(n, physics="rollout", threads=1, **(env_kwargs or {}))
+                 physics: str = "loop", threads: int = 1) -> None:  # fmt: skip
+        self.vec = RehabArmVectorEnv(n, physics="loop", threads=1, **(env_kwargs or {}))
         self.profile, self.seed, self.n = profile, int(seed), int(n)
         self.n_steps = int(self.vec.batch.n_steps)
         self.episodes = 0
@@ -112,7 +117,7 @@ def planned_episode(
     ``"after, 2 threads"``."""
     if side == "before":
         with (
-            mock.patch.object(optimum, "Evaluator", RolloutEvaluator),
+            mock.patch.object(optimum, "Evaluator", PaddedEvaluator),
             mock.patch.object(optimum, "baselines", plain_baselines),
         ):
             out = optimum.plan(profile, seed, env_kwargs)
@@ -130,14 +135,14 @@ def timed(fn: Callable[[], Any]) -> tuple[Any, float, float]:
 
 
 def physics_step_us(env_kwargs: dict[str, Any], steps: int = 20000) -> float:
-    """Microseconds of one ``mj_step`` called from C (:func:`rehab_env.mjc.step_physics`, the
+    """Microseconds of one ``mj_step`` called from C (:func:`rehab_env.mjc.mj_step_n`, the
     loop the compiled action runs) from the env's reset state: the physics floor per step."""
     env = RehabArmEnv(**env_kwargs)
     env.reset(seed=0)
     model, data = env.plant.model, env.plant.data
-    step_physics(model._address, data._address, 1)  # loaded (cached on disk)
+    mj_step_n(model._address, data._address, 1)  # loaded (cached on disk)
     start = time.perf_counter()
-    step_physics(model._address, data._address, steps)
+    mj_step_n(model._address, data._address, steps)
     return (time.perf_counter() - start) / steps * 1e6
 
 

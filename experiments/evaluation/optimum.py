@@ -237,8 +237,8 @@ class Evaluator:
     (``n_steps`` to its end), ``stopped`` (m,): which rows were stopped.
 
     The arms are :class:`~rehab_env.vector.BatchedArms` (``physics="compiled"``: every arm's
-    whole action in one compiled call, :mod:`rehab_env.hotpath`; ``"rollout"`` and ``"loop"``
-    give the same numbers bit for bit), ``threads`` of them at once (1: the planner's jobs
+    whole action in one compiled call, :mod:`rehab_env.hotpath`; ``"loop"`` gives the same
+    numbers bit for bit), ``threads`` of them at once (1: the planner's jobs
     already fill the cores). The arms are reset once, for the first episode; every later one
     starts from that reset put back (:meth:`BatchedArms.snapshot`: every arm has the same person and
     seed, so every episode starts there). Each step advances only the arms still running
