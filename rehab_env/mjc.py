@@ -34,6 +34,7 @@ import llvmlite.binding as llvm
 import mujoco
 import numba
 import numpy as np
+from llvmlite import ir
 from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
@@ -58,9 +59,20 @@ def library_path() -> str:
 
 
 _LIB = ctypes.CDLL(library_path())  # the library the bindings already loaded: the same symbols
-llvm.add_symbol("mj_step", ctypes.cast(_LIB.mj_step, ctypes.c_void_p).value)
+for _name in ("mj_step", "mj_checkPos", "mj_checkVel", "mj_forwardSkip", "mj_checkAcc", "mj_implicit"):
+    llvm.add_symbol(_name, ctypes.cast(getattr(_LIB, _name), ctypes.c_void_p).value)
+_MD = types.void(types.voidptr, types.voidptr)  # void f(const mjModel* m, mjData* d)
 #: ``void mj_step(const mjModel* m, mjData* d)``, callable from numba.
-c_mj_step = types.ExternalFunction("mj_step", types.void(types.voidptr, types.voidptr))
+c_mj_step = types.ExternalFunction("mj_step", _MD)
+#: The pieces of ``mj_step`` that :func:`step_physics` calls itself on its substeps without
+#: sensors (``mj_forwardSkip(m, d, skipstage, skipsensor)``).
+c_mj_checkPos = types.ExternalFunction("mj_checkPos", _MD)
+c_mj_checkVel = types.ExternalFunction("mj_checkVel", _MD)
+c_mj_forwardSkip: Any = types.ExternalFunction(
+    "mj_forwardSkip", types.void(types.voidptr, types.voidptr, types.intc, types.intc)
+)
+c_mj_checkAcc = types.ExternalFunction("mj_checkAcc", _MD)
+c_mj_implicit = types.ExternalFunction("mj_implicit", _MD)
 
 
 def _as_pointer(typingctx: Any, address: Any) -> Any:
@@ -77,8 +89,10 @@ as_pointer: Any = intrinsic(_as_pointer)
 
 
 @numba.njit(cache=True, nogil=True)
-def step_physics(model: int, data: int, n: int) -> None:
-    """``n`` calls of ``mj_step`` on the model and data at these addresses."""
+def mj_step_n(model: int, data: int, n: int) -> None:
+    """``n`` calls of ``mj_step`` on the model and data at these addresses: MuJoCo's own
+    physics, sensors on every step (what ``experiments/benchmarks/bench.py`` times as raw
+    compiled physics). The env steps with :func:`step_physics` instead."""
     m, d = as_pointer(model), as_pointer(data)
     for _ in range(n):
         c_mj_step(m, d)
@@ -88,6 +102,180 @@ def step_physics(model: int, data: int, n: int) -> None:
 def doubles(address: int, n: int) -> Any:
     """The ``n`` doubles at ``address`` as a numpy array (a view: writes go to that memory)."""
     return numba.carray(as_pointer(address), (n,), np.float64)
+
+
+# ------------------------------------------------------------------ substeps without sensors
+# MuJoCo 4.0.1's mj_step (engine_forward.c; read in the library's own machine code, as the
+# source snapshot at hand is 3.12.0, whose mj_step is the same but for the discrete integrator):
+#   TM_START; mj_checkPos; mj_checkVel; mj_forwardSkip(m, d, mjSTAGE_NONE, 0); mj_checkAcc;
+#   if (mjENABLED(mjENBL_FWDINV)) mj_compareFwdInv;
+#   switch (integrator) {EULER: mj_Euler; RK4: mj_RungeKutta(4); IMPLICIT(FAST): mj_implicit;
+#                         DISCRETE: mj_ipc or advance};
+#   TM_END(mjTIMER_STEP)
+# A substep without sensors is that with skipsensor = 1 (mj_forwardSkip then skips
+# mj_sensorPos, mj_sensorVel and mj_sensorAcc and nothing else), for the implicit integrators
+# only. The sensors write sensordata, the energy (recomputed by every forward) and the lazy
+# cacc / cfrc_int / cfrc_ext (flg_rnepost, reset by every forward with sensors): the next
+# mj_step reads none of them, so the last substep (a whole mj_step) leaves every mjData field
+# as n calls of mj_step do, timers' durations aside. What would read them is refused: sensor
+# histories (mj_advance copies sensordata into them), plugins (sensor plugins keep state), a
+# user-sensor callback, forward-inverse comparison, and the other integrators.
+
+#: The release whose mj_step the substep above follows (``mujoco.mj_version()``) and whose
+#: struct offsets these are (its include/mujoco/mjmodel.h and mjdata.h; checked at import).
+SKIP_VERSION = 4000001
+_M_NPLUGIN, _M_NHISTORY = 0x238, 0x2F8  # mjModel's mjtSize fields nplugin and nhistory
+_M_INTEGRATOR, _M_ENABLEFLAGS = 0x410, 0x434  # mjModel.opt.integrator and .enableflags (int)
+_D_TIMER_STEP = 0x27240  # mjData.timer[mjTIMER_STEP]: double duration, then int number
+_D_QPOS = 0x273B0  # mjData.qpos (double*): checked at import only
+_IMPLICIT = int(mujoco.mjtIntegrator.mjINT_IMPLICIT)
+_IMPLICITFAST = int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
+_FWDINV = int(mujoco.mjtEnableBit.mjENBL_FWDINV)
+
+#: The process's answers the compiled code reads at run time (a C array registered with LLVM
+#: by name, so the on-disk cache stays valid for another library): whether the offsets above
+#: hold for the loaded library, and the addresses of its callbacks ``mjcb_time`` and ``mjcb_sensor``.
+LAYOUT_OK, LAYOUT_CB_TIME, LAYOUT_CB_SENSOR = 0, 1, 2
+N_LAYOUT = 3
+_LAYOUT_SYMBOL = "rehab_mjc_layout"
+_LAYOUT = (ctypes.c_int64 * N_LAYOUT)()
+llvm.add_symbol(_LAYOUT_SYMBOL, ctypes.addressof(_LAYOUT))
+
+
+def _layout_address(typingctx: Any) -> Any:
+    """The address of the registered layout array (numba intrinsic)."""
+    sig = types.intp()
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        try:
+            gv = builder.module.get_global(_LAYOUT_SYMBOL)
+        except KeyError:
+            gv = ir.GlobalVariable(builder.module, ir.ArrayType(ir.IntType(64), N_LAYOUT), _LAYOUT_SYMBOL)
+            gv.linkage = "external"
+        return builder.ptrtoint(gv, context.get_value_type(types.intp))
+
+    return sig, codegen
+
+
+layout_address: Any = intrinsic(_layout_address)
+
+
+def _call_double(typingctx: Any, function: Any) -> Any:
+    """Call the C function ``double f(void)`` at this address (numba intrinsic)."""
+    sig = types.float64(types.intp)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        pointer = builder.inttoptr(args[0], ir.FunctionType(ir.DoubleType(), []).as_pointer())
+        return builder.call(pointer, [])
+
+    return sig, codegen
+
+
+call_double: Any = intrinsic(_call_double)
+
+
+def _offsets_hold() -> bool:
+    """Whether the loaded library is :data:`SKIP_VERSION` and its structs have the offsets
+    above: read through them on a probe model with a sensor history, against the bindings."""
+    if mujoco.mj_version() != SKIP_VERSION:
+        return False
+    model = mujoco.MjModel.from_xml_string(_PROBE_XML)
+    data = mujoco.MjData(model)
+
+    def at(base: int, offset: int, ctype: Any) -> Any:
+        return ctype.from_address(base + offset).value
+
+    ok = at(model._address, _M_NHISTORY, ctypes.c_int64) == model.nhistory > 0
+    ok &= at(model._address, _M_NPLUGIN, ctypes.c_int64) == model.nplugin
+    for integrator, flags in ((0, 0b101), (1, 0b10), (_IMPLICIT, 0), (_IMPLICITFAST, 0b1101)):
+        model.opt.integrator, model.opt.enableflags = integrator, flags
+        ok &= at(model._address, _M_INTEGRATOR, ctypes.c_int) == integrator
+        ok &= at(model._address, _M_ENABLEFLAGS, ctypes.c_int) == flags
+    model.opt.enableflags = 0
+    mujoco.mj_step(model, data, nstep=3)
+    timer = data.timer[mujoco.mjtTimer.mjTIMER_STEP]
+    ok &= at(data._address, _D_TIMER_STEP + 8, ctypes.c_int) == timer.number == 3
+    ok &= at(data._address, _D_TIMER_STEP, ctypes.c_double) == timer.duration
+    ok &= at(data._address, _D_QPOS, ctypes.c_int64) == data.qpos.ctypes.data
+    return bool(ok)
+
+
+_PROBE_XML = """<mujoco><worldbody><body><joint name="j"/><geom size=".1" mass="1"/></body></worldbody>
+<sensor><jointpos joint="j" nsample="3"/></sensor></mujoco>"""
+_LAYOUT[LAYOUT_OK] = int(_offsets_hold())
+_LAYOUT[LAYOUT_CB_TIME] = ctypes.addressof(ctypes.c_void_p.in_dll(_LIB, "mjcb_time"))
+_LAYOUT[LAYOUT_CB_SENSOR] = ctypes.addressof(ctypes.c_void_p.in_dll(_LIB, "mjcb_sensor"))
+
+
+@numba.njit(cache=True, nogil=True)
+def _int32_at(address: int) -> int:
+    return numba.carray(as_pointer(address), (1,), np.int32)[0]
+
+
+@numba.njit(cache=True, nogil=True)
+def _int64_at(address: int) -> int:
+    return numba.carray(as_pointer(address), (1,), np.int64)[0]
+
+
+@numba.njit(cache=True, nogil=True)
+def _layout() -> Any:
+    return numba.carray(as_pointer(layout_address()), (N_LAYOUT,), np.int64)
+
+
+@numba.njit(cache=True, nogil=True)
+def _clock() -> float:
+    """``mjcb_time ? mjcb_time() : 0``: MuJoCo's TM_START and TM_END (the bindings set it)."""
+    callback = _int64_at(_layout()[LAYOUT_CB_TIME])
+    return call_double(callback) if callback != 0 else 0.0
+
+
+@numba.njit(cache=True, nogil=True)
+def skips_sensors(model: int) -> bool:
+    """Whether :func:`step_physics` may skip the sensors on the model at this address: the
+    library's offsets checked, no user-sensor callback set, an implicit integrator,
+    no forward-inverse comparison, sensor history or plugin (read now, not cached)."""
+    layout = _layout()
+    if layout[LAYOUT_OK] == 0 or _int64_at(layout[LAYOUT_CB_SENSOR]) != 0:
+        return False  # (the callback's address read from the library's global, now)
+    integrator = _int32_at(model + _M_INTEGRATOR)
+    return (
+        (integrator == _IMPLICIT or integrator == _IMPLICITFAST)
+        and _int32_at(model + _M_ENABLEFLAGS) & _FWDINV == 0
+        and _int64_at(model + _M_NHISTORY) == 0
+        and _int64_at(model + _M_NPLUGIN) == 0
+    )
+
+
+@numba.njit(cache=True, nogil=True)
+def _step_without_sensors(m: Any, d: Any, data: int) -> None:
+    """One ``mj_step`` with ``skipsensor = 1`` (implicit integrators; see above), timed into
+    ``timer[mjTIMER_STEP]`` as mj_step's TM_START / TM_END do."""
+    start = _clock()
+    c_mj_checkPos(m, d)
+    c_mj_checkVel(m, d)
+    c_mj_forwardSkip(m, d, 0, 1)  # mjSTAGE_NONE, skipsensor
+    c_mj_checkAcc(m, d)
+    c_mj_implicit(m, d)
+    duration = numba.carray(as_pointer(data + _D_TIMER_STEP), (1,), np.float64)
+    duration[0] += _clock() - start
+    number = numba.carray(as_pointer(data + _D_TIMER_STEP + 8), (1,), np.int32)
+    number[0] += 1
+
+
+@numba.njit(cache=True, nogil=True)
+def step_physics(model: int, data: int, n: int) -> None:
+    """``n`` physics steps of the model and data at these addresses, with the sensors computed
+    on the last only: the state (qpos, qvel, act, warmstart, time, warnings, ...) and the
+    sensordata after it equal ``n`` calls of ``mj_step`` bit for bit, about 12% less time per
+    skipped step. The env (``rehab_env.hotpath``) steps with this, as it reads sensordata only
+    after its ``n_sub`` substeps; the model is not changed (the batch's arms share models
+    across threads). Where :func:`skips_sensors` says no, it is :func:`mj_step_n`."""
+    m, d = as_pointer(model), as_pointer(data)
+    skipped = n - 1 if n > 1 and skips_sensors(model) else 0
+    for _ in range(skipped):
+        _step_without_sensors(m, d, data)
+    for _ in range(n - skipped):
+        c_mj_step(m, d)
 
 
 class ArmPointers:

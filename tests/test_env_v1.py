@@ -129,3 +129,18 @@ def test_v1_passes_the_gymnasium_and_sb3_checkers() -> None:
     check_env(env.unwrapped, skip_render_check=True)
     sb3 = pytest.importorskip("stable_baselines3.common.env_checker")
     sb3.check_env(RehabArmEnv(**V1_DEFAULTS), warn=True)
+
+
+def test_the_batched_arms_refuse_v1_settings_by_name() -> None:
+    from rehab_env.vector import BatchedArms
+
+    for kwargs in ({"task_distribution": "workspace"}, {"observation": "v1"}):
+        with pytest.raises(ValueError, match="single envs"):
+            BatchedArms(2, **kwargs)
+
+
+def test_make_vec_of_v1_steps_single_envs() -> None:
+    envs = gymnasium.make_vec(ENV_ID_V1, num_envs=2, vectorization_mode="sync")
+    obs, _ = envs.reset(seed=0)
+    assert obs.shape == (2, OBS_V1_SIZE)
+    envs.close()

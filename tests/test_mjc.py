@@ -8,6 +8,7 @@ import threading
 import weakref
 
 import mujoco
+import numba
 import numpy as np
 import pytest
 
@@ -59,29 +60,168 @@ def row_of(model: mujoco.MjModel, data: mujoco.MjData) -> list[int]:
             data.sensordata.ctypes.data]  # fmt: skip
 
 
+def every_field(d: mujoco.MjData) -> dict[str, np.ndarray]:
+    """Every numpy array of an MjData (181 in MuJoCo 4.0.1: state, controls, sensordata,
+    warmstart, history, every intermediate), its scalars, warning and solver statistics and the
+    timers' counts. The timers' durations are left out: MuJoCo's TM_START / TM_END read the
+    bindings' wall clock, so no two runs share them. So are the sparse-Jacobian rows
+    (efc_J_rownnz, _rowadr, _rowsuper, _colind) of a dense-Jacobian model (the arm: nv 6):
+    MuJoCo leaves them unwritten, arena leftovers that differ between two MjData."""
+    fields = {k: getattr(d, k).copy() for k in dir(d) if isinstance(getattr(d, k), np.ndarray)}
+    if not mujoco.mj_isSparse(d.model):
+        for k in ("efc_J_rownnz", "efc_J_rowadr", "efc_J_rowsuper", "efc_J_colind"):
+            del fields[k]
+    for k in ("time", "ncon", "nefc", "nisland", "nv_awake", "flg_energypos", "flg_energyvel",
+              "flg_rnepost", "flg_subtreevel", "maxuse_stack", "maxuse_arena", "maxuse_efc"):  # fmt: skip
+        fields[k] = np.array(getattr(d, k))
+    fields["warnings"] = np.array([(w.number, w.lastinfo) for w in d.warning])
+    fields["timer_counts"] = np.array([t.number for t in d.timer])
+    solver = d.solver[: 4 * max(d.nisland, 1)]  # the solver's statistics, of each island
+    fields["solver"] = np.array([(s.improvement, s.gradient, s.lineslope, s.nactive, s.nchange, s.neval,
+                                  s.nupdate) for s in solver])  # fmt: skip
+    return fields
+
+
 # ------------------------------------------------------------------ the C call itself
 @pytest.mark.parametrize("diverging", [False, True])
-def test_step_physics_equals_the_bindings_mj_step(diverging):
+@pytest.mark.parametrize("loop", ["step_physics", "mj_step_n"])
+def test_step_physics_equals_the_bindings_mj_step(diverging, loop):
     """The same state after n steps, and the same warnings and NaNs of a blown-up state (the
-    MJCF turns MuJoCo's auto-reset off: the NaNs stay)."""
+    MJCF turns MuJoCo's auto-reset off: the NaNs stay), for both compiled loops."""
+    step = getattr(mjc, loop)
     plant = moving_plant()
     m, d = plant.model, plant.data
     twin = twin_data(m, d)
     start = physics_state(d)
     if diverging:
         d.qvel[0] = twin.qvel[0] = np.nan
-    mjc.step_physics(m._address, d._address, 37)
+    step(m._address, d._address, 37)
     mujoco.mj_step(m, twin, nstep=37)
     got, want = physics_state(d), physics_state(twin)
     assert_states_equal(want, got)
+    assert_states_equal(every_field(twin), every_field(d))
     assert got["time"] == pytest.approx(start["time"] + 37 * m.opt.timestep)
     if diverging:
         assert np.isnan(got["qpos"]).any() and got["warnings"].sum() > 0
     else:
         assert np.abs(got["qpos"] - start["qpos"]).max() > 1e-3  # it moved: the test is not vacuous
         assert got["warnings"].sum() == 0
-    mjc.step_physics(m._address, d._address, 0)  # no steps: nothing changes
+    step(m._address, d._address, 0)  # no steps: nothing changes
     assert_states_equal(got, physics_state(d))
+
+
+# ------------------------------------------------------------------ substeps without sensors
+def random_controls(model: mujoco.MjModel, rng: np.random.Generator) -> np.ndarray:
+    low, high = model.actuator_ctrlrange.T
+    return rng.uniform(low, high)
+
+
+def start_states() -> list[RehabPlant]:
+    """Plants in several states: at rest at two handle positions, and in motion."""
+    plants = []
+    for position in ((0.5, 0.0), (0.42, 0.12)):
+        plant = RehabPlant()
+        plant.reset(position)
+        plants.append(plant)
+    return plants + [moving_plant()]
+
+
+@pytest.mark.parametrize("n", [1, 2, 10, 23])
+def test_skipping_the_sensors_equals_n_mj_steps_in_every_field(n):
+    """step_physics (sensors on the last of its n steps only) against n calls of the bindings'
+    mj_step, from several states over random controls: every MjData field bit for bit after
+    each call (timers' durations aside, see every_field)."""
+    rng = np.random.default_rng(n)
+    for plant in start_states():
+        m, d = plant.model, plant.data
+        assert mjc.skips_sensors(m._address)  # the env's model takes the skipping path
+        twin = twin_data(m, d)
+        moved = 0.0
+        for _ in range(12):
+            d.ctrl[:] = twin.ctrl[:] = random_controls(m, rng)
+            before = d.qpos.copy()
+            mjc.step_physics(m._address, d._address, n)
+            mujoco.mj_step(m, twin, nstep=n)
+            assert_states_equal(every_field(twin), every_field(d))
+            moved = max(moved, np.abs(d.qpos - before).max())
+        assert moved > 1e-6 and np.all(np.isfinite(d.sensordata))  # not vacuous
+
+
+@numba.njit
+def substep_without_sensors(model: int, data: int) -> None:
+    mjc._step_without_sensors(mjc.as_pointer(model), mjc.as_pointer(data), data)
+
+
+def test_a_substep_without_sensors_is_mj_step_but_for_the_sensors():
+    """One skipped substep advances the state exactly as mj_step does and leaves sensordata as
+    it was (the skipping is real: mj_step's own sensordata changed)."""
+    plant = moving_plant()
+    m, d = plant.model, plant.data
+    twin = twin_data(m, d)
+    sensors = d.sensordata.copy()
+    substep_without_sensors(m._address, d._address)
+    mujoco.mj_step(m, twin)
+    for key in ("qpos", "qvel", "act", "qacc", "qacc_warmstart", "time", "ctrl"):
+        np.testing.assert_array_equal(getattr(d, key), getattr(twin, key), err_msg=key, strict=True)
+    np.testing.assert_array_equal(d.sensordata, sensors)
+    assert not np.array_equal(twin.sensordata, sensors)
+    assert d.timer[0].number == twin.timer[0].number  # mj_step's step timer counted
+
+
+def history_model() -> mujoco.MjModel:
+    """The arm with a sensor history (mj_advance copies sensordata into it each step)."""
+    spec = mujoco.MjSpec.from_file(asset_path())
+    spec.sensors[0].nsample = 4
+    return spec.compile()
+
+
+@pytest.mark.parametrize("option", ["euler", "rk4", "fwdinv", "history", "sensor_callback"])
+def test_options_not_replicated_fall_back_to_mj_step(option):
+    """For what the skipping substep does not replicate, step_physics is n plain mj_steps:
+    skips_sensors says no, and every field equals the bindings' mj_step."""
+    plant = moving_plant()
+    m = history_model() if option == "history" else copy.deepcopy(plant.model)
+    if option == "history":
+        assert m.nhistory > 0
+    if option in ("euler", "rk4"):
+        m.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{option.upper()}")
+    if option == "fwdinv":
+        m.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_FWDINV
+    fresh = mujoco.MjData(m)
+    for key in ("qpos", "qvel", "act", "ctrl", "qacc_warmstart", "time"):  # the plant's state
+        setattr(fresh, key, getattr(plant.data, key))
+    d, twin, third = twin_data(m, fresh), twin_data(m, fresh), twin_data(m, fresh)
+    assert mjc.skips_sensors(plant.model._address)
+    calls = []
+    if option == "sensor_callback":
+        mujoco.set_mjcb_sensor(lambda model, data, stage: calls.append(stage))
+    try:
+        assert not mjc.skips_sensors(m._address)
+        mjc.step_physics(m._address, d._address, 10)
+        mujoco.mj_step(m, twin, nstep=10)
+        mujoco.mj_step(m, third, nstep=10)
+    finally:
+        mujoco.set_mjcb_sensor(None)
+    # the state, outputs and counters (a fresh MjData's arena leftovers, which every_field
+    # would see where a step writes nothing, differ between the three copies)
+    want, again, got = every_field(twin), every_field(third), every_field(d)
+    keys = ("qpos", "qvel", "act", "ctrl", "qacc", "qacc_warmstart", "sensordata", "history", "time",
+            "xpos", "xquat", "actuator_force", "qfrc_constraint", "warnings", "timer_counts")  # fmt: skip
+    for key in keys:
+        np.testing.assert_array_equal(again[key], want[key], err_msg=key, strict=True)
+        np.testing.assert_array_equal(got[key], want[key], err_msg=key, strict=True)
+    if option == "sensor_callback":
+        assert len(calls) == 0  # (the arm has no user sensor: mjcb_sensor is never called)
+    assert mjc.skips_sensors(plant.model._address)  # the env's model again, callback unset
+    if option == "history":  # the fallback matters: skipping would store stale sensordata
+        skipped = twin_data(m, d)
+        for _ in range(9):
+            substep_without_sensors(m._address, skipped._address)
+        mujoco.mj_step(m, skipped)
+        mujoco.mj_step(m, twin, nstep=10)
+        mjc.step_physics(m._address, d._address, 10)
+        np.testing.assert_array_equal(d.history, twin.history)
+        assert not np.array_equal(skipped.history, twin.history)
 
 
 def test_doubles_is_a_view_of_mjdata_memory():

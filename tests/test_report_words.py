@@ -397,14 +397,12 @@ def test_bench_goals_met_only_when_the_numbers_reach_them():
 
 def test_bench_batched_goals_met_only_when_the_numbers_reach_them():
     bench = _bench()
-    for compiled, rollout in ((0.92, 0.7), (0.85, 0.85)):
-        text = report.bench_batched_sentence(
-            bench.assign(batched64_compiled_over_twice_one_core=compiled, batched64_rollout_over_raw=rollout)
-        )
-        said = {"compiled": compiled >= 0.9, "rollout": rollout >= 0.8}
-        for physics, ok in said.items():
-            part = text.split(f'`physics="{physics}"`')[1].split(")")[0]
-            assert part.endswith(": met in this run" if ok else ": not met in this run"), (physics, text)
+    for compiled in (0.92, 0.85):
+        text = report.bench_batched_sentence(bench.assign(batched64_compiled_over_twice_one_core=compiled))
+        part = text.split('`physics="compiled"`')[1].split(")")[0]
+        ok = compiled >= 0.9
+        assert part.endswith(": met in this run" if ok else ": not met in this run"), text
+        assert "rollout" not in text  # the batch's rollout physics is gone
     text = report.bench_batched_sentence(bench.assign(load_before=2.5, load_after=3.0))
     assert "1-minute load average was 2.50 before the run and 3.00 after it" in text
 
@@ -1009,12 +1007,12 @@ def test_bench_goals_are_the_codes():
     assert f"floor of {goals['env_over_raw_floor']:g}" in single
     batched = paragraph("**Batched arms.**")
     assert f"keep at least {goals['batched64_compiled_over_twice_one_core']:g} of twice" in batched
-    assert f"goal of {goals['batched64_rollout_over_raw']:g} of its" in batched
+    assert "batched64_rollout_over_raw" not in goals
 
 
 def test_bench_shares_are_never_rounded_onto_the_other_side_of_their_goal():
     for value, goal in ((0.7996, 0.8), (0.8, 0.8), (0.94999, 0.95), (0.8512, 0.85), (0.5, 0.6)):
         assert (float(report_bench.share(value, goal)) >= goal) == (value >= goal)
     assert report_bench.share(0.8512, 0.85) == "0.85"  # two decimals where they are on the right side
-    text = report.bench_batched_sentence(_bench().assign(batched64_rollout_over_raw=0.7996))
-    assert "0.7996 of the two-thread rollout limit" in text and "0.8: not met in this run" in text
+    text = report.bench_batched_sentence(_bench().assign(batched64_compiled_over_twice_one_core=0.8996))
+    assert "0.8996 of twice the single-core compiled limit" in text and "0.9: not met in this run" in text

@@ -200,7 +200,8 @@ def _card_runs(stops: dict[str, int]) -> pd.DataFrame:
             ("optimum", law + 0.2 + 0.01 * rng.normal()),
         ):
             row: dict[str, Any] = {m: float(rng.uniform(0.1, 1.0)) for m in METRICS}
-            row |= {"suite": "heldout", "unit": f"u{unit}", "policy": name, "mean_reward": reward}
+            row |= {"suite": "heldout", "unit": f"u{unit}", "person": f"p{unit}", "policy": name,
+                    "mean_reward": reward}
             rows.append(row | {"safety_stops": float(unit < stops.get(name, 0))})
     return sc.with_regret(pd.DataFrame(rows), optimum=True)
 

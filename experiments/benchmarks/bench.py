@@ -3,9 +3,12 @@ Gymnasium's Reacher-v5, measured in one run, medians over repeats.
 
     (a) raw physics from Python: ``mujoco.mj_step(model, data, nstep=N)`` on the project's
         MJCF, from the environment's reset state
-    (b) raw physics from C: :func:`rehab_env.mjc.step_physics` (``mj_step`` called N times
+    (b) raw physics from C: :func:`rehab_env.mjc.mj_step_n` (``mj_step`` called N times
         from numba, no Python between steps) on the same model and state: this machine's
-        physics limit, the one the compiled action runs at
+        physics limit, MuJoCo's own ``mj_step``. The compiled action steps with
+        :func:`rehab_env.mjc.step_physics`, which skips the sensor stage on every substep but
+        the last of a control step (its readings would be overwritten; the state is the same
+        bit for bit), so the env can run above this limit's share of its work
     (c) ``rehab_env/RehabArm-v0`` through ``gymnasium.make`` (default wrappers), random
         actions drawn before the timed runs: the default (compiled physics), with
         ``estimator="closed_loop"``, with every person feature, and with ``physics="python"``
@@ -16,12 +19,12 @@ Prints agent steps per second, simulated seconds per wall second, the ratios env
 raw physics and env / compiled raw physics for every environment, and end-to-end figures
 (Table 3 with both policies and one seed; SB3 SAC and PPO training throughput; 64 batched
 arms with compiled physics on 2 of numba's threads against twice the single-core compiled
-limit, and with rollout physics on 2 threads against the two-thread ``mujoco.rollout``
-limit). Each ratio is the median over repeats; within a repeat the env and both raw
-measurements alternate in short chunks, so a slow spell of a shared machine hits every
-side. The machine's 1-minute load average is read before and after the run. A
-per-control-step breakdown of RehabArm-v0 (the compiled action, the physics inside it, the
-observation and info, the per-action Python) goes to ``results/bench_breakdown.csv``.
+limit; the batch's rollout physics is gone, issue 23). Each ratio is the median over
+repeats; within a repeat the env and both raw measurements alternate in short chunks, so a
+slow spell of a shared machine hits every side. The machine's 1-minute load average is
+read before and after the run. A per-control-step breakdown of RehabArm-v0 (the compiled
+action, the physics inside it, the observation and info, the per-action Python) goes to
+``results/bench_breakdown.csv``.
 Writes ``results/bench.csv``.
 """
 
@@ -41,7 +44,6 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 import pandas as pd
-from mujoco import rollout
 
 import rehab_env
 from agents.config import config_from_hyperparams
@@ -51,14 +53,14 @@ from experiments.io import write_table
 from experiments.paper.table3 import ENV_KWARGS, person
 from rehab_env.env import RehabArmEnv
 from rehab_env.human import EVERY_PERSON_FEATURE, profile_from_participation
-from rehab_env.mjc import replay_controls, step_physics
+from rehab_env.mjc import mj_step_n, replay_controls, step_physics
 from rehab_env.reference import ReferenceEpisode
 
 if TYPE_CHECKING:
     from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 
 STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
-#: Threads of the batched arms and of the rollout limit (this machine has 2 cores).
+#: Threads of the batched arms and of their threaded physics limit (this machine has 2 cores).
 BATCH_THREADS = 2
 
 
@@ -109,17 +111,23 @@ def raw_physics_runner(
 
 
 def compiled_physics_runner(
-    model: mujoco.MjModel, steps: int, state: np.ndarray | None = None
+    model: mujoco.MjModel, steps: int, state: np.ndarray | None = None, n_sub: int | None = None
 ) -> Callable[[], int]:
-    """Open-loop ``mj_step`` from C (:func:`rehab_env.mjc.step_physics`, the loop the compiled
-    action runs) from ``state`` as :func:`raw_physics_runner`: the same steps, bit for bit,
-    without the Python binding's call; counts physics steps."""
+    """Open-loop ``mj_step`` from C from ``state`` as :func:`raw_physics_runner`: the same
+    steps, bit for bit, without the Python binding's call; counts physics steps. By default
+    MuJoCo's own ``mj_step`` with its sensors on every step (:func:`rehab_env.mjc.mj_step_n`);
+    with ``n_sub``, the env's loop (:func:`rehab_env.mjc.step_physics`) in calls of ``n_sub``
+    steps, sensors on the last of each only (``steps`` a multiple of ``n_sub``)."""
     warm = _physics_data(model, state)  # held while the compiled loop steps it
-    step_physics(model._address, warm._address, 1)  # load the compiled loop (cached on disk)
+    loop, chunk = (mj_step_n, steps) if n_sub is None else (step_physics, n_sub)
+    if steps % chunk:
+        raise ValueError(f"steps={steps} is not a multiple of n_sub={n_sub}")
+    loop(model._address, warm._address, 1)  # load the compiled loop (cached on disk)
     data = _physics_data(model, state)
 
     def run() -> int:
-        step_physics(model._address, data._address, steps)
+        for _ in range(steps // chunk):
+            loop(model._address, data._address, chunk)
         return steps
 
     return run
@@ -130,11 +138,12 @@ def one_core_arms_runner(
 ) -> Callable[[], int]:
     """The single-core compiled limit of ``n_arms`` arms: each arm's own MjData (one shared
     model, as the batched arms share one per hand mass) put back at ``state`` and stepped
-    ``steps`` times by :func:`rehab_env.mjc.step_physics`, one arm after another on the
+    ``steps`` times by :func:`rehab_env.mjc.mj_step_n` (MuJoCo's own ``mj_step``, sensors on
+    every step), one arm after another on the
     calling thread (as ``mujoco.rollout`` restarts from its initial state each call); counts
     physics steps."""
     datas = [_physics_data(model, state) for _ in range(n_arms)]
-    step_physics(model._address, datas[0]._address, 1)  # load the compiled loop
+    mj_step_n(model._address, datas[0]._address, 1)  # load the compiled loop
 
     def run() -> int:
         _restart_and_step(model, datas, state, steps)
@@ -149,7 +158,7 @@ def _restart_and_step(
     """Each of ``datas`` put back at ``state`` and stepped ``steps`` times from C, in turn."""
     for d in datas:
         mujoco.mj_setState(model, d, state, STATE)
-        step_physics(model._address, d._address, steps)
+        mj_step_n(model._address, d._address, steps)
 
 
 def threaded_arms_runner(
@@ -157,10 +166,10 @@ def threaded_arms_runner(
 ) -> tuple[Callable[[], int], Callable[[], None]]:
     """The ``threads``-core compiled limit of ``n_arms`` arms, measured rather than assumed:
     :func:`one_core_arms_runner`'s work split over ``threads`` Python threads, each stepping
-    its share of the arms' MjData from C (``step_physics`` releases the GIL). Returns the
+    its share of the arms' MjData from C (``mj_step_n`` releases the GIL). Returns the
     runner (counting physics steps) and a close."""
     datas = [_physics_data(model, state) for _ in range(n_arms)]
-    step_physics(model._address, datas[0]._address, 1)  # load the compiled loop
+    mj_step_n(model._address, datas[0]._address, 1)  # load the compiled loop
     shares = [datas[k::threads] for k in range(threads)]
     pool = ThreadPoolExecutor(threads)
 
@@ -509,16 +518,16 @@ def batched(n_envs: int, repeats: int, steps: int = 10) -> dict[str, float]:
 
     - ``physics="compiled"`` on ``BATCH_THREADS`` of numba's threads against twice the
       single-core compiled limit (:func:`one_core_arms_runner`: the N arms' physics stepped
-      from C on one thread, 1000 steps each, times 2);
-    - ``physics="rollout"`` on ``BATCH_THREADS`` threads against the same MJCF stepped open
-      loop by ``mujoco.rollout`` on ``BATCH_THREADS`` threads (1000 steps per call).
+      from C on one thread, 1000 steps each, times 2), and against the same N arms stepped
+      from C on ``BATCH_THREADS`` threads (:func:`threaded_arms_runner`).
+
+    (The batch's ``physics="rollout"`` against ``mujoco.rollout``'s two-thread limit is no
+    longer measured: issue 23 removed that physics, the compiled batch being faster.)
     """
     from agents.vec_env import BatchedRehabArm
 
     model, start = rehab_start_state()
-    state = np.tile(start, (n_envs, 1))
     nstep = 1000
-    ctrl = np.zeros((n_envs, nstep, model.nu))
     h = model.opt.timestep
     out: dict[str, float] = {}
 
@@ -560,17 +569,6 @@ def batched(n_envs: int, repeats: int, steps: int = 10) -> dict[str, float]:
     out[f"batched{n_envs}_compiled_over_threads_physics"] = ratios[1]
     out[f"batched{n_envs}_compiled_over_threads_physics_min"] = min(spread[1])
     out[f"batched{n_envs}_compiled_over_threads_physics_max"] = max(spread[1])
-    with rollout.Rollout(nthread=BATCH_THREADS) as r:
-        datas = [mujoco.MjData(model) for _ in range(BATCH_THREADS)]
-
-        def raw() -> int:
-            r.rollout(model, datas, state, ctrl, nstep=nstep)
-            return n_envs * nstep
-
-        run, dt, close = arms("rollout")
-        limit = record("rollout", run, dt, raw, h)
-        close()
-    out["rollout_2_threads_raw_sim_s_per_wall_s"] = limit * h
     return out
 
 
@@ -689,12 +687,6 @@ def print_table(table: pd.DataFrame) -> None:
         f"{r.batched64_compiled_sim_s_per_wall_s:.0f} sim s / wall s, "
         f"{r.batched64_compiled_over_twice_one_core:.2f} of twice the single-core compiled limit "
         f"({r.twice_one_core_compiled_sim_s_per_wall_s:.0f})"
-    )
-    print(
-        f"64 batched arms, rollout ({BATCH_THREADS} threads): "
-        f"{r.batched64_rollout_sim_s_per_wall_s:.0f} sim s / wall s, "
-        f"{r.batched64_rollout_over_raw:.2f} of the {BATCH_THREADS}-thread rollout limit "
-        f"({r.rollout_2_threads_raw_sim_s_per_wall_s:.0f})"
     )
     print(f"1-minute load average: {r.load_before:.2f} before, {r.load_after:.2f} after")
     breakdown = table.attrs.get("breakdown")

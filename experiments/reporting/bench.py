@@ -16,8 +16,8 @@ from experiments.reporting.markdown import markdown_table
 #: person feature) keeps ``env_over_raw`` of Python's raw physics (``mj_step(nstep)``) and
 #: ``env_over_compiled`` of the compiled C limit (``rehab_env.mjc.step_physics``); 64 batched
 #: arms with compiled physics keep ``batched64_compiled_over_twice_one_core`` of twice the
-#: single-core compiled limit. Kept from before: 64 batched arms with rollout physics keep
-#: ``batched64_rollout_over_raw`` of the two-thread rollout limit; Table 3 with two policies
+#: single-core compiled limit (the batch's rollout physics is gone: compiled measured faster,
+#: issue 23). Kept from before: Table 3 with two policies
 #: and one seed within ``table3_two_policies_one_seed_s`` seconds; ``env_over_raw_floor``,
 #: issue 22's floor of the single environment's share of raw physics, which the Python path
 #: (``physics="python"``, the previous way) is held to.
@@ -25,7 +25,6 @@ BENCH_GOALS = {
     "env_over_raw": 0.95,
     "env_over_compiled": 0.85,
     "batched64_compiled_over_twice_one_core": 0.9,
-    "batched64_rollout_over_raw": 0.8,
     "table3_two_policies_one_seed_s": 2.0,
     "env_over_raw_floor": 0.6,
 }
@@ -124,13 +123,12 @@ def own_physics_said(bench: pd.DataFrame) -> str:
     )
 
 def bench_batched_sentence(bench: pd.DataFrame) -> str:
-    """64 batched arms against their limits (compiled: twice the single-core compiled limit;
-    rollout: the two-thread rollout limit), whether each meets its goal, and the load."""
+    """64 batched arms against their limit (twice the single-core compiled limit), whether
+    it meets its goal, and the load."""
     b = bench.iloc[0]
     said = []
     for physics, limit, column in (
         ("compiled", "twice the single-core compiled limit", "batched64_compiled_over_twice_one_core"),
-        ("rollout", "the two-thread rollout limit", "batched64_rollout_over_raw"),
     ):
         ratio, goal, lo, hi = b[column], BENCH_GOALS[column], b[f"{column}_min"], b[f"{column}_max"]
         said.append(
@@ -142,7 +140,7 @@ def bench_batched_sentence(bench: pd.DataFrame) -> str:
         threads, twice = b.threads_compiled_sim_s_per_wall_s, b.twice_one_core_compiled_sim_s_per_wall_s
         measured = (
             f". The two cores together step the arms' physics at {threads:.0f} sim s / wall s when "
-            f"measured (two threads of `step_physics`), {threads / twice:.2f} of twice one core's "
+            f"measured (two threads of `mj_step`), {threads / twice:.2f} of twice one core's "
             f"{twice:.0f}; against that measured limit the compiled batch keeps "
             f"{b.batched64_compiled_over_threads_physics:.2f} (range "
             f"{b.batched64_compiled_over_threads_physics_min:.2f}-"
@@ -226,21 +224,17 @@ def _range(r: pd.Series, column: str) -> str:
 
 
 def bench_batched_markdown(bench: pd.DataFrame) -> str:
-    """64 batched arms, each physics against its limit: compiled physics against twice the
-    single-core compiled limit, rollout physics against the two-thread rollout limit."""
+    """64 batched arms against their limit: compiled physics against twice the single-core
+    compiled limit (MuJoCo's own ``mj_step``, 64 arms in turn on one core)."""
     r = bench.iloc[0]
     twice = r.twice_one_core_compiled_sim_s_per_wall_s
-    compiled, rolled = "batched64_compiled_over_twice_one_core", "batched64_rollout_over_raw"
+    compiled = "batched64_compiled_over_twice_one_core"
     rows = [
-        ("limit: twice the single-core compiled limit (`step_physics`, 64 arms in turn on one core, × 2)",
+        ("limit: twice the single-core compiled limit (`mj_step`, 64 arms in turn on one core, × 2)",
          twice, 1.0, ""),
         ("single-core compiled limit (measured)", r.one_core_compiled_sim_s_per_wall_s, 0.5, ""),
         ("`BatchedRehabArm(64)`, physics `compiled` (2 of numba's threads)",
          r.batched64_compiled_sim_s_per_wall_s, r[compiled], _range(r, compiled)),
-        ("limit: `mujoco.rollout`, 2 threads, open loop, 64 arms", r.rollout_2_threads_raw_sim_s_per_wall_s,
-         1.0, ""),
-        ("`BatchedRehabArm(64)`, physics `rollout` (2 threads)", r.batched64_rollout_sim_s_per_wall_s,
-         r[rolled], _range(r, rolled)),
     ]  # fmt: skip
     table = pd.DataFrame(
         rows,
