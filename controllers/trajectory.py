@@ -782,6 +782,8 @@ class TaskDistribution:
         weights: kind -> relative weight (>= 0, not all zero); kinds left out are not drawn.
         reach_length: (low, high) length (m) of a reach.
         circle_radius: (low, high) radius (m) of a circle.
+        max_angle: every point drawn lies within this angle (deg, in (0, 90]) of +x about the
+            shoulder: a frontal sector, in front of the person (None: all the way round).
         radius_range: (low, high) distance (m) from the shoulder of every point drawn; None:
             the reachable annulus less ``workspace_margin``.
         link_lengths: the arm's links l1, l2 (m); the defaults are the MJCF's.
@@ -796,6 +798,7 @@ class TaskDistribution:
     reach_length: tuple[float, float] = (0.1, 0.3)
     circle_radius: tuple[float, float] = (0.04, 0.12)
     radius_range: tuple[float, float] | None = None
+    max_angle: float | None = None
     link_lengths: tuple[float, float] = (0.4, 0.4)
     workspace_margin: float = 0.02
     max_speed: float = SafetyLimits().max_speed
@@ -809,6 +812,10 @@ class TaskDistribution:
             put(self, name, _range(name, getattr(self, name), ordered=name != "link_lengths"))
         if self.radius_range is not None:
             put(self, "radius_range", _range("radius_range", self.radius_range, ordered=True))
+        if self.max_angle is not None and not (_finite(self.max_angle) and 0.0 < self.max_angle <= 90.0):
+            raise ValueError(
+                f"task distribution max_angle must be an angle in (0, 90] deg or None, got {self.max_angle!r}"
+            )
         for name in ("workspace_margin", "max_speed", "duration_step"):
             value = getattr(self, name)
             if not _finite(value) or value < 0 or (name != "workspace_margin" and value == 0):
@@ -896,6 +903,13 @@ class TaskDistribution:
         n_lo, n_hi = self._steps(span, speed)
         return round(int(rng.integers(n_lo, n_hi + 1)) * self.duration_step, 9)
 
+    def _in_sector(self, points: Array) -> bool:
+        """Whether every point (M, 2) lies within :attr:`max_angle` of +x (True without one)."""
+        if self.max_angle is None:
+            return True
+        angles = np.degrees(np.arctan2(points[:, 1], points[:, 0]))
+        return bool(np.all(np.abs(angles) <= self.max_angle))
+
     def _reach(self, rng: np.random.Generator) -> Task:
         lo, hi = self.region
         for _ in range(self.max_tries):
@@ -904,7 +918,9 @@ class TaskDistribution:
             heading = rng.uniform(0.0, 2.0 * math.pi)
             end = start + REACH_SPEED * duration * np.array([math.cos(heading), math.sin(heading)])
             task = Task(waypoints=(tuple(start), tuple(end)), durations=(duration,))
-            if _segment_within(start, end, lo, hi) and self._passes(task):
+            # the sector is convex (max_angle <= 90 deg): a segment whose ends are in it is in it
+            inside = _segment_within(start, end, lo, hi) and self._in_sector(np.array([start, end]))
+            if inside and self._passes(task):
                 return task
         raise RuntimeError(
             f"no reach of {self.reach_length} m inside radii {lo:.3f}-{hi:.3f} m in {self.max_tries} "
@@ -916,7 +932,17 @@ class TaskDistribution:
         span = (2.0 * math.pi * self.circle_radius[0], 2.0 * math.pi * self.circle_radius[1])
         duration = self._duration(rng, span, CIRCLE_SPEED)
         radius = CIRCLE_SPEED * duration / (2.0 * math.pi)
-        centre = _point_in_annulus(rng, lo + radius, hi - radius)  # so |x| stays in [lo, hi]
+        ring = np.linspace(0.0, 2.0 * math.pi, 73)
+        for _ in range(self.max_tries):
+            centre = _point_in_annulus(rng, lo + radius, hi - radius)  # so |x| stays in [lo, hi]
+            rim = centre + radius * np.stack([np.cos(ring), np.sin(ring)], axis=1)
+            if self._in_sector(rim):
+                break
+        else:
+            raise RuntimeError(
+                f"no circle of radius {radius:.3f} m inside the {self.max_angle} deg sector in "
+                f"{self.max_tries} draws; widen max_angle or shrink circle_radius"
+            )
         circle = Circle(
             centre=(float(centre[0]), float(centre[1])),
             radius=radius,
@@ -1006,6 +1032,11 @@ def _segment_within(a: Array, b: Array, r_min: float, r_max: float) -> bool:
 #: paper's results are on), the eight centre-out reaches and circles (the benchmark's two
 #: other families) each 0.2, so that every evaluated task is met in training about once in
 #: five episodes. Speeds are the paper's (see :data:`REACH_SPEED`, :data:`CIRCLE_SPEED`).
+#: The region is a frontal sector, within 60 deg of +x and 0.15-0.75 m from the shoulder:
+#: in front of the person, where every task of the paper and of the planar rehabilitation
+#: robots' protocols lies (the MIT-Manus workspace is a horizontal plane before the seated
+#: patient; DESIGN.md), not behind the shoulder or at the arm's singular reach; an assumption
+#: of this project, not a cited bound.
 TASK_DISTRIBUTIONS: dict[str, TaskDistribution] = {
-    "workspace": TaskDistribution(),
+    "workspace": TaskDistribution(radius_range=(0.15, 0.75), max_angle=60.0),
 }

@@ -473,8 +473,9 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
                 self._set_task(self.task_distribution.sample(self.np_random.spawn(1)[0]))
             if given is not None:
                 profile = given
-            elif self.human_distribution is not None:
-                profile = self.human_distribution.sample(self.np_random)
+            elif self.human_distribution is not None:  # fitted to a drawn task (v1), else as in v0
+                task = self.task if self.task_distribution is not None else None
+                profile = self.human_distribution.sample(self.np_random, task)
             elif continuing:  # a session ended (or new_session): the same person, fresh
                 profile = self.profile
             else:

@@ -1196,27 +1196,43 @@ class PersonDistribution:
             checked = _range(getattr(self, name), f"person distribution {name}", low, high)
             object.__setattr__(self, name, checked)
 
-    def sample(self, rng: np.random.Generator) -> HumanProfile:
-        """One person; all draws from ``rng``, in the order of :data:`FEATURE_PROBABILITIES`."""
+    def sample(self, rng: np.random.Generator, task: Any = None) -> HumanProfile:
+        """One person; all draws from ``rng``, in the order of :data:`FEATURE_PROBABILITIES`.
+
+        ``task`` (a task drawn for the episode, RehabArm-v1): the person is fitted to it with
+        the same draws: the fatigue ramp spans the task's duration T instead of ``horizon``,
+        and the effort drop's and the intent window's times, given for the paper's 10 s reach,
+        are scaled by T / 10 s; the intent window leaves the path sideways, perpendicular to
+        the task's direction at its start, instead of along world y. Without it (v0, every
+        preset before v1) the person is what it always was."""
+        scale = 1.0 if task is None else float(task.total_time) / REFERENCE_DURATION
+        horizon = self.horizon if task is None else float(task.total_time)
         prof = sample_profile(rng, float(rng.uniform(*self.participation)))
         if rng.uniform() < self.fatigue_probability:
             end = float(rng.uniform(*self.fatigue_end))
             prof = replace(
                 prof,
-                effort_schedule=Schedule("ramp", value=1.0, end_value=end, t_end=self.horizon),
+                effort_schedule=Schedule("ramp", value=1.0, end_value=end, t_end=horizon),
                 # one schedule for both axes (see HumanProfile.__init__); mypy types replace() by the fields
                 stiffness_schedule=Schedule(  # type: ignore[arg-type]
-                    "ramp", value=1.0, end_value=0.5 * (1 + end), t_end=self.horizon
+                    "ramp", value=1.0, end_value=0.5 * (1 + end), t_end=horizon
                 ),
             )
         if rng.uniform() < self.effort_drop_probability:
-            t = float(rng.uniform(*self.effort_drop_time))
+            t = float(rng.uniform(*self.effort_drop_time)) * scale
             prof = replace(
                 prof, effort_schedule=Schedule("step", value=1.0, end_value=self.effort_drop_to, t_start=t)
             )
-        return self._features(rng, prof)
+        side = (0.0, 1.0) if task is None else _sideways(task)
+        return self._features(rng, prof, scale, side)
 
-    def _features(self, rng: np.random.Generator, prof: HumanProfile) -> HumanProfile:
+    def _features(
+        self,
+        rng: np.random.Generator,
+        prof: HumanProfile,
+        scale: float = 1.0,
+        side: tuple[float, float] = (0.0, 1.0),
+    ) -> HumanProfile:
         """The person model's features, each on with its probability (nothing drawn at 0)."""
         u = rng.uniform
         if _chance(rng, self.ellipse_probability):
@@ -1246,11 +1262,14 @@ class PersonDistribution:
             learning = Learning(retention=f, gain=g, initial=float(u(*self.learning_initial)))
             prof = replace(prof, learning=learning)
         if _chance(rng, self.intent_window_probability):
-            side = 1.0 if u() < 0.5 else -1.0
-            offset, start = side * float(u(*self.intent_window_offset)), float(u(*self.intent_window_start))
-            end = start + float(u(*self.intent_window_duration))
+            sign = 1.0 if u() < 0.5 else -1.0
+            offset = sign * float(u(*self.intent_window_offset))
+            start = float(u(*self.intent_window_start)) * scale
+            end = start + float(u(*self.intent_window_duration)) * scale
             window = Schedule("window", value=0.0, end_value=1.0, t_start=start, t_end=end)
-            prof = replace(prof, intent_offset=(0.0, offset), intent_offset_schedule=(window, window))
+            # world y exactly without a task (no -0.0 from 0 x a negative offset)
+            shift = (0.0, offset) if side == (0.0, 1.0) else (offset * side[0], offset * side[1])
+            prof = replace(prof, intent_offset=shift, intent_offset_schedule=(window, window))
         return prof
 
     @classmethod
@@ -1263,6 +1282,17 @@ class PersonDistribution:
         if spec not in DISTRIBUTIONS:
             raise ValueError(f"unknown person distribution {spec!r}; presets are {sorted(DISTRIBUTIONS)}")
         return DISTRIBUTIONS[spec]
+
+
+#: The duration (s) the distributions' times are given for: the paper's A -> C reach.
+REFERENCE_DURATION = 10.0
+
+
+def _sideways(task: Any) -> tuple[float, float]:
+    """The unit vector perpendicular to ``task``'s direction at its start (to its left)."""
+    d = np.asarray(task.direction(np.array([0.0])), dtype=float).reshape(-1)[:2]
+    n = float(np.hypot(d[0], d[1]))
+    return (0.0, 1.0) if n == 0.0 else (float(-d[1] / n), float(d[0] / n))
 
 
 def _range(value: Any, name: str, low: float | None, high: float | None) -> Range:
@@ -1287,16 +1317,18 @@ def _ellipse_of(value: Pair | Matrix, shape: dict[str, float]) -> ImpedanceEllip
 #: ``every_feature``: the training population of ``RehabArm-v1`` (issue 24), the "train"
 #: participation range and effort ramp plus every feature of the person model, each on in
 #: 30 % of the people, independently. Why 0.3: the chance the "train" preset already gives
-#: its one feature (the effort ramp); with seven more features at 0.3 a person has 2.1 of
-#: them on average (2.4 with the ramp), 0.7^7 = 8 % have none (the "train" kind of person
-#: stays in the population), and every pair of features meets in 9 % of the people, so
-#: their interactions are trained on. Not chosen from any policy's results.
+#: its one feature (the effort ramp); the effort drop (the ``ood_effort_drop`` group's
+#: feature) and seven more features at 0.3: a person has 2.4 of the seven on average, 0.7^7 =
+#: 8 % have none of them (the "train" kind of person stays in the population), and every
+#: pair of features meets in 9 % of the people, so their interactions are trained on. Not
+#: chosen from any policy's results.
 DISTRIBUTIONS: dict[str, PersonDistribution] = {
     "train": PersonDistribution(),
     "ood_low_participation": PersonDistribution(participation=(0.0, 0.15), fatigue_probability=0.0),
     "ood_fast_fatigue": PersonDistribution(fatigue_probability=1.0, fatigue_end=(0.0, 0.2)),
     "ood_effort_drop": PersonDistribution(fatigue_probability=0.0, effort_drop_probability=1.0),
     "every_feature": PersonDistribution(
+        effort_drop_probability=0.3,
         ellipse_probability=0.3,
         tremor_probability=0.3,
         spasticity_probability=0.3,

@@ -93,14 +93,32 @@ def test_v1_draws_a_task_and_a_person_per_episode_from_the_seed() -> None:
 
 def test_v1_episode_ends_at_its_own_task_length() -> None:
     env = RehabArmEnv(**V1_DEFAULTS)
-    env.reset(seed=1)
-    n, steps, truncated = env.n_steps, 0, False
-    while not truncated:
-        _, _, terminated, truncated, _ = env.step(np.zeros(2))
-        steps += 1
-        if terminated:
-            break
-    assert terminated or steps == n
+    lengths = set()
+    for seed in range(3):
+        env.reset(seed=seed)
+        n, steps, truncated, terminated = env.n_steps, 0, False, False
+        while not (truncated or terminated):
+            _, _, terminated, truncated, _ = env.step(np.zeros(2))
+            steps += 1
+        assert truncated and not terminated and steps == n  # a constant K_r runs the task to its end
+        lengths.add(n)
+    assert len(lengths) > 1  # the drawn tasks differ in length
+
+
+def test_the_v1_observation_does_not_see_where_the_task_is() -> None:
+    rng = np.random.default_rng(1)
+    obs0 = rng.normal(size=(1, 19)).astype(np.float32)
+    obs0[0, :2] = [0.4, 0.1]  # the handle's position
+    plan = rng.normal(scale=0.1, size=(80, 6))
+    moved_obs, moved_plan = obs0.copy(), plan.copy()
+    moved_obs[0, :2] += np.float32(0.125)  # the handle and the plan moved by the same 0.125 m
+    moved_plan[:, :2] += 0.125
+    a, b = np.zeros((1, OBS_V1_SIZE), np.float32), np.zeros((1, OBS_V1_SIZE), np.float32)
+    args = (np.array([30]), np.array([0]), np.array([20, 50, 100]), 8.0, 0.01)
+    observe_v1(obs0, plan, args[0], args[1], args[2], args[3], args[4], a)
+    observe_v1(moved_obs, moved_plan, args[0], args[1], args[2], args[3], args[4], b)
+    np.testing.assert_allclose(a, b, atol=1e-6)  # (float32 rounding of the moved position aside)
+    assert not np.allclose(a[0, :2], 0.0)
 
 
 def test_person_is_the_same_argument_as_human() -> None:

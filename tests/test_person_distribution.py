@@ -196,3 +196,34 @@ def test_every_range_field_is_checked():
     """DISTRIBUTION_RANGES names every (low, high) field and nothing else."""
     ranges = {f.name for f in fields(PersonDistribution) if isinstance(getattr(EVERY, f.name), tuple)}
     assert ranges == set(DISTRIBUTION_RANGES)
+
+
+def test_a_person_drawn_for_a_task_is_fitted_to_it() -> None:
+    from controllers.trajectory import TASKS, Task
+
+    dist = DISTRIBUTIONS["every_feature"]
+    up = Task(waypoints=((0.35, -0.1), (0.35, 0.1)), durations=(5.0,))  # along +y, 5 s
+    fitted = plain = None
+    for seed in range(200):  # a person with a sideways window and an effort drop
+        fitted = dist.sample(np.random.default_rng(seed), up)
+        plain = dist.sample(np.random.default_rng(seed))
+        if fitted.intent_offset != (0.0, 0.0) and fitted.effort_schedule.kind == "step":
+            break
+    assert fitted is not None and plain is not None
+    # the same draws: only what the task changes differs
+    assert fitted.stiffness == plain.stiffness and fitted.tremor == plain.tremor
+    # sideways to a +y reach is along -x (its left), not along y
+    assert fitted.intent_offset[1] == pytest.approx(0.0, abs=1e-12)
+    assert fitted.intent_offset[0] == pytest.approx(-plain.intent_offset[1])
+    # the times scale with the task's 5 s against the paper's 10 s reach
+    assert fitted.effort_schedule.t_start == pytest.approx(0.5 * plain.effort_schedule.t_start)
+    w_fit, w_plain = fitted.intent_offset_schedule[0], plain.intent_offset_schedule[0]
+    assert (w_fit.t_start, w_fit.t_end) == pytest.approx((0.5 * w_plain.t_start, 0.5 * w_plain.t_end))
+    # on the paper's own 10 s reach (along -x) the times are the plain person's and the window
+    # leaves the line along y, on the mirrored side (left of the motion)
+    for seed in range(20):
+        a = dist.sample(np.random.default_rng(seed), TASKS["reach_ac"])
+        b = dist.sample(np.random.default_rng(seed))
+        assert a.effort_schedule == b.effort_schedule and a.intent_offset_schedule == b.intent_offset_schedule
+        assert a.intent_offset[0] == pytest.approx(0.0, abs=1e-12)
+        assert a.intent_offset[1] == pytest.approx(-b.intent_offset[1], abs=1e-15)

@@ -163,3 +163,25 @@ def test_each_kind_runs_in_the_env(kind):
     for _ in range(5):
         obs, reward, terminated, truncated, _ = env.step(np.zeros(2, dtype=np.float32))
         assert np.all(np.isfinite(obs)) and np.isfinite(reward) and not terminated
+
+
+def test_the_v1_preset_draws_only_in_its_frontal_sector() -> None:
+    from controllers.trajectory import TASK_DISTRIBUTIONS
+
+    dist = TASK_DISTRIBUTIONS["workspace"]
+    assert dist.max_angle == 60.0 and dist.radius_range == (0.15, 0.75)
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        kind, task = dist.draw(rng)
+        if kind not in ("reach", "circle"):  # the presets are given, not drawn
+            continue
+        x, _, _ = task.evaluate(np.linspace(0.0, task.total_time, 200))
+        angle = np.degrees(np.arctan2(x[:, 1], x[:, 0]))
+        r = np.hypot(x[:, 0], x[:, 1])
+        assert np.all(np.abs(angle) <= 60.0 + 1e-9), (kind, task.to_dict())
+        assert np.all((r >= 0.15 - 1e-9) & (r <= 0.75 + 1e-9)), (kind, task.to_dict())
+    unrestricted = [dist_free.draw(rng) for dist_free in [TaskDistribution()] * 200]
+    behind = [t for k, t in unrestricted if k == "reach" and np.any(np.asarray(t.waypoints)[:, 0] < 0)]
+    assert behind  # without the sector some reaches run behind the shoulder: the sector is what stops them
+    with pytest.raises(ValueError, match="max_angle"):
+        TaskDistribution(max_angle=120.0)
