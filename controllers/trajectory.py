@@ -612,6 +612,24 @@ CENTRE_OUT: tuple[str, ...] = tuple(f"centre_out_{k}" for k in range(CENTRE_OUT_
 CIRCLE = Circle(centre=CENTRE_OUT_CENTRE, radius=0.08, duration=10.0)
 
 
+def figure_eight(
+    centre: tuple[float, float] = CENTRE_OUT_CENTRE, half_width: float = 0.1, samples: int = 241
+) -> tuple[tuple[float, float], ...]:
+    """A figure eight (the lemniscate of Gerono, x = c + w (sin u, sin u cos u), u in [0, 2 pi])
+    about ``centre`` (m), ``half_width`` (m) along x and half that along y, sampled densely:
+    a closed curve that crosses itself, of a shape no training distribution draws."""
+    u = np.linspace(0.0, 2.0 * math.pi, samples)
+    x, y = centre[0] + half_width * np.sin(u), centre[1] + half_width * np.sin(u) * np.cos(u)
+    pts = np.stack([x, y], axis=1)
+    return tuple((float(x), float(y)) for x, y in pts)
+
+
+#: A figure eight through the centre-out centre, at the circle preset's peak speed
+#: (15/8 L / T with L its 0.61 m length: T = 12 s gives 0.096 m/s); the benchmark's task that
+#: no training distribution (v0's A -> C, v1's ``workspace``) contains.
+FIGURE_EIGHT = SampledPath(points=figure_eight(), duration=12.0)
+
+
 class Presets(TypedDict):
     """The presets of :data:`TASKS`, typed per name: the paper's tasks and the centre-out
     reaches are :class:`Task`, ``circle`` a :class:`Circle` (so ``TASKS["reach_ac"]`` is a
@@ -628,6 +646,7 @@ class Presets(TypedDict):
     centre_out_6: Task
     centre_out_7: Task
     circle: Circle
+    figure_eight: SampledPath
 
 
 #: The paper's two tasks. Durations: §3.3 states 10 s; §3.1 states no duration,
@@ -645,6 +664,7 @@ TASKS: Presets = {
     "centre_out_6": centre_out_task(6),
     "centre_out_7": centre_out_task(7),
     "circle": CIRCLE,
+    "figure_eight": FIGURE_EIGHT,
 }
 
 

@@ -14,6 +14,7 @@ Subcommands:
     train               train a SAC or PPO stiffness policy -> runs/<algo>_seed<seed>/
     evaluate            a policy's score card on named suites -> results/evaluate/<policy>/
     scorecard           every shipped policy's score card on every suite -> results/scorecard/
+    convergence         is the cached optimum converged? a coordinate ascent -> OUT/optimum_convergence.csv
     episode             one episode of a policy: plot (and video) -> results/episode/
     compare             learned against analytic policies -> results/compare*
     optimum             a privileged planner's optimum, every policy's regret -> results/optimum*
@@ -366,6 +367,16 @@ def _scorecard(args: argparse.Namespace) -> str:
                            rewards=args.rewards or list(sc.DEFAULT_REWARDS))  # fmt: skip
     pairs = pd.read_csv(Path(args.out) / "scorecard_paired.csv")
     return sc.summary_text(summary, pairs)
+
+
+def _convergence(args: argparse.Namespace) -> str:
+    from experiments.evaluation import convergence
+    from experiments.evaluation import scorecard as sc
+
+    suites = list(sc.suites_mod.SUITES)
+    table = convergence.check(Path(args.out) / sc.CACHE_DIR, suites, sc.capped_people(suites, None),
+                              list(sc.DEFAULT_REWARDS), args.per_suite, args.workers)  # fmt: skip
+    return convergence.convergence_sentence(table)
 
 
 def _episode(args: argparse.Namespace) -> str:
@@ -760,8 +771,18 @@ COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], str], str, str]] = {
         "Runs constant:100, adaptive, oracle, the shipped SAC, PPO and SAC-with-filter models and the "
         "optimum (or --policies) on every suite (or --suites) at modest sizes, paired over the same "
         "episodes; writes scorecard_runs.csv, scorecard.csv, scorecard_paired.csv, scorecard.md and "
-        "scorecard.png into --out. The defaults (47 episodes) take about 1500 s of CPU with an empty "
-        "optimum cache (the planner is 90 % of it): 12-13 min on 2 free cores.",
+        "scorecard.png into --out. The defaults (59 episodes per reward, both rewards) take about "
+        "3200 s of CPU with an empty optimum cache (the planner is 90 % of it): about 25 min on 2 free "
+        "cores; with the shipped cache a few minutes.",
+    ),
+    "convergence": (
+        _convergence,
+        "is the score card's cached optimum converged? a coordinate ascent from it",
+        "Runs a coordinate ascent (every knot of the planner's schedule, each axis, +-step) from the "
+        "cached optimum's actions on the first --per-suite episodes of every suite under both rewards, "
+        "and sets its gain against the paper's law's regret on the same episode (--out/scorecard_runs.csv); "
+        "writes optimum_convergence.csv into --out (issue 24's goal: every gain under 1 % of the law's "
+        "regret). 80-130 episodes simulated per episode checked (3 rounds): 5-20 s of one core.",
     ),
     "episode": (
         _episode,
@@ -1064,6 +1085,21 @@ def build_parser() -> argparse.ArgumentParser:
         "model:agents/models/sac model:agents/models/ppo model:agents/models/sac_passive optimum)",
     )
     _add_scorecard_flags(sc, "results/scorecard", "all of them", evaluate=False)
+
+    cv = add("convergence")
+    cv.add_argument(
+        "--out", default="results/scorecard", help="the score card's directory (default: results/scorecard)"
+    )
+    cv.add_argument(
+        "--per-suite",
+        type=positive_int,
+        default=2,
+        metavar="N",
+        help="cached episodes checked per suite and reward: the first N (default: 2)",
+    )
+    cv.add_argument(
+        "--workers", type=positive_int, default=None, metavar="N", help="processes (default: all cores)"
+    )
 
     ep = add("episode")
     ep.add_argument(

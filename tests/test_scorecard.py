@@ -39,7 +39,7 @@ def _sizes(name: str, people: int | None) -> int:
 
 def test_suites_are_deterministic_and_of_the_stated_sizes():
     stated = {"heldout": (30, 2), "ood": (30, 6), "gallery": (27, 6), "test": (20, 6),
-              "centre_out": (32, 16), "circle": (8, 2)}  # fmt: skip
+              "centre_out": (32, 16), "circle": (8, 2), "figure_eight": (4, 2)}  # fmt: skip
     assert set(stated) == set(suites.SUITES)
     for name, (full, two) in stated.items():
         eps = suites.episodes(name)
@@ -87,7 +87,7 @@ def test_evaluate_writes_every_file_with_the_expected_columns(card):
     assert {*METRICS, "regret", "regret_ratio"} <= set(summary.metric)
     # the person is the unit: 2 held-out people, one episode each
     assert (summary.n == 2).all() and (summary.episodes == 2).all()
-    assert set(summary.ci_method) == {CI_METHODS["bootstrap"], CI_METHODS["ratio_bootstrap"]}
+    assert set(summary.ci_method) == {CI_METHODS["t"], CI_METHODS["ratio_bootstrap"]}
     assert (summary[summary.metric == "regret_ratio"].ci_method == CI_METHODS["ratio_bootstrap"]).all()
     stops = runs.groupby("policy").safety_stops.sum()  # the summary's count is the runs' own
     assert (summary.safety_stops == summary.policy.map(stops)).all()

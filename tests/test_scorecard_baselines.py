@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
+from scipy import stats as scipy_stats
 
 from agents.registry import parse_policy
 from experiments.evaluation import clinical, suites
@@ -89,18 +90,15 @@ def test_best_constant_flips_when_the_seed_mean_flips():
     assert set(pick.best_constant_k) == {10.0}
 
 
-def test_constant_grid_is_nine_log_points_over_the_envs_range():
+def test_constant_grid_is_the_planners_so_the_optimum_is_never_below_it():
+    from experiments.evaluation.optimum import CONSTANT_GRID
+
     grid = sc.constant_grid({})
     ks = [float(n.split(":")[1]) for n in grid]
-    assert len(grid) == sc.BEST_CONSTANT_POINTS == 9
+    assert ks == list(CONSTANT_GRID)  # the constants the planner scores on every episode
     assert grid[0] == sc.K_MIN_POLICY and grid[-1] == sc.K_MAX_POLICY
-    assert np.allclose(ks, np.geomspace(10.0, 400.0, 9), rtol=5e-3)  # log-spaced, to 3 significant digits
     assert ks == sorted(ks)  # softest first: the first of equals is the softest
-    assert sc.constant_grid({"k_min": 20.0, "k_max": 80.0}, 3) == [
-        "constant:20",
-        "constant:40",
-        "constant:80",
-    ]
+    assert sc.constant_grid({"k_min": 20.0, "k_max": 150.0}) == ["constant:30", "constant:100"]
 
 
 def test_best_constant_on_a_real_run_is_the_chosen_constants_episode_bit_for_bit():
@@ -154,13 +152,16 @@ def test_summarize_averages_each_person_first():
     assert law["mean"] == pytest.approx((2.0 + 10.0) / 2)  # the people's means: 2 and 10
     assert law["mean"] != pytest.approx(runs[runs.policy == "adaptive"].mean_reward.mean())  # not 4
     assert (law.n, law.episodes) == (2, 4)
-    assert law.ci_low >= 2.0 and law.ci_high <= 10.0  # the bootstrap over people stays in their range
+    # Student t over the 2 people's means: 6 +- t(0.975, 1) * 4 / sqrt(2)
+    half = scipy_stats.t.ppf(0.975, 1) * np.std([2.0, 10.0], ddof=1) / np.sqrt(2)
+    assert (law.ci_low, law.ci_high) == pytest.approx((6.0 - half, 6.0 + half))
     assert (s.n == 2).all() and (s.episodes == 4).all()
     # the regret ratio over people: (1 + 1) / 2 over (1 + 5) / 2 (episodes would say 1 / 2)
     ratio = s.loc[("constant:100", "regret_ratio")]
     assert ratio["mean"] == pytest.approx(1 / 3) and ratio.n == 2
+    assert np.isnan(ratio.ci_low) and np.isnan(ratio.ci_high)  # fewer than RATIO_MIN_PEOPLE: no interval
     assert ratio.ci_method == sc.CI_METHODS["ratio_bootstrap"]
-    assert set(s.drop(index="regret_ratio", level="metric").ci_method) == {sc.CI_METHODS["bootstrap"]}
+    assert set(s.drop(index="regret_ratio", level="metric").ci_method) == {sc.CI_METHODS["t"]}
     assert sc.person_values(runs[runs.policy == "adaptive"], "mean_reward").to_dict() == {
         "ann": 2.0,
         "bob": 10.0,
@@ -307,12 +308,14 @@ def reach() -> dict:
 def test_task_path_length_is_the_whole_plans_length_on_every_row(reach):
     env, df = reach["env"], reach["df"]
     assert df.task_path_length.nunique() == 1
-    x_d, _, _ = env.task.evaluate(np.arange(env.n_steps + 1) * env.action_dt)
+    x_d, _, _ = env.task.evaluate(np.arange(1, env.n_steps + 1) * env.action_dt)  # the rows' times
     total = clinical.path_length(x_d)
     assert df.task_path_length.iloc[0] == total == task_path_length(env)
-    rows = clinical.path_length(df[["x_desired", "y_desired"]].to_numpy())  # from t = dt on
-    first = float(np.linalg.norm(x_d[1] - x_d[0]))
-    assert rows <= total and rows == pytest.approx(total - first, abs=1e-12)
+    rows = clinical.path_length(df[["x_desired", "y_desired"]].to_numpy())  # the table's own plan
+    assert rows == pytest.approx(total, abs=1e-12)
+    # a handle exactly on the plan completes the task: 1, not short by the first step
+    on_plan = df.assign(x=df.x_desired, y=df.y_desired)
+    assert episode_metrics(on_plan, env.k_min, env.k_max)["task_completion"] == pytest.approx(1.0, abs=1e-12)
 
 
 def test_clinical_measures_exist_and_a_short_episode_completes_less(reach):
@@ -379,10 +382,11 @@ def test_adaptation_reading_counts_ahead_and_behind_and_flips_with_the_sign():
     assert ahead is not None
     eq8, aan = ahead.split(" Under ")
     assert eq8.startswith("Under eq. 8") and aan.startswith("the assist-as-needed cost")
-    assert "can pay +0.0200 to +0.0300 per step" in eq8 and "on 2 suites" in eq8
+    assert "is +0.0200 to +0.0300 per step above the per-person best constant" in eq8
+    assert "excludes 0 on 2 of 2 suites (heldout and test)" in eq8  # the pay's intervals: +-0.001
     assert "the non-privileged baseline nearest the optimum is constant K_max = 400 on 1 of 2 suites" in eq8
     assert "SAC is ahead of it on 1, behind on 1 and not distinguishable on 0 of 2" in eq8
-    assert "can pay +0.0500 to +0.0500" in aan and "identify-then-commit on 1 of 1 suites" in aan
+    assert "is +0.0500 to +0.0500 per step" in aan and "identify-then-commit on 1 of 1 suites" in aan
     assert "SAC is ahead of it on 0, behind on 0 and not distinguishable on 1 of 1" in aan
     behind = report.adaptation_reading(summary, _pairs((-0.02, -0.03, -0.01)))
     assert (
@@ -415,3 +419,16 @@ def test_baseline_sentence_says_met_only_with_a_verdict():
     assert sentence(-0.02, -0.01, stops=1).endswith("no verdict on the goal")
     assert sentence(math.nan, math.nan).endswith("no verdict on the goal")
     assert sc.baseline_sentence(pd.DataFrame([_pair("test", SAC, "adaptive", 0, 0, 0)]), "test", SAC) is None
+
+
+def test_the_cards_t_interval_over_few_people_keeps_its_level():
+    # the score card's small suites have 2-4 people: the interval it uses must cover ~95 % there
+    from experiments.stats import t_ci
+
+    rng = np.random.default_rng(0)
+    for n in (2, 3, 4):
+        hits = 0
+        for _ in range(2000):
+            _, lo, hi = t_ci(rng.normal(1.0, 2.0, size=n))
+            hits += lo <= 1.0 <= hi
+        assert abs(hits / 2000 - 0.95) < 0.015, (n, hits / 2000)

@@ -70,18 +70,18 @@ from agents.registry import FORMS, KINDS, ROOT, parse_policy
 from experiments.evaluation import suites as suites_mod
 from experiments.evaluation.compare import METRICS
 from experiments.evaluation.episodes import episode_metrics, run_policy_episode
-from experiments.evaluation.optimum import GOAL, LAW, PlannerSettings, plan, replay
+from experiments.evaluation.optimum import CONSTANT_GRID, GOAL, LAW, PlannerSettings, plan, replay
 from experiments.evaluation.suites import Episode
 from experiments.io import UNITS, atomic_write_text, plt, save_figure, stored_unit, write_table
 from experiments.parallel import run_jobs
 from experiments.stats import (
     CI_METHODS,
     STOPS,
-    bootstrap_ci,
     number,
     paired_table,
     row_reading,
     row_stopped_said,
+    t_ci,
 )
 from experiments.stats import interval as stats_interval
 from rehab_env.env import RehabArmEnv
@@ -99,8 +99,10 @@ K_MIN_POLICY, K_MAX_POLICY = "constant:10", "constant:400"
 BASELINES = (K_MIN_POLICY, K_MAX_POLICY, "identify_commit")
 PRIVILEGED = {
     "oracle": "eq. 15 fed the true K_h, B_h (privileged: knows the person)",
-    BEST_CONSTANT: "the best constant K_r of a 9-point log grid per person and task, chosen on the "
-                   "person's own episodes (privileged: knows the person)",
+    BEST_CONSTANT: "the best constant K_r of the planner's grid (10, 30, 100, 200, 400 N/m) per person "
+                   "and task, chosen on the very episodes (and noise seeds) it is scored on (privileged: "
+                   "knows the person; on suites with several seeds also a choice among 5 on the same "
+                   "noise)",
     OPTIMUM: "the planner's schedule (privileged: knows the person and the noise)",
 }  # fmt: skip
 #: ``rehab scorecard``'s policies: the shipped comparison.
@@ -114,16 +116,17 @@ DEFAULT_POLICIES = (K_MIN_POLICY, K_MAX_POLICY, "constant:100", BEST_CONSTANT, "
 REWARD_TAGS = {"eq8": "", "assist_as_needed": "aan"}
 #: ``rehab scorecard``'s rewards: both.
 DEFAULT_REWARDS = ("eq8", "assist_as_needed")
-#: Points of the best constant's log grid over [k_min, k_max].
-BEST_CONSTANT_POINTS = 9
+#: The fewest people a regret ratio's interval is given for: a percentile bootstrap of a
+#: ratio over fewer people covers far below its nominal level (NaN bounds below it).
+RATIO_MIN_PEOPLE = 6
 #: ``rehab scorecard``'s people per suite (None: the suite's default size): 8 held-out, 2 of
 #: each OOD group, 3 gallery people (x 3 seeds), 2 people x 8 centre-out targets, 4 circles,
-#: 4 of each test group: 55 episodes per reward. The optimum costs about 30 s of one core per
-#: 10 s episode on a 2.0 GHz Xeon (15 s per 4.7 s centre-out reach), the other policies a few
-#: seconds together: about 1500 s of CPU per reward with an empty cache (12-13 min on 2 free
-#: cores); with the cache, a few minutes.
+#: 4 of each test group, 4 figure eights: 59 episodes per reward. The optimum costs about 30 s
+#: of one core per 10 s episode on a 2.0 GHz Xeon (15 s per 4.7 s centre-out reach), the other
+#: policies a few seconds together: about 1600 s of CPU per reward with an empty cache (about
+#: 25 min for both rewards on 2 cores); with the cache, a few minutes.
 SCORECARD_PEOPLE: dict[str, int | None] = {"heldout": 8, "ood": 2, "gallery": 3, "centre_out": 2,
-                                           "circle": 4, "test": 4}  # fmt: skip
+                                           "circle": 4, "test": 4, "figure_eight": 4}  # fmt: skip
 #: The metrics the paired tables compare (all of compare's).
 PAIRED_METRICS = METRICS
 RATIO_RESAMPLES = 1999
@@ -225,17 +228,19 @@ def under_reward(ep: Episode, reward: str) -> Episode:
                                env_kwargs={**ep.env_kwargs, "reward": reward})  # fmt: skip
 
 
-def constant_grid(env: dict[str, Any], points: int = BEST_CONSTANT_POINTS) -> list[str]:
-    """The best constant's candidates for an episode's environment: ``points`` constants
-    log-spaced over its [k_min, k_max] (N/m; the env's defaults 10-400), as registry names
-    to 3 significant digits (``constant:10``, ``constant:15.8``, ..., ``constant:400``)."""
+def constant_grid(env: dict[str, Any]) -> list[str]:
+    """The best constant's candidates for an episode's environment: the planner's constant
+    grid (:data:`experiments.evaluation.optimum.CONSTANT_GRID`, 10-400 N/m) inside its
+    [k_min, k_max], as registry names. The planner scores the same constants on every
+    episode, so the optimum is never below the best constant (its regret is >= 0)."""
     k_min, k_max = float(env.get("k_min", 10.0)), float(env.get("k_max", 400.0))
-    return [f"constant:{k:.3g}" for k in np.geomspace(k_min, k_max, points)]
+    return [f"constant:{k:g}" for k in CONSTANT_GRID if k_min <= k <= k_max]
 
 
 def _best_of(grid: list[str], means: pd.Series, key: tuple[str, str, str]) -> str:
     """The constant of ``grid`` with the highest mean reward for ``key`` (the first of equals)."""
     scores = [float(means.get((*key, n), -math.inf)) for n in grid]
+    scores = [-math.inf if math.isnan(s) else s for s in scores]  # a NaN reward is never the best
     return grid[int(np.argmax(scores))]
 
 
@@ -444,11 +449,13 @@ def summarize(runs: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
 
     **The person is the unit**: each person's episodes (seeds, tasks) are averaged first;
     ``n`` is the number of people, ``episodes`` the episodes, ``mean`` the mean over the
-    people, and the 95 % CI the BCa bootstrap over the people (``ci_method``;
-    :func:`experiments.stats.bootstrap_ci`: it stays inside the people's range, so a
-    tracking error's or a force's interval is never negative, as a Student-t interval of a
-    few people can be; NaN with one person). ``regret_ratio``: the policy's mean regret over
-    the law's, its CI a paired percentile bootstrap over the people. On every row
+    people, and the 95 % CI the Student-t interval over the people (``ci_method``;
+    :func:`experiments.stats.t_ci`; NaN with one person). A bootstrap over the 2-4 people
+    of the small suites covers far below 95 % (BCa: 0.53 at 2 people, 0.80 at 4, on normal
+    samples); the t interval keeps its level there, at the price of bounds that may leave a
+    quantity's range (a negative bound of a force). ``regret_ratio``: the policy's mean regret
+    over the law's, its CI a paired percentile bootstrap over the people, given from
+    :data:`RATIO_MIN_PEOPLE` people on (NaN bounds below). On every row
     ``safety_stops``: how many of the suite's episodes of the policy the safety monitor
     stopped (0 for runs written before it)."""
     out = []
@@ -458,14 +465,16 @@ def summarize(runs: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
             if metric not in g or (metric == "regret" and g[metric].isna().all()):
                 continue
             x = person_values(g, metric)
-            m, lo, hi = bootstrap_ci(x.to_numpy(dtype=float))
+            m, lo, hi = t_ci(x.to_numpy(dtype=float))
             out.append({"suite": suite, "policy": name, "metric": metric, "n": len(x), "episodes": len(g),
-                        "mean": m, "ci_low": lo, "ci_high": hi, "ci_method": CI_METHODS["bootstrap"],
+                        "mean": m, "ci_low": lo, "ci_high": hi, "ci_method": CI_METHODS["t"],
                         STOPS: stops})  # fmt: skip
         law = person_values(runs[(runs.suite == suite) & (runs.policy == reference)], "regret")
         if name != reference and len(law):
             mine = person_values(g, "regret").reindex(law.index).to_numpy(dtype=float)
             m, lo, hi = ratio_ci(mine, law.to_numpy(dtype=float))
+            if len(law) < RATIO_MIN_PEOPLE:
+                lo = hi = math.nan
             out.append({"suite": suite, "policy": name, "metric": "regret_ratio", "n": len(law),
                         "episodes": len(g), "mean": m, "ci_low": lo, "ci_high": hi,
                         "ci_method": CI_METHODS["ratio_bootstrap"], STOPS: stops})  # fmt: skip

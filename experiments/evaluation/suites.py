@@ -12,6 +12,7 @@ policy meets the same people with the same sensor noise and can be compared pair
 | ``centre_out`` | reaching to 8 centre-out targets (MIT-Manus style), 4 held-out people (32) |
 | ``circle`` | a circle, by the first 8 in-distribution held-out people (8) |
 | ``test`` | 20 people nobody has looked at (``experiments/data/test_people.json``) |
+| ``figure_eight`` | a figure eight (a task in no training distribution), by the first 4 held-out people (4) |
 
 ``heldout`` and ``test``: the hyperparameters of the shipped models (``hyperparams/``) and
 the budget of :mod:`experiments.benchmarks.train_benchmark` were chosen looking at the held-out people
@@ -201,6 +202,13 @@ def circle_episodes(people: int | None = None) -> list[Episode]:
     return [Episode("circle", p["group"], p["id"], p["profile"], i, task) for i, p in pool[:n]]
 
 
+def figure_eight_episodes(people: int | None = None) -> list[Episode]:
+    (task,) = _tasks(["figure_eight"])
+    pool = _indexed("in_distribution")
+    n = _limit(people, len(pool), "figure_eight", default=4)
+    return [Episode("figure_eight", p["group"], p["id"], p["profile"], i, task) for i, p in pool[:n]]
+
+
 def testset_episodes(people: int | None = None) -> list[Episode]:
     return _grouped("test", load_test_people(), list(TEST_GROUPS), people)
 
@@ -235,6 +243,9 @@ SUITES: dict[str, Suite] = {
               _in_distribution),
         Suite("test", "20 fresh people never used for training or tuning (10 train, 5 + 5 OOD): the "
               "test set", testset_episodes, lambda: _largest_group(load_test_people()), per_group=True),
+        Suite("figure_eight", "a figure eight, a task no training distribution holds (v0's A->C, "
+              "v1's workspace), by the first 4 in-distribution held-out people", figure_eight_episodes,
+              _in_distribution),
     )
 }  # fmt: skip
 

@@ -275,15 +275,20 @@ def adaptation_reading(summary: pd.DataFrame, paired: pd.DataFrame) -> str | Non
     for reward in dict.fromkeys(r["reward"] for r in rows):
         mine = [r for r in rows if r["reward"] == reward]
         pays = [-r["pay"].mean_diff for r in mine]
+        pays_side = [reading(r["pay"]) for r in mine]  # best constant - optimum: "behind" = pays
+        paying = [r["suite"] for r, w in zip(mine, pays_side, strict=True) if w == "behind"]
         nearest: dict[str, int] = {}
         for r in mine:
             nearest[r["nearest"]] = nearest.get(r["nearest"], 0) + 1
         top = max(nearest, key=lambda n: nearest[n])
         name = "eq. 8" if reward == "eq8" else "the assist-as-needed cost"
-        text = (f"Under {name}, adapting K_r within an episode can pay {min(pays):+.4f} to {max(pays):+.4f} "
-                f"per step over the per-person best constant (the optimum minus it, by suite, on "
-                f"{len(mine)} suites); the non-privileged baseline nearest the optimum is "
-                f"{label(top)} on {nearest[top]} of {len(mine)} suites")  # fmt: skip
+        text = (f"Under {name}, the optimum (which also knows the noise: an upper bound of what adapting "
+                f"K_r within an episode can pay) is {min(pays):+.4f} to {max(pays):+.4f} per step above the "
+                f"per-person best constant, by suite; the paired interval over the people excludes 0 on "
+                f"{len(paying)} of {len(mine)} suites"
+                + (f" ({_listing(paying)})" if paying else "")
+                + f"; the non-privileged baseline nearest the optimum is {label(top)} on {nearest[top]} of "
+                f"{len(mine)} suites")  # fmt: skip
         for n in LEARNED:
             ds = [r[n] for r in mine if r[n] is not None]
             if not ds:
