@@ -432,3 +432,27 @@ def test_the_cards_t_interval_over_few_people_keeps_its_level():
             _, lo, hi = t_ci(rng.normal(1.0, 2.0, size=n))
             hits += lo <= 1.0 <= hi
         assert abs(hits / 2000 - 0.95) < 0.015, (n, hits / 2000)
+
+
+def test_the_v1_goal_words_follow_the_numbers():
+    suites = ("heldout", "circle")
+    rows, pairs = [], []
+    for s in suites:
+        for name, ratio, k in (("model:agents/models/sac_v1", 0.05, 50.0), ("best_constant", 0.0, 10.0)):
+            rows += [{"suite": s, "policy": name, "metric": "regret_ratio", "n": 8, "mean": ratio,
+                      "ci_low": ratio, "ci_high": ratio, "safety_stops": 0},
+                     {"suite": s, "policy": name, "metric": "mean_robot_stiffness", "n": 8, "mean": k,
+                      "ci_low": k, "ci_high": k, "safety_stops": 0}]  # fmt: skip
+        pairs.append({"suite": s, "policy": "model:agents/models/sac_v1", "baseline": "identify_commit",
+                      "metric": "mean_reward", "n": 8, "mean_diff": 0.1, "ci_low": 0.05, "ci_high": 0.15,
+                      "wins": 6, "losses": 2, "stops": 0, "baseline_stops": 0})  # fmt: skip
+    summary, paired = pd.DataFrame(rows), pd.DataFrame(pairs)
+    met = report.v1_goal_reading(summary, paired)
+    assert met is not None and "are met on every suite" in met and "on 2 of 2 suites" in met
+    summary.loc[(summary.suite == "circle") & (summary.metric == "regret_ratio"), "mean"] = 0.5
+    missed = report.v1_goal_reading(summary, paired)
+    assert missed is not None and "are not met" in missed
+    assert "missed on circle (mean K_r 50 N/m, the best constant's 10)" in missed
+    paired.loc[0, ["mean_diff", "ci_low", "ci_high"]] = [-0.1, -0.15, -0.05]
+    behind = report.v1_goal_reading(summary, paired)
+    assert behind is not None and "behind identify-then-commit (paired per person) on 1 (heldout)" in behind

@@ -17,6 +17,8 @@ from typing import Any
 
 import pandas as pd
 
+from experiments.evaluation.convergence import TABLE as CONVERGENCE_TABLE
+from experiments.evaluation.convergence import convergence_sentence
 from experiments.evaluation.optimum import GOAL
 from experiments.io import read_meta
 from experiments.stats import interval, row_count, row_reading, row_stopped_said
@@ -202,7 +204,18 @@ def scorecard_blocks(results: Path) -> dict[str, str]:
         "scorecard_reading": " ".join(s for s in sentences if s),
         "adaptation_table": adaptation_markdown(summary, paired),
         "adaptation_reading": adaptation_reading(summary, paired) or "No optimum on the card: no reading.",
+        "optimum_convergence": convergence_reading(base),
+        "v1_goals": v1_goal_reading(summary, paired) or "The card has no v1 policy: no reading.",
     }
+
+
+def convergence_reading(base: Path) -> str:
+    """``rehab convergence``'s reading of ``base/optimum_convergence.csv`` (a coordinate ascent
+    from the cached optimum against the law's regret), or what is missing."""
+    path = base / CONVERGENCE_TABLE
+    if not path.exists():
+        return "The optimum's convergence has not been checked (`rehab convergence`)."
+    return convergence_sentence(pd.read_csv(path))
 
 
 # ------------------------------------------------------------------ what adapting can pay (issue 24 item 9)
@@ -303,3 +316,43 @@ def adaptation_reading(summary: pd.DataFrame, paired: pd.DataFrame) -> str | Non
                 text += f" (too few people for an interval on {count['few']})"
         parts.append(text + ".")
     return " ".join(parts)
+
+
+# ------------------------------------------------------------------ issue 24's goals for the v1 policies
+V1_LEARNED = ("model:agents/models/sac_v1", "model:agents/models/ppo_v1")
+
+
+def v1_goal_reading(summary: pd.DataFrame, paired: pd.DataFrame) -> str | None:
+    """Issue 24's goals for the v1 policies on every suite of the card, under both rewards:
+    the regret within :data:`GOAL` of the law's, and no worse than identify-then-commit paired
+    per person; where a goal is missed, the measured reason given is the policy's mean K_r
+    against the best constant's there (what it would have had to find)."""
+    names = [n for n in V1_LEARNED if n in set(summary.policy)]
+    if not names:
+        return None
+    suites = list(dict.fromkeys(summary.suite))
+    parts, met = [], True
+    for name in names:
+        ratio_ok, worse, missed = [], [], []
+        for s in suites:
+            ok = _goal(summary, s, name)
+            if ok:
+                ratio_ok.append(s)
+            elif ok is False:
+                mine = _row(summary, suite=s, policy=name, metric="mean_robot_stiffness")
+                best = _row(summary, suite=s, policy=BEST_CONSTANT, metric="mean_robot_stiffness")
+                why = "" if mine is None or best is None else (
+                    f" (mean K_r {mine['mean']:.0f} N/m, the best constant's {best['mean']:.0f})")
+                missed.append(s + why)
+            d = _row(paired, suite=s, policy=name, baseline="identify_commit", metric="mean_reward")
+            if d is not None and reading(d) == "behind":
+                worse.append(s)
+        text = (f"{label(name)}: regret within {100 * GOAL:.0f} % of the law's on {len(ratio_ok)} of "
+                f"{len(suites)} suites; behind identify-then-commit (paired per person) on {len(worse)}"
+                + (f" ({_listing(worse)})" if worse else ""))  # fmt: skip
+        if missed:
+            text += f"; the regret goal is missed on {_listing(missed)}"
+        parts.append(text)
+        met = met and not missed and not worse
+    verdict = "met on every suite" if met else "not met on every suite"
+    return f"Issue 24's goals for the v1 policies are {verdict}. " + "; ".join(parts) + "."
