@@ -705,7 +705,8 @@ def plot(runs: pd.DataFrame, summary: pd.DataFrame, reference: str = REFERENCE) 
     only when the optimum ran on some suite (the regret needs it), a suite without it
     saying so. One column per suite, a row (or a pair of rows) per reward."""
     names = list(dict.fromkeys(runs.policy))
-    colour = {n: f"C{i % 10}" for i, n in enumerate(names)}
+    palette = plt.get_cmap("tab20" if len(names) > 10 else "tab10")
+    colour = {n: palette(i % palette.N) for i, n in enumerate(names)}  # one colour per policy
     suite_names = list(dict.fromkeys(runs.suite))
     bases = list(dict.fromkeys(split_suite(s)[0] for s in suite_names))
     rewards = list(dict.fromkeys(split_suite(s)[1] for s in suite_names))
@@ -759,7 +760,7 @@ def _stopped(runs: pd.DataFrame) -> pd.Series:
     return runs[STOPS].fillna(0).astype(float) > 0
 
 
-def _regret_bars(ax: Any, s: pd.DataFrame, names: list[str], colour: dict[str, str]) -> None:
+def _regret_bars(ax: Any, s: pd.DataFrame, names: list[str], colour: dict[str, Any]) -> None:
     r = s[s.metric == "regret"].set_index("policy").reindex([n for n in names if n in set(s.policy)])
     r = r.dropna(subset=["mean"])
     if r.empty:

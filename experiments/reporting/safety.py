@@ -160,12 +160,17 @@ LAW_CL, ORACLE = "adaptive:closed_loop", "oracle"
 
 
 def closed_loop_law_reading(runs: pd.DataFrame, goal: float) -> str:
-    """Per score-card suite, the law fed by the closed-loop estimate against the law fed the
-    truth (the oracle), paired over the suite's units (policy minus oracle, mean reward):
-    whether it comes within ``goal`` (a reward per step, > 0) of it, issue 22 item 3's goal."""
+    """Per score-card suite under eq. 8 (the goal is an eq. 8 reward; the assist-as-needed
+    suites, ``<suite>@aan``, are left out), the law fed by the closed-loop estimate against the
+    law fed the truth (the oracle), paired per person (each person's episodes averaged first,
+    the score card's unit; policy minus oracle, mean reward): whether it comes within ``goal``
+    (a reward per step, > 0) of it, issue 22 item 3's goal."""
     parts, within, suites = [], 0, 0
+    unit = "person" if "person" in runs else "unit"
     for suite, g in runs.groupby("suite", sort=False):
-        wide = g.pivot_table(index="unit", columns="policy", values="mean_reward", aggfunc="mean")
+        if "@" in str(suite):
+            continue
+        wide = g.pivot_table(index=unit, columns="policy", values="mean_reward", aggfunc="mean")
         if LAW_CL not in wide or ORACLE not in wide:
             continue
         d = (wide[LAW_CL] - wide[ORACLE]).dropna()
@@ -180,8 +185,9 @@ def closed_loop_law_reading(runs: pd.DataFrame, goal: float) -> str:
         return "The score card has no suite with both the closed-loop-fed law and the oracle."
     verdict = "on every suite" if within == suites else f"on {within} of {suites} suites"
     return (
-        f"Paired over each score-card suite's episodes, the law fed the closed-loop estimate minus "
-        f"the law fed the truth (the oracle), in mean reward (Student-t 95 % intervals): "
+        f"Paired per person on each score-card suite under eq. 8, the law fed the closed-loop estimate "
+        f"minus the law fed the truth (the oracle), in mean reward (Student-t 95 % intervals over the "
+        f"people): "
         f"{'; '.join(parts)}. Its mean comes within {goal:.3f} (the gated probe's median cost) of "
         f"the truth-fed law {verdict}."
     )
