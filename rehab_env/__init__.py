@@ -14,7 +14,8 @@ Modules:
     hotpath     the chain compiled with numba for N arms: one call per action, physics included
     mjc         MuJoCo's C mj_step called from numba, and the arms' MjModel / MjData pointers
     reference   the environment's episode in numpy, the reference of the compiled chain
-    env         RehabArmEnv (Gymnasium) and its registered entry point
+    observation RehabArm-v1's observation from the chain's v0 observation and the plan (compiled)
+    env         RehabArmEnv (Gymnasium) and its registered entry points (v0, v1)
     vector      N arms: BatchedArms (SB3's VecEnv interface, no SB3) and RehabArmVectorEnv (Gymnasium)
     simulation  plain simulations under position control (demo, Table 2)
 """

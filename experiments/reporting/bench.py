@@ -351,16 +351,20 @@ def planner_sentence(table: pd.DataFrame) -> str:
 
 
 def performance_headline(bench: pd.DataFrame) -> str:
-    """README's one line on speed: the compiled step against raw physics and against its
-    own physics, and the batched arms."""
+    """README's one line on speed: the compiled step against raw physics (to as many digits
+    as keep it on its side of the 0.95 goal, :func:`share`) and against its own physics, and
+    the batched arms against theirs."""
     b = bench.set_index("environment")
     r = b.loc["RehabArm-v0"]
     own = ""
     if "env_over_own_physics" in b:
         own = f" and {r.env_over_own_physics:.2f} of its own episodes' physics"
     row = bench.iloc[0]
+    raw, batch = "env_over_raw", "batched64_compiled_over_twice_one_core"
     return (
         f"one compiled call per agent step (MuJoCo's `mj_step` called from C): RehabArm-v0 keeps "
-        f"{r.env_over_raw:.2f} of raw MuJoCo's speed{own}; 64 batched arms on two cores keep "
-        f"{row.batched64_compiled_over_twice_one_core:.2f} of twice one core's physics"
+        f"{share(r[raw], BENCH_GOALS[raw])} of raw MuJoCo's speed (goal {BENCH_GOALS[raw]:g}: "
+        f"{_met(r[raw], BENCH_GOALS[raw])}){own}; 64 batched arms on two cores keep "
+        f"{share(row[batch], BENCH_GOALS[batch])} of twice one core's physics (goal "
+        f"{BENCH_GOALS[batch]:g}: {_met(row[batch], BENCH_GOALS[batch])})"
     )
