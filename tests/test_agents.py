@@ -83,7 +83,7 @@ def test_sb3_policy_passes_the_shared_interface_and_evaluate_policy(trained):
     batch, state = pol.predict(np.zeros((4, OBS_SIZE)), state=None, episode_start=np.ones(4, bool))
     assert single.shape == (2,) and batch.shape == (4, 2) and state is None
     assert single.dtype == np.float32 and np.all(np.abs(batch) <= 1.0)
-    with pytest.raises(ValueError, match="observation must have"):
+    with pytest.raises(ValueError, match="takes 19 entries in the last axis"):
         pol.act(np.zeros(5))
     venv = make_vec_env(RehabArmEnv, n_envs=2, seed=0)
     mean, std = evaluate_policy(pol, venv, n_eval_episodes=2)

@@ -163,7 +163,8 @@ def test_the_headline_regenerates_its_committed_csvs(tmp_path):
     shipped = pd.read_csv(cli.SHIPPED_CARD / "scorecard_runs.csv")
     ep = sc.suite_episodes(["heldout"], 1)[0]
     for name, rtol in (("oracle", RESULTS_RTOL), ("model:agents/models/ppo", LEARNED_RTOL)):
-        row = shipped[(shipped.unit == ep.unit) & (shipped.policy == name)].reset_index(drop=True)
+        row = shipped[(shipped.suite == ep.suite) & (shipped.unit == ep.unit) & (shipped.policy == name)]
+        row = row.reset_index(drop=True)
         got = pd.DataFrame([sc.run_episode(name, ep)])
         cols = [c for c in got.columns if c in row.columns]
         assert len(row) == 1 and len(cols) > 10

@@ -19,6 +19,7 @@ import pytest
 from agents.train import EVAL_SEED_OFFSET
 from agents.vec_env import BatchedRehabArm
 from experiments.evaluation import heldout, suites
+from rehab_env.env import RehabArmEnv
 from rehab_env.human import DISTRIBUTIONS, HumanProfile
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -48,7 +49,19 @@ def seed_as_integer(seed: int | list[int]) -> int:
 
 def training_people(seed: int, arms: int, episodes: int, env_kwargs: dict) -> list[dict]:
     """The first ``episodes`` people of arms 0..arms-1 of a batch seeded ``seed``, drawn
-    as training draws them (BatchedRehabArm, seed(), reset(), autoreset at the episode's end)."""
+    as training draws them (BatchedRehabArm, seed(), reset(), autoreset at the episode's end;
+    a run that draws a task per episode, RehabArm-v1, trains on single envs: SB3's DummyVecEnv
+    seeds env i with seed + i and resets it unseeded at each episode's end)."""
+    if env_kwargs.get("task_distribution") is not None:
+        people = []
+        for i in range(arms):
+            env = RehabArmEnv(**env_kwargs)
+            env.reset(seed=seed + i)
+            people.append(env.profile.to_dict())
+            for _ in range(episodes - 1):
+                env.reset()
+                people.append(env.profile.to_dict())
+        return people
     venv = BatchedRehabArm(arms, **env_kwargs)
     venv.seed(seed)
     venv.reset()

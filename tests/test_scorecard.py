@@ -236,7 +236,8 @@ def _card(tmp_path: Path, sac: tuple[float, float, float], ratio: float) -> Path
 
 def test_readme_words_follow_the_numbers(tmp_path):
     ahead = scorecard_blocks(_card(tmp_path / "a", (0.1, 0.05, 0.15), 0.05))
-    assert set(ahead) == {"scorecard", "scorecard_reading", "adaptation_table", "adaptation_reading"}
+    assert set(ahead) == {"scorecard", "scorecard_reading", "adaptation_table", "adaptation_reading",
+                          "optimum_convergence", "v1_goals"}  # fmt: skip
     assert "no reading" in ahead["adaptation_reading"]  # no best constant nor optimum on this card
     assert "SAC is ahead of the paper's law (paired 95 % CI above 0) on test" in ahead["scorecard_reading"]
     assert "within the 10 % goal" in ahead["scorecard_reading"]

@@ -20,7 +20,8 @@ def test_every_panel_has_a_legend_and_the_regret_row_needs_the_optimum(with_opti
     fig = sc.plot(runs, summary)
     try:
         rows = {round(ax.get_position().y0, 3) for ax in fig.axes}
-        assert len(rows) == (2 if with_optimum else 1)
+        rewards = {sc.split_suite(s)[1] for s in runs.suite}  # a row (pair) per reward
+        assert len(rows) == (2 if with_optimum else 1) * len(rewards)
         scatter = [ax for ax in fig.axes if ax.get_title().endswith("per episode")]
         assert len(scatter) == runs.suite.nunique()
         for ax in scatter:
