@@ -988,11 +988,14 @@ class TaskDistribution:
         return {**asdict(self), "weights": dict(self.weights)}
 
     @classmethod
-    def get(cls, spec: str | dict[str, Any] | TaskDistribution) -> TaskDistribution:
+    def get(cls, spec: str | dict[str, Any] | TaskDistribution | TaskList) -> TaskDistribution | TaskList:
         """A preset name of :data:`TASK_DISTRIBUTIONS`, a dict of fields (unknown keys raise
-        ``ValueError`` naming them) or a distribution."""
-        if isinstance(spec, TaskDistribution):
+        ``ValueError`` naming them), ``{"tasks": [task, ...]}`` (:class:`TaskList`: tasks of
+        your own) or a distribution."""
+        if isinstance(spec, TaskDistribution | TaskList):
             return spec
+        if isinstance(spec, dict) and "tasks" in spec:
+            return TaskList.get(spec)
         if isinstance(spec, dict):
             reject_unknown_keys(cls, spec, "task distribution")
             kwargs: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in spec.items()}
@@ -1000,6 +1003,46 @@ class TaskDistribution:
         if spec not in TASK_DISTRIBUTIONS:
             raise ValueError(f"unknown task distribution {spec!r}; presets are {sorted(TASK_DISTRIBUTIONS)}")
         return TASK_DISTRIBUTIONS[spec]
+
+
+@dataclass(frozen=True)
+class TaskList:
+    """Training tasks of your own: each episode draws one of ``tasks`` (preset names or task
+    dicts, :func:`get_task`, each validated when the list is built) uniformly with the env's
+    generator. ``RehabArmEnv(task_distribution={"tasks": [...]})`` (the env checks every task
+    against the arm's workspace and the safety monitor's speed when it is built);
+    ``rehab train --tasks FILE.json`` reads a JSON list of them."""
+
+    tasks: tuple[str | dict[str, Any], ...]
+
+    def __post_init__(self) -> None:
+        if not self.tasks:
+            raise ValueError("a task list needs at least one task (a preset name or a task dict)")
+        for i, t in enumerate(self.tasks):
+            try:
+                get_task(t)
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"task list entry {i}: {exc}") from None
+
+    def all(self) -> list[AnyTask]:
+        """Every task of the list, resolved."""
+        return [get_task(t) for t in self.tasks]
+
+    def sample(self, rng: np.random.Generator) -> AnyTask:
+        """One of the tasks, uniformly; one draw from ``rng``."""
+        return get_task(self.tasks[int(rng.integers(len(self.tasks)))])
+
+    @classmethod
+    def get(cls, spec: dict[str, Any]) -> TaskList:
+        """From ``{"tasks": [task, ...]}`` (other keys raise, named)."""
+        extra = sorted(set(spec) - {"tasks"})
+        if extra:
+            raise ValueError(f"unknown key(s) {extra} of a task list; it takes only 'tasks'")
+        tasks = spec["tasks"]
+        if not isinstance(tasks, list | tuple):
+            got = type(tasks).__name__
+            raise ValueError(f"a task list's 'tasks' is a list of presets or task dicts, got {got}")
+        return cls(tuple(t if isinstance(t, str) else dict(t) for t in tasks))
 
 
 def _check_weights(weights: Any) -> dict[str, float]:

@@ -245,6 +245,10 @@ def _train(args: argparse.Namespace) -> str:
         label, task = load_task(args.task)
         check_task(label, task)  # the arm's workspace and speed, before anything trains
         env_kwargs["task"] = task
+    if args.tasks is not None:  # a training population of tasks from a file: one drawn per episode
+        from experiments.evaluation.custom import read_task_list
+
+        env_kwargs["task_distribution"] = {"tasks": read_task_list(args.tasks)}
     from rehab_env import ENV_ID, ENV_ID_V1
 
     config = config_from_hyperparams(
@@ -256,6 +260,17 @@ def _train(args: argparse.Namespace) -> str:
         path=Path(args.hyperparams) if args.hyperparams else None,
         env_id=ENV_ID_V1 if args.env == "v1" else ENV_ID,
     )
+    if args.people is not None:  # a training population of people from a file, in place of the YAML's
+        from experiments.evaluation.custom import load_people
+
+        people = {"people": [profile for _, profile in load_people(args.people)]}
+        kwargs = dict(config.env_kwargs)
+        key = "human_distribution" if "human_distribution" in kwargs else "person_distribution"
+        kwargs.pop("human_distribution", None)
+        kwargs.pop("person_distribution", None)
+        config = dataclasses.replace(config, env_kwargs={**kwargs, key: people})
+    if args.tasks is not None and args.vec_env is None:
+        config = dataclasses.replace(config, vec_env="dummy")  # a task per episode: single envs
     if args.vec_env is not None:
         config = dataclasses.replace(config, vec_env=args.vec_env)
     tags = ("_v1" if args.env == "v1" else "") + ("_passive" if args.passivity else "")
@@ -1013,6 +1028,20 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="batched: BatchedRehabArm (compiled); dummy: SB3 DummyVecEnv (same numbers, slower); "
         "default: batched, or dummy where the env draws a task per episode (RehabArm-v1)",
+    )
+    t.add_argument(
+        "--people",
+        default=None,
+        metavar="FILE.json",
+        help="train on your own people (the JSON form rehab evaluate --people reads), one drawn per "
+        "episode, in place of the YAML's distribution",
+    )
+    t.add_argument(
+        "--tasks",
+        default=None,
+        metavar="FILE.json",
+        help="train on your own tasks: a JSON list of presets or task dicts, one drawn per episode "
+        "(single envs: the batched arms share one plan)",
     )
     t.add_argument(
         "--env",

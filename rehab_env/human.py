@@ -1273,8 +1273,11 @@ class PersonDistribution:
         return prof
 
     @classmethod
-    def get(cls, spec: str | dict[str, Any]) -> PersonDistribution:
-        """A preset name of :data:`DISTRIBUTIONS` or a dict of fields (unknown keys raise)."""
+    def get(cls, spec: str | dict[str, Any]) -> PersonDistribution | PeopleList:
+        """A preset name of :data:`DISTRIBUTIONS`, a dict of fields (unknown keys raise), or
+        ``{"people": [profile dict, ...]}``: a population of your own (:class:`PeopleList`)."""
+        if isinstance(spec, dict) and "people" in spec:
+            return PeopleList.get(spec)
         if isinstance(spec, dict):
             reject_unknown_keys(cls, spec, "person distribution")
             kwargs: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in spec.items()}
@@ -1282,6 +1285,42 @@ class PersonDistribution:
         if spec not in DISTRIBUTIONS:
             raise ValueError(f"unknown person distribution {spec!r}; presets are {sorted(DISTRIBUTIONS)}")
         return DISTRIBUTIONS[spec]
+
+
+@dataclass(frozen=True)
+class PeopleList:
+    """A training population of your own: each episode draws one of ``people`` (profile dicts,
+    :meth:`HumanProfile.from_dict`, each validated when the list is built) uniformly with the
+    env's generator (same seed, same person). ``RehabArmEnv(person_distribution={"people":
+    [...]})``; ``rehab train --people FILE.json`` reads the file as ``rehab evaluate --people``
+    does. The people are as given: a task drawn for the episode changes nothing in them."""
+
+    people: tuple[dict[str, Any], ...]
+
+    def __post_init__(self) -> None:
+        if not self.people:
+            raise ValueError("a people list needs at least one person (a profile dict)")
+        for i, p in enumerate(self.people):
+            try:
+                HumanProfile.from_dict(p)
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"people list entry {i}: {exc}") from None
+
+    def sample(self, rng: np.random.Generator, task: Any = None) -> HumanProfile:
+        """One of the people, uniformly; one draw from ``rng``."""
+        return HumanProfile.from_dict(self.people[int(rng.integers(len(self.people)))])
+
+    @classmethod
+    def get(cls, spec: dict[str, Any]) -> PeopleList:
+        """From ``{"people": [profile dict, ...]}`` (other keys raise, named)."""
+        extra = sorted(set(spec) - {"people"})
+        if extra:
+            raise ValueError(f"unknown key(s) {extra} of a people list; it takes only 'people'")
+        people = spec["people"]
+        if not isinstance(people, list | tuple):
+            got = type(people).__name__
+            raise ValueError(f"a people list's 'people' is a list of profile dicts, got {got}")
+        return cls(tuple(dict(p) for p in people))
 
 
 #: The duration (s) the distributions' times are given for: the paper's A -> C reach.

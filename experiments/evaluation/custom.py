@@ -173,6 +173,24 @@ def load_task(text: str | dict[str, Any]) -> tuple[str, str | dict[str, Any]]:
     return path.stem, data
 
 
+def read_task_list(path: str | Path) -> list[str | dict[str, Any]]:
+    """The tasks of a JSON file: a list of presets (:data:`~controllers.trajectory.TASKS`) or
+    task dicts, each checked against the arm (:func:`check_task`); ``ValueError`` naming the
+    file and the entry otherwise (``rehab train --tasks``)."""
+    path = Path(path)
+    data = _read_json(path, "tasks")
+    if not isinstance(data, list) or not data:
+        raise ValueError(f"{path}: a task list is a non-empty JSON list of presets or task dicts")
+    tasks: list[str | dict[str, Any]] = []
+    for i, entry in enumerate(data):
+        if not isinstance(entry, str | dict):
+            raise ValueError(f"{path}: entry {i} is {entry!r}, not a preset name or a task dict")
+        label, task = load_task(entry)
+        check_task(f"{path.name}[{i}] ({label})", task)
+        tasks.append(task)
+    return tasks
+
+
 def check_task(label: str, task: str | dict[str, Any]) -> RehabArmEnv:
     """The default environment on ``task``: it refuses a path outside the arm's workspace or
     faster than the safety monitor allows, named by ``label``."""
