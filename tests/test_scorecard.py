@@ -99,6 +99,9 @@ def test_evaluate_writes_every_file_with_the_expected_columns(card):
     assert "actions" not in runs.columns  # the optimum's schedule stays in its cache
     md = (out / "scorecard.md").read_text()
     assert "## heldout: 2 episodes" in md and "`constant:100`" in md
+    # the words name the methods the tables used
+    assert f"a mean's 95 % CI is the {CI_METHODS['t']}" in md and CI_METHODS["bootstrap"] not in md
+    assert f"a paired difference's the {CI_METHODS['paired_t']}" in md
     meta = json.loads((out / "scorecard.meta.json").read_text())["config"]
     assert meta["planner"]["population"] == 2 and meta["planner_cost"]["planned"] == 2
 

@@ -30,7 +30,7 @@ names its method (``ci_method``, :data:`experiments.stats.CI_METHODS`).
 Writes into ``out``: ``scorecard_runs.csv`` (one row per suite, episode and policy: every
 metric of :data:`experiments.evaluation.compare.METRICS`, SI units, and the regret, optimum minus
 policy), ``scorecard.csv`` (per suite, policy and metric: the mean over the people and its
-95 % BCa bootstrap CI over the people; metric ``regret`` and ``regret_ratio``: the policy's
+95 % Student-t CI over the people; metric ``regret`` and ``regret_ratio``: the policy's
 mean regret over the law's, with a paired bootstrap 95 % CI over the people),
 ``scorecard_paired.csv`` (every policy against the law, the non-privileged baselines and
 the optimum, paired per person: mean difference, Student-t CI over the people, wins,
@@ -619,6 +619,10 @@ def markdown(summary: pd.DataFrame, pairs: pd.DataFrame, meta: dict[str, Any]) -
     """scorecard.md: what ran, the statistics, the planner's cost, one table per suite, the goals."""
     ref = meta["reference"]
     rewards = meta.get("rewards", ["eq8"])
+    # the methods the tables themselves name (their ci_method columns), not a copy of them
+    ratio = summary.metric == "regret_ratio"
+    mean_method, ratio_method = (next(iter(summary.ci_method[m]), "") for m in (~ratio, ratio))
+    paired_method = next(iter(pairs.ci_method), "")
     lines = ["# Score card", "",
              f"Policies: {', '.join(f'`{p}`' for p in meta['policies'])}; reference: the paper's law "
              f"(`{ref}`); every policy met the same episodes (paired). Rewards: "
@@ -626,8 +630,8 @@ def markdown(summary: pd.DataFrame, pairs: pd.DataFrame, meta: dict[str, Any]) -
              "scored under the assist-as-needed cost is named `<suite>@aan` (the learned policies were "
              "trained under eq. 8 and are scored as they are). **The person is the unit**: each "
              "person's episodes (seeds, tasks) are averaged first; a mean's 95 % CI is the "
-             f"{CI_METHODS['bootstrap']}, a paired difference's the {CI_METHODS['paired_t']}, the regret "
-             f"ratio's the {CI_METHODS['ratio_bootstrap']}. A verdict word appears only where the paired "
+             f"{mean_method}, a paired difference's the {paired_method}, the regret "
+             f"ratio's the {ratio_method}. A verdict word appears only where the paired "
              "95 % CI excludes 0 and the safety monitor stopped neither side's episodes. Regret: the "
              "optimum's reward minus the policy's (a lower bound of the true regret: the planner may "
              f"miss); goal for learned policies: <= {100 * GOAL:.0f} % of the law's, and no worse than "
