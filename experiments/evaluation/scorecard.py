@@ -414,15 +414,17 @@ def with_regret(runs: pd.DataFrame, optimum: bool) -> pd.DataFrame:
 
 
 # ------------------------------------------------------------------ the score card
-def ratio_ci(policy: np.ndarray, law: np.ndarray, seed: int = 0) -> tuple[float, float, float]:
+def ratio_ci(
+    policy: np.ndarray, law: np.ndarray, seed: int = 0, min_units: int = 2
+) -> tuple[float, float, float]:
     """mean(policy regret) / mean(law regret) and its paired percentile-bootstrap 95 % CI
     (the units, people in the score card, resampled together); NaN where the law's mean
-    regret is not positive."""
+    regret is not positive, NaN bounds with fewer than ``min_units`` units (>= 2)."""
     law_mean = float(np.mean(law)) if len(law) else math.nan
     if not law_mean > 0:
         return math.nan, math.nan, math.nan
     value = float(np.mean(policy)) / law_mean
-    if len(law) < 2 or (np.all(policy == policy[0]) and np.all(law == law[0])):
+    if len(law) < max(2, min_units) or (np.all(policy == policy[0]) and np.all(law == law[0])):
         return value, math.nan, math.nan
 
     def statistic(a: np.ndarray, b: np.ndarray, axis: int = -1) -> np.ndarray:
@@ -472,9 +474,7 @@ def summarize(runs: pd.DataFrame, reference: str = REFERENCE) -> pd.DataFrame:
         law = person_values(runs[(runs.suite == suite) & (runs.policy == reference)], "regret")
         if name != reference and len(law):
             mine = person_values(g, "regret").reindex(law.index).to_numpy(dtype=float)
-            m, lo, hi = ratio_ci(mine, law.to_numpy(dtype=float))
-            if len(law) < RATIO_MIN_PEOPLE:
-                lo = hi = math.nan
+            m, lo, hi = ratio_ci(mine, law.to_numpy(dtype=float), min_units=RATIO_MIN_PEOPLE)
             out.append({"suite": suite, "policy": name, "metric": "regret_ratio", "n": len(law),
                         "episodes": len(g), "mean": m, "ci_low": lo, "ci_high": hi,
                         "ci_method": CI_METHODS["ratio_bootstrap"], STOPS: stops})  # fmt: skip
