@@ -114,6 +114,8 @@ DEFAULT_POLICIES = (K_MIN_POLICY, K_MAX_POLICY, "constant:100", BEST_CONSTANT, "
 #: default) and the assist-as-needed cost (:mod:`controllers.reward`). A suite scored under
 #: another reward than eq. 8 is named ``<suite>@<tag>``.
 REWARD_TAGS = {"eq8": "", "assist_as_needed": "aan"}
+#: Each reward's name on a figure's axes and in a printed unit.
+REWARD_LABELS = {"eq8": "eq. 8", "assist_as_needed": "assist-as-needed cost"}
 #: ``rehab scorecard``'s rewards: both.
 DEFAULT_REWARDS = ("eq8", "assist_as_needed")
 #: The fewest people a regret ratio's interval is given for: a percentile bootstrap of a
@@ -721,7 +723,7 @@ def plot(runs: pd.DataFrame, summary: pd.DataFrame, reference: str = REFERENCE) 
     for suite in suite_names:
         base, reward = split_suite(suite)
         j, top = bases.index(base), per * rewards.index(reward)
-        label = "eq. 8" if reward == "eq8" else "assist-as-needed cost"
+        label = REWARD_LABELS[reward]
         g = runs[runs.suite == suite]
         law = g[g.policy == reference].set_index("unit").mean_reward
         law_stopped = _stopped(g[g.policy == reference].set_index("unit")).reindex(law.index)
@@ -900,8 +902,8 @@ def metric_lines(
         if r is None:
             continue
         unit, factor = UNITS.get(metric, ("eq. 8 per step" if metric == "regret" else "", 1.0))
-        if unit == "eq. 8 per step" and split_suite(suite)[1] != "eq8":
-            unit = "assist-as-needed cost per step"
+        if unit == "eq. 8 per step":  # the suite's own reward
+            unit = f"{REWARD_LABELS[split_suite(suite)[1]]} per step"
         law, opt = _stat(summary, suite, reference, metric), _stat(summary, suite, OPTIMUM, metric)
         d = _pair(pairs, suite, name, reference, metric) if metric in METRICS and name != reference else None
         diff = "" if d is None else interval(d.mean_diff, d.ci_low, d.ci_high, factor, 4, True)

@@ -20,6 +20,7 @@ import pandas as pd
 from experiments.evaluation.convergence import TABLE as CONVERGENCE_TABLE
 from experiments.evaluation.convergence import convergence_sentence
 from experiments.evaluation.optimum import GOAL
+from experiments.evaluation.scorecard import BASELINES, BEST_CONSTANT, OPTIMUM, REFERENCE, split_suite
 from experiments.io import read_meta
 from experiments.stats import interval, row_count, row_reading, row_stopped_said
 
@@ -220,15 +221,8 @@ def convergence_reading(base: Path) -> str:
 
 # ------------------------------------------------------------------ what adapting can pay (issue 24 item 9)
 #: The non-privileged rows a learned policy is measured against (they know neither the
-#: person nor the noise), and the privileged best constant.
-NON_PRIVILEGED = ("constant:10", "constant:400", "identify_commit", "adaptive")
-BEST_CONSTANT = "best_constant"
-OPTIMUM = "optimum"
-
-
-def _base(suite: str) -> tuple[str, str]:
-    base, _, tag = suite.partition("@")
-    return base, "eq8" if not tag else "assist_as_needed"
+#: person nor the noise): the score card's baselines and the paper's law.
+NON_PRIVILEGED = (*BASELINES, REFERENCE)
 
 
 def nearest_baseline(summary: pd.DataFrame, suite: str) -> str | None:
@@ -250,7 +244,7 @@ def adaptation_rows(summary: pd.DataFrame, paired: pd.DataFrame) -> list[dict[st
         if pay is None or near is None:
             continue
         regret = _row(summary, suite=suite, policy=near, metric="regret")
-        row: dict[str, Any] = {"suite": suite, "reward": _base(suite)[1], "pay": pay, "nearest": near,
+        row: dict[str, Any] = {"suite": suite, "reward": split_suite(suite)[1], "pay": pay, "nearest": near,
                                "nearest_regret": regret}  # fmt: skip
         for name in LEARNED:
             row[name] = _row(paired, suite=suite, policy=name, baseline=near, metric="mean_reward")
