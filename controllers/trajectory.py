@@ -1035,9 +1035,7 @@ class TaskList:
     @classmethod
     def get(cls, spec: dict[str, Any]) -> TaskList:
         """From ``{"tasks": [task, ...]}`` (other keys raise, named)."""
-        extra = sorted(set(spec) - {"tasks"})
-        if extra:
-            raise ValueError(f"unknown key(s) {extra} of a task list; it takes only 'tasks'")
+        reject_unknown_keys(cls, spec, "task list")
         tasks = spec["tasks"]
         if not isinstance(tasks, list | tuple):
             got = type(tasks).__name__

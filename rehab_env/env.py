@@ -30,6 +30,7 @@ from controllers.stiffness import action_to_stiffness
 from controllers.trajectory import (
     AnyTask,
     TaskDistribution,
+    TaskList,
     check_in_workspace,
     check_speed,
     get_task,
@@ -412,8 +413,9 @@ class RehabArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         )
         self._reward_columns = REWARD_COLUMNS[self.chain_config.reward.kind]  # the step reward's terms
         self._check_task(self.task)  # before anything is built on it
-        for task in getattr(self.task_distribution, "all", list)():  # a task list: every one, now
-            self._check_task(task)
+        if isinstance(self.task_distribution, TaskList):  # every task of a list, now
+            for task in self.task_distribution.all():
+                self._check_task(task)
         probe = self.probe_config
         v_lo, v_hi, _, _ = probe.fades()
         if probe.enabled and probe.gated and (top := peak_speed(self.task)[0]) > v_lo:

@@ -1313,9 +1313,7 @@ class PeopleList:
     @classmethod
     def get(cls, spec: dict[str, Any]) -> PeopleList:
         """From ``{"people": [profile dict, ...]}`` (other keys raise, named)."""
-        extra = sorted(set(spec) - {"people"})
-        if extra:
-            raise ValueError(f"unknown key(s) {extra} of a people list; it takes only 'people'")
+        reject_unknown_keys(cls, spec, "people list")
         people = spec["people"]
         if not isinstance(people, list | tuple):
             got = type(people).__name__

@@ -28,7 +28,7 @@ def test_a_people_list_draws_only_its_people_the_same_for_a_seed() -> None:
     assert again[0] == drawn[0]
     with pytest.raises(ValueError, match="entry 1"):
         PersonDistribution.get({"people": [{"participation": 0.5}, {"participation": "high"}]})
-    with pytest.raises(ValueError, match="only 'people'"):
+    with pytest.raises(ValueError, match=r"unknown people list key\(s\) \['extra'\]"):
         PersonDistribution.get({"people": PEOPLE, "extra": 1})
 
 
@@ -48,6 +48,8 @@ def test_a_task_list_draws_only_its_tasks_and_the_env_checks_them_all() -> None:
         RehabArmEnv(task_distribution={"tasks": ["circle", outside]})  # refused when built
     with pytest.raises(ValueError, match="entry 0"):
         TaskList(("no_such_task",))
+    with pytest.raises(ValueError, match=r"unknown task list key\(s\) \['extra'\]"):
+        TaskDistribution.get({"tasks": TASK_LIST, "extra": 1})
     assert TASKS["circle"].to_dict() == get_task("circle").to_dict()
 
 
