@@ -139,7 +139,7 @@ def test_yaml_1e_minus_3_is_a_number_and_2e4_steps_are_the_same_run(tmp_path):
     assert config.algo_kwargs["learning_rate"] == 0.001 and config.n_envs == 8  # the YAML's arms
 
 
-def test_the_shipped_study_trains_both_algorithms_at_their_yaml_budgets(tmp_path, capsys):
+def test_the_shipped_study_trains_both_algorithms_at_their_yaml_budgets_with_ten_seeds(tmp_path, capsys):
     from agents.config import load_hyperparams
     from experiments import cli
 
@@ -150,10 +150,11 @@ def test_the_shipped_study_trains_both_algorithms_at_their_yaml_budgets(tmp_path
         hp = load_hyperparams(algo)
         mine = [r for r in runs if r["algo"] == algo]
         assert {(r["n_timesteps"], r["n_envs"]) for r in mine} == {(int(hp["n_timesteps"]), hp["n_envs"])}
-        assert sorted({r["seed"] for r in mine}) == [0, 1000, 2000, 3000, 4000]
+        # issue 24: at least 10 seeds per configuration, the run being the statistics' unit
+        assert sorted({r["seed"] for r in mine}) == list(range(0, 10000, 1000))
         assert {r["eval_people"] for r in mine} == {20}
     labels = {r["config_label"] for r in runs}
-    assert labels == {"sac, filter off", "sac, filter on", "ppo, filter off", "ppo, filter on"}
+    assert labels == {"sac, filter off", "ppo, filter off"}
     out = tmp_path / "out"
     assert (
         cli.main(
