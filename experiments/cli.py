@@ -353,7 +353,7 @@ def _evaluate_custom(args: argparse.Namespace, name: str) -> str:
     if args.rewards and list(args.rewards) != ["eq8"]:
         raise ValueError(
             f"--rewards {' '.join(args.rewards)} is for suites; custom cases are scored under the env's "
-            "reward: put \"reward\" in the task's environment or score a suite (--suite NAME --rewards ...)"
+            'reward: put "reward" in the task\'s environment or score a suite (--suite NAME --rewards ...)'
         )
     if isinstance(args.people, str):
         people: Any = args.people
@@ -564,18 +564,16 @@ def card_difference(fresh: pd.DataFrame, shipped: pd.DataFrame) -> dict[str, flo
 def _headline_scorecard(args: argparse.Namespace) -> str:
     """The small score card into OUT/HEADLINE_CARD, its optimum from the shipped cache, its rows
     checked against the shipped card's."""
-    from dataclasses import asdict
 
     from experiments.evaluation import scorecard as sc
     from experiments.evaluation.compare import available_learned
-    from experiments.evaluation.optimum import PlannerSettings
 
     cache_dir = SHIPPED_CARD / sc.CACHE_DIR
     policies = [p for p in sc.DEFAULT_POLICIES if not p.startswith("model:")]
     if available_learned():  # the shipped models (and the rl extra)
         policies = list(sc.DEFAULT_POLICIES)
     people = {s: sc.SCORECARD_PEOPLE[s] for s in HEADLINE_SUITES}
-    cache, settings = sc.OptimumCache(cache_dir), asdict(PlannerSettings())
+    cache, settings = sc.OptimumCache(cache_dir), sc.card_settings()
     eps = sc.suite_episodes(HEADLINE_SUITES, people, sc.DEFAULT_REWARDS)
     missing = [f"{ep.suite}/{ep.unit}" for ep in eps if cache.get(sc.cache_key(ep, settings)) is None]
     if missing:

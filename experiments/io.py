@@ -78,9 +78,10 @@ def atomic_write_text(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def write_table(df: pd.DataFrame, path: Path, config: dict[str, Any]) -> Path:
-    """Write ``df`` as CSV (floats to 10 significant digits) with a metadata sidecar."""
-    atomic_write_text(path, df.to_csv(index=False, float_format="%.10g"))
+def write_table(df: pd.DataFrame, path: Path, config: dict[str, Any], exact: bool = False) -> Path:
+    """Write ``df`` as CSV (floats to 10 significant digits; ``exact``: every float's shortest
+    round-trip form, so reading it back gives the same bits) with a metadata sidecar."""
+    atomic_write_text(path, df.to_csv(index=False, float_format=None if exact else "%.10g"))
     meta = {"config": config, "git_sha": git_sha(), "versions": versions(), "rows": len(df)}
     atomic_write_text(meta_path(path), json.dumps(meta, indent=2, default=str) + "\n")
     return path

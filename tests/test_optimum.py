@@ -224,3 +224,60 @@ def test_regret_is_optimum_minus_policy_and_the_goal_is_a_tenth_of_the_laws(tmp_
 def test_regret_refuses_to_call_other_episodes_consistent(tmp_path):
     _tables(tmp_path, law_shift=1e-3)  # the policy table's law is not the planner's run of it
     assert not optimum.regret(tmp_path).consistent.any()
+
+
+# --- restarts and the local refinement (issue 24: a converged optimum) ---------------------------
+
+
+@pytest.fixture(scope="module")
+def refined_plan(person):
+    profile, seed = person
+    return optimum.plan(profile, seed, **SMALL, restarts=2, refine_rounds=2, knots=4)
+
+
+def test_restarts_and_the_refinement_never_lose_and_still_replay_exactly(person, planned, refined_plan):
+    profile, seed = person
+    actions, reward, info = refined_plan
+    plain_4 = optimum.plan(profile, seed, **SMALL, knots=4)
+    one_restart = optimum.plan(profile, seed, **SMALL, restarts=2, knots=4)
+    assert one_restart[1] >= plain_4[1] and reward >= one_restart[1]  # each stage is monotone
+    # restart 0 is the plain CEM's: its history is the plain plan's, then restart 1's follows
+    assert one_restart[2]["history"][: SMALL["iterations"]] == plain_4[2]["history"]
+    assert len(one_restart[2]["history"]) == 2 * SMALL["iterations"]
+    assert 1 <= info["refine_rounds"] <= 2 and len(info["history"]) == 2 * SMALL["iterations"] + 1
+    assert info["source"].startswith(("cem", "constant", "adaptive", "oracle"))
+    assert (reward > one_restart[1]) == info["source"].endswith("+refined")
+    assert optimum.replay(actions, profile, seed)["mean_reward"] == pytest.approx(reward, rel=0, abs=1e-12)
+    assert info["episodes"] > one_restart[2]["episodes"]
+
+
+def test_the_refinement_stops_at_its_step_floor_and_is_deterministic(person):
+    profile, seed = person
+    evaluate = optimum.Evaluator(profile, seed, 6)
+    try:
+        start = np.zeros((evaluate.n_steps, 2))
+        first = float(evaluate(start[None]).mean())
+        # min_step == step: the first round without gain ends it
+        a, r, rounds = optimum.refine_schedule(evaluate, start, first, 3, rounds=6, step=0.4, min_step=0.4)
+        b, r2, rounds2 = optimum.refine_schedule(evaluate, start, first, 3, rounds=6, step=0.4, min_step=0.4)
+        assert r >= first and np.array_equal(a, b) and r == r2 and rounds == rounds2 and 1 <= rounds <= 6
+        if rounds < 6:  # it stopped at the floor: from its answer, a round at that step gains nothing
+            again, r3, _ = optimum.refine_schedule(evaluate, a, r, 3, rounds=1, step=0.4, min_step=0.4)
+            assert np.array_equal(again, a) and r3 == r
+        capped = optimum.refine_schedule(evaluate, start, first, 3, rounds=1, step=0.4, min_step=0.4)
+        assert capped[2] == 1 and capped[1] <= r
+        same, r0, n0 = optimum.refine_schedule(evaluate, start, first, 3, rounds=0)
+        assert np.array_equal(same, start) and r0 == first and n0 == 0
+    finally:
+        evaluate.close()
+
+
+def test_doubled_settings_double_the_search_and_bad_refinement_settings_are_named():
+    cfg = optimum.PlannerSettings(restarts=2, refine_rounds=20)
+    d = cfg.doubled()
+    assert (d.iterations, d.restarts, d.refine_rounds) == (16, 4, 40)
+    assert (d.population, d.knots, d.refine_step, d.rng_seed) == (cfg.population, cfg.knots, 0.1, 0)
+    with pytest.raises(ValueError, match="restarts >= 1"):
+        optimum.PlannerSettings(restarts=0)
+    with pytest.raises(ValueError, match="refine_min_step <= refine_step"):
+        optimum.PlannerSettings(refine_min_step=0.5)

@@ -1,5 +1,6 @@
-"""RL-grade statistics (rliable's estimators, our stratified bootstrap) against closed forms on
-synthetic sweeps with known answers, and the vectorised bootstrap statistics against rliable's."""
+"""RL-grade statistics (rliable's estimators, our bootstraps over whole runs and rliable's
+stratified one) against closed forms on synthetic sweeps with known answers, the vectorised
+bootstrap statistics against rliable's, and the intervals' coverage with a seed effect."""
 
 import json
 
@@ -198,7 +199,7 @@ def test_summarize_training_writes_its_files_and_the_verdict_follows_the_data(tm
     meta = json.loads((tmp_path / "one" / "aggregates.meta.json").read_text())
     assert meta["config"]["reps"] == 20 and meta["config"]["normalized"] == "law"
     prof = pd.read_csv(res["paths"]["performance_profile"])
-    assert list(prof.columns) == ["tau", "config", "fraction", "ci_low", "ci_high"]
+    assert list(prof.columns) == ["tau", "config", "fraction", "ci_low", "ci_high", "ci_method"]
     curve = pd.read_csv(res["paths"]["learning_curves"])
     assert list(curve.columns)[:5] == ["config", "timesteps", "iqm", "ci_low", "ci_high"]
     assert (
@@ -227,7 +228,7 @@ def test_summary_says_better_only_when_the_interval_excludes_half():
     assert rl_stats.summary_text(agg, flipped) == text  # the (y, x) row read as its complement
 
 
-# --- the stratified bootstrap and its vectorised statistics -----------------------------------
+# --- the bootstraps and their vectorised statistics ------------------------------------------
 
 
 def test_stratified_resample_keeps_each_task_within_its_column():
@@ -245,7 +246,7 @@ def test_stratified_resample_keeps_each_task_within_its_column():
     run_of = [np.argmax(res[:, :, j][..., None] == m[:, j], axis=-1) for j in range(tasks)]
     assert not (run_of[0] == run_of[1]).all()  # each task draws its own runs, not whole runs
     # so a per-task statistic's interval stays inside that task's range (pooling would not)
-    ci = rl_stats.stratified_bootstrap(lambda s: s.max(axis=1), [m], reps=500, seed=1)
+    ci = rl_stats.bootstrap_interval(lambda s: s.max(axis=1), [m], reps=500, seed=1, method="stratified")
     assert ci.shape == (2, tasks)
     assert (m.min(axis=0) <= ci[0]).all() and (ci[1] <= m.max(axis=0)).all()
 
@@ -255,16 +256,19 @@ def test_stratified_bootstrap_is_the_percentile_interval_of_seeded_resamples():
     reps, seed = 200, 11  # one batch: the resamples are those of stratified_resample(m, reps, rng)
     res = rl_stats.stratified_resample(m, reps, np.random.default_rng(seed))
     iqm = [metrics.aggregate_iqm(r) for r in res]
-    ci = rl_stats.stratified_bootstrap(
-        lambda s: rl_stats.batch_aggregates(s, 0.0)[:, 0], [m], reps=reps, seed=seed
+    ci = rl_stats.bootstrap_interval(
+        lambda s: rl_stats.batch_aggregates(s, 0.0)[:, 0], [m], reps=reps, seed=seed, method="stratified"
     )
     np.testing.assert_allclose(ci, np.percentile(iqm, [2.5, 97.5]), rtol=1e-12)
-    again = rl_stats.stratified_bootstrap(lambda s: s.mean(axis=(1, 2)), [m], reps=2000, seed=seed)
+    mean = lambda s: s.mean(axis=(1, 2))  # noqa: E731
+    again = rl_stats.bootstrap_interval(mean, [m], reps=2000, seed=seed, method="stratified")
     np.testing.assert_array_equal(
-        again, rl_stats.stratified_bootstrap(lambda s: s.mean(axis=(1, 2)), [m], reps=2000, seed=seed)
+        again, rl_stats.bootstrap_interval(mean, [m], reps=2000, seed=seed, method="stratified")
     )
     with pytest.raises(ValueError, match="reps=0"):
-        rl_stats.stratified_bootstrap(lambda s: s.mean(axis=(1, 2)), [m], reps=0, seed=seed)
+        rl_stats.bootstrap_interval(mean, [m], reps=0, seed=seed)
+    with pytest.raises(ValueError, match="method='cells'.*'runs'"):
+        rl_stats.bootstrap_interval(mean, [m], reps=10, seed=seed, method="cells")
 
 
 def test_vectorised_probability_of_improvement_equals_rliables():
@@ -336,3 +340,99 @@ def test_every_configuration_is_scored_against_the_published_law():
     assert s.tolist() == pytest.approx([0.4, 0.2, 0.4, 0.2])
     only_on = rows[rows.passivity_filter].reset_index(drop=True)  # one setting: its own law
     assert scores(only_on).tolist() == pytest.approx([0.2, 0.15])
+
+
+# --- whole runs: the resample, the expanded interval, the coverage with a seed effect -----------
+
+
+def test_run_resample_draws_whole_runs_each_with_its_every_person():
+    rng = np.random.default_rng(20)
+    m = rng.random((5, 7))
+    res = rl_stats.run_resample(m, 3000, np.random.default_rng(1))
+    assert res.shape == (3000, 5, 7)
+    match = (res[:, :, None, :] == m[None, None]).all(axis=-1)  # b x rows x runs: row i is run j whole
+    assert (match.sum(axis=-1) == 1).all()
+    share = match.mean(axis=(0, 1))
+    np.testing.assert_allclose(share, 1 / 5, atol=0.02)  # uniform, with replacement
+    assert (match.sum(axis=1) > 1).any()
+
+
+def test_the_runs_interval_is_the_expanded_percentile_of_seeded_whole_run_resamples():
+    m = np.random.default_rng(21).normal(size=(10, 4))
+    reps, seed = 300, 5  # one batch: the resamples are those of run_resample(m, reps, rng)
+    res = rl_stats.run_resample(m, reps, np.random.default_rng(seed))
+    mean = lambda s: s.mean(axis=(1, 2))  # noqa: E731
+    ci = rl_stats.bootstrap_interval(mean, [m], reps=reps, seed=seed)
+    a = rl_stats.expanded_alpha(10)
+    np.testing.assert_allclose(ci, np.percentile(mean(res), [100 * a, 100 * (1 - a)]), rtol=1e-12)
+
+
+def test_expanded_alpha_is_hesterbergs_and_tends_to_the_plain_tail():
+    # Phi(-sqrt(n/(n-1)) t_{n-1, 0.975}): n = 10 gives 0.00855 (t_9 = 2.2622)
+    assert rl_stats.expanded_alpha(10) == pytest.approx(stats.norm.cdf(-np.sqrt(10 / 9) * 2.262157), rel=1e-5)
+    alphas = [rl_stats.expanded_alpha(n) for n in (2, 3, 5, 10, 30, 1000)]
+    assert all(a < b for a, b in zip(alphas, alphas[1:], strict=False)) and alphas[-1] < 0.025
+    assert rl_stats.expanded_alpha(100000) == pytest.approx(0.025, abs=1e-4)
+    assert rl_stats.expanded_alpha(1) == pytest.approx(0.025, rel=1e-12)
+    # for a mean of normal runs the expanded percentile interval is as wide as the t interval
+    m = np.random.default_rng(22).normal(size=(10, 1))
+    ci = rl_stats.bootstrap_interval(lambda s: s.mean(axis=(1, 2)), [m], reps=40000, seed=0)
+    half = stats.t.ppf(0.975, 9) * m.std(ddof=1) / np.sqrt(10)
+    assert (ci[1] - ci[0]) / 2 == pytest.approx(half, rel=0.08)
+
+
+def test_the_seed_effect_models_truth_is_its_limit_of_many_runs():
+    rng = np.random.default_rng(23)
+    model = rl_stats.SeedEffectModel(rng.normal(0.0, 0.05, 12), 10, 0.03, 0.02)
+    many = rl_stats.SeedEffectModel(model.person_means, 40000, 0.03, 0.02).draw(1, rng)
+    for gamma in (0.0, 0.05):
+        np.testing.assert_allclose(model.truth(gamma), rl_stats.batch_aggregates(many, gamma)[0], atol=1e-3)
+    flat = rl_stats.SeedEffectModel(model.person_means, 10, 0.0, 0.0)
+    np.testing.assert_allclose(flat.truth(), rl_stats.batch_aggregates(flat.draw(1, rng), 0.0)[0], atol=1e-12)
+
+
+def test_variance_components_recover_the_seed_and_the_noise():
+    rng = np.random.default_rng(24)
+    mu = rng.normal(0.0, 0.1, 30)
+    m = rl_stats.SeedEffectModel(mu, 400, 0.04, 0.01).draw(1, rng)[0]
+    got = rl_stats.variance_components(m)
+    assert got.seed_sd == pytest.approx(0.04, rel=0.1) and got.noise_sd == pytest.approx(0.01, rel=0.03)
+    np.testing.assert_allclose(got.person_means, mu, atol=0.01)  # plus the runs' mean seed effect
+    assert (got.n_runs, len(got.person_means)) == (400, 30)
+    none = rl_stats.variance_components(rl_stats.SeedEffectModel(mu, 10, 0.0, 0.01).draw(1, rng)[0])
+    assert none.seed_sd < 0.005
+    with pytest.raises(ValueError, match="2 runs"):
+        rl_stats.variance_components(m[:1])
+
+
+def test_whole_run_intervals_cover_with_a_seed_effect_and_the_stratified_ones_do_not():
+    """The issue's check: a seed effect shared by all of a run's people. Whole runs (expanded
+    percentile) keep at least 90 % of a nominal 95 % (here >= 0.87 with 300 studies, about 3
+    standard errors of slack); rliable's stratified bootstrap falls far short, and without a
+    seed effect both cover."""
+    mu = np.random.default_rng(25).normal(0.0, 0.05, 20)
+    seeded = rl_stats.SeedEffectModel(mu, 10, 0.03, 0.01)
+    runs = rl_stats.coverage(seeded, "runs", sims=300, reps=400, seed=1)
+    strat = rl_stats.coverage(seeded, "stratified", sims=300, reps=400, seed=1)
+    assert (runs >= 0.87).all(), runs
+    assert (strat[:2] < 0.6).all(), strat  # IQM and mean: the cells are not independent
+    plain = rl_stats.SeedEffectModel(mu, 10, 0.0, 0.01)
+    for method in ("runs", "stratified"):
+        assert (rl_stats.coverage(plain, method, sims=200, reps=400, seed=2)[:3] >= 0.87).all(), method
+
+
+def test_summary_writes_the_coverage_table_and_says_it():
+    rng = np.random.default_rng(26)
+    luck = rng.normal(0.0, 2.0, size=(4, 1))  # every run's people share its luck
+    df = final_table({"a": rng.normal(size=(4, 5)) + luck, "b": rng.normal(0.5, 1.0, size=(4, 5)) - luck})
+    cov = rl_stats.coverage_table(df, sims=20, reps=40, scales=(0.0, 1.0))
+    assert len(cov) == 2 * 2 * 2 and set(cov.ci_method) == set(rl_stats.BOOTSTRAPS.values())
+    assert ((cov.filter(like="coverage_") >= 0) & (cov.filter(like="coverage_") <= 1)).all().all()
+    assert (cov[cov.seed_scale == 0].seed_sd == 0).all() and (cov[cov.seed_scale == 1].seed_sd > 0).all()
+    text = rl_stats.coverage_text(cov)
+    assert "20 studies of 4 runs x 5 people" in text and rl_stats.BOOTSTRAPS["runs"] in text
+    agg = rl_stats.aggregates(df, reps=20)
+    assert set(agg.ci_method) == {rl_stats.BOOTSTRAPS["runs"]}
+    assert rl_stats.BOOTSTRAPS["runs"] in rl_stats.summary_text(
+        agg, rl_stats.probability_of_improvement(df, reps=20)
+    )

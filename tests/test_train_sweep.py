@@ -145,7 +145,7 @@ def test_the_shipped_study_trains_both_algorithms_at_their_yaml_budgets_with_ten
 
     spec = train_sweep.load_spec(ROOT / "experiments" / "sweeps" / "training.yaml")
     runs = spec.runs()
-    assert len(runs) == 20 and len({r["run_id"] for r in runs}) == 20
+    assert len(runs) == 40 and len({r["run_id"] for r in runs}) == 40
     for algo in ("sac", "ppo"):
         hp = load_hyperparams(algo)
         mine = [r for r in runs if r["algo"] == algo]
@@ -154,7 +154,7 @@ def test_the_shipped_study_trains_both_algorithms_at_their_yaml_budgets_with_ten
         assert sorted({r["seed"] for r in mine}) == list(range(0, 10000, 1000))
         assert {r["eval_people"] for r in mine} == {20}
     labels = {r["config_label"] for r in runs}
-    assert labels == {"sac, filter off", "ppo, filter off"}
+    assert labels == {"sac, filter off", "sac, filter on", "ppo, filter off", "ppo, filter on"}
     out = tmp_path / "out"
     assert (
         cli.main(
@@ -162,7 +162,7 @@ def test_the_shipped_study_trains_both_algorithms_at_their_yaml_budgets_with_ten
         )
         == 0
     )
-    assert "20 training runs, 20 to run" in capsys.readouterr().out and not out.exists()
+    assert "40 training runs, 40 to run" in capsys.readouterr().out and not out.exists()
 
 
 @pytest.mark.slow  # a subprocess or Ray; tests/test_engine.py checks the contract fast
@@ -310,3 +310,28 @@ def test_rl_zoo3_string_forms_and_integral_floats_are_the_yamls_values(tmp_path)
     a, b = configs
     assert a.algo_kwargs == b.algo_kwargs and a.normalize == b.normalize
     assert a.algo_kwargs["buffer_size"] == 100000 and isinstance(a.algo_kwargs["buffer_size"], int)
+
+
+def test_shipped_run_rows_read_back_exactly_and_the_statistics_need_no_run_folders(reference, tmp_path):
+    """`rehab sweep summarize` ships every run's rows (runs.csv, run_curves.csv, floats exact);
+    a folder with only those (a clone of results/) gives the same rows and the same statistics."""
+    _, out = reference
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    train_sweep.summarize(copy)  # from the run folders: writes the statistics and the rows
+    final, curve = train_sweep.load_runs(copy)
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    for name in ("spec.yaml", train_sweep.RUN_ROWS, train_sweep.RUN_CURVES):
+        shutil.copy(copy / name, shipped / name)
+    again, again_curve = train_sweep.load_runs(shipped)
+    numeric = final.select_dtypes("number").columns
+    assert len(numeric) > 20 and list(again.columns) == list(final.columns)
+    pd.testing.assert_frame_equal(again[numeric], final[numeric], check_exact=True)  # every float's bits
+    assert (again.drop(columns=numeric).astype(str) == final.drop(columns=numeric).astype(str)).all().all()
+    pd.testing.assert_frame_equal(again_curve, curve, check_exact=True, check_dtype=False)
+    train_sweep.summarize(shipped)
+    for table in ("aggregates.csv", "probability_of_improvement.csv", "learning_curves.csv"):
+        assert (shipped / table).read_text() == (copy / table).read_text(), table
+    with pytest.raises(ValueError, match="no runs in"):
+        train_sweep.load_runs(tmp_path / "empty")

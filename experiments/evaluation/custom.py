@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -281,11 +281,7 @@ def run(
     seed_list = list(range(seeds)) if isinstance(seeds, int) else [int(s) for s in seeds]
     if not seed_list:
         raise ValueError(f"give at least one episode seed, got {seeds!r}")
-    cfg = (
-        asdict(settings)
-        if isinstance(settings, PlannerSettings)
-        else asdict(PlannerSettings(**(settings or {})))
-    )
+    cfg = sc.card_settings(settings)
     eps = episodes(crowd, label, spec, seed_list)
     out = Path(out)
     runs, cost = sc.collect([name, *base], eps, workers, LAW, optimum, cfg,

@@ -74,7 +74,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -123,7 +123,14 @@ class PlannerSettings:
             end (it cannot change what came before; PI^2's cost-to-go, Theodorou, Buchli
             & Schaal 2010); ``"episode"``: by the episode's reward (plain CEM).
         keep_elites: the last iteration's elites compete again with the new population.
-        rng_seed: seed of the sampler's generator.
+        rng_seed: seed of the sampler's generator (restart r draws from ``rng_seed + r``).
+        restarts: independent CEM runs, each from the best constant with its own generator;
+            the best schedule of all of them is refined.
+        refine_rounds: the most rounds of the local refinement that follows (0: none), a
+            coordinate ascent on the knots (:func:`refine_schedule`).
+        refine_step: its first change per knot, action units.
+        refine_min_step: the refinement ends when a round without gain has halved its step
+            below this (converged at that resolution), or after ``refine_rounds`` rounds.
     """
 
     population: int = 16
@@ -137,6 +144,10 @@ class PlannerSettings:
     credit: str = "window"
     keep_elites: bool = True
     rng_seed: int = 0
+    restarts: int = 1
+    refine_rounds: int = 0
+    refine_step: float = 0.1
+    refine_min_step: float = 0.0125
 
     def __post_init__(self) -> None:
         if self.population < 2 or self.iterations < 0:
@@ -149,6 +160,11 @@ class PlannerSettings:
             )
         if not 0 <= self.min_sigma <= self.sigma:
             raise ValueError(f"need 0 <= min_sigma <= sigma, got {self.min_sigma}, {self.sigma}")
+        if self.restarts < 1 or self.refine_rounds < 0 or not 0 < self.refine_min_step <= self.refine_step:
+            raise ValueError(
+                f"need restarts >= 1, refine_rounds >= 0 and 0 < refine_min_step <= refine_step, got "
+                f"{self.restarts}, {self.refine_rounds}, {self.refine_min_step}, {self.refine_step}"
+            )
         if self.credit not in CREDITS or self.shape not in SHAPES:
             raise ValueError(f"credit must be one of {CREDITS} and shape one of {SHAPES}, got "
                              f"{self.credit!r}, {self.shape!r}")  # fmt: skip
@@ -156,6 +172,12 @@ class PlannerSettings:
     @property
     def n_elite(self) -> int:
         return max(1, int(round(self.elite_fraction * self.population)))
+
+    def doubled(self) -> PlannerSettings:
+        """Twice the search: twice the CEM iterations, restarts and refinement rounds (the
+        convergence check, :mod:`experiments.evaluation.convergence`)."""
+        return replace(self, iterations=2 * self.iterations, restarts=2 * self.restarts,
+                       refine_rounds=2 * self.refine_rounds)  # fmt: skip
 
 
 class Schedule:
@@ -396,8 +418,10 @@ def plan(
     ``info``: ``best_constant`` (N/m) and ``best_constant_reward``, every baseline's reward
     (``rewards``, registry names), whether the safety monitor stopped it (``safety_stops``, 1 or
     0) and its action sequence (``baseline_actions``), ``source``
-    (the winner: ``"cem"`` or a baseline's name), ``history`` (the best reward after each
-    iteration), ``episodes`` simulated (baselines included), ``wall_s`` and ``settings``.
+    (the winner: ``"cem"``, ``"cem:R"`` for restart R, or a baseline's name, with ``"+refined"``
+    where the refinement improved it), ``history`` (the best reward after each iteration of
+    each restart, then after the refinement), ``refine_rounds`` (the rounds it ran),
+    ``episodes`` simulated (baselines included), ``wall_s`` and ``settings``.
     Same arguments, same result."""
     cfg = PlannerSettings(population, iterations, knots, rng_seed=rng_seed, **settings)
     start = time.perf_counter()
@@ -410,7 +434,19 @@ def plan(
         k_best = max((n for n in base if n.startswith("constant:")), key=lambda n: rewards[n])
         winner = max([k_best, LAW, ORACLE], key=lambda n: rewards[n])  # the first of equals
         best = Best(base[winner][0], rewards[winner], winner)
-        history = search(evaluate, cfg, base[k_best][0][0], [base[LAW][0], base[ORACLE][0]], best)
+        history = []
+        for r in range(cfg.restarts):  # restart r: its own generator; restart 0 is the plain CEM's
+            run = replace(cfg, rng_seed=cfg.rng_seed + r)
+            history += search(evaluate, run, base[k_best][0][0], [base[LAW][0], base[ORACLE][0]], best,
+                              "cem" if r == 0 else f"cem:{r}")  # fmt: skip
+        refined = 0
+        if cfg.refine_rounds:
+            actions, reward, refined = refine_schedule(
+                evaluate, best.actions, best.reward, cfg.knots, cfg.refine_rounds, cfg.refine_step,
+                cfg.refine_min_step,
+            )  # fmt: skip
+            best.offer(actions[None], np.array([reward]), f"{best.source}+refined")
+            history.append(best.reward)
         searched += evaluate.episodes
     finally:
         evaluate.close()
@@ -422,6 +458,7 @@ def plan(
         "baseline_actions": {name: a for name, (a, _) in base.items()},
         "source": best.source,
         "history": history,
+        "refine_rounds": refined,
         "episodes": len(base) + searched,
         "wall_s": time.perf_counter() - start,
         "settings": asdict(cfg),
@@ -444,10 +481,16 @@ class Best:
 
 
 def search(
-    evaluate: Evaluator, cfg: PlannerSettings, start: np.ndarray, seeded: list[np.ndarray], best: Best
+    evaluate: Evaluator,
+    cfg: PlannerSettings,
+    start: np.ndarray,
+    seeded: list[np.ndarray],
+    best: Best,
+    source: str = "cem",
 ) -> list[float]:
     """The cross-entropy method from a constant action ``start`` (2,), with the sequences
-    ``seeded`` in the first population; updates ``best``; the best reward per iteration."""
+    ``seeded`` in the first population; updates ``best`` (naming ``source``); the best reward
+    per iteration."""
     b = basis(evaluate.n_steps, cfg.knots, cfg.shape)
     rng = np.random.default_rng(cfg.rng_seed)
     mean = np.broadcast_to(start, (b.shape[1], 2)).astype(float)
@@ -461,12 +504,93 @@ def search(
             for i, s in enumerate(seeded[: cfg.population]):
                 seqs[i], knot_values[i] = s, project(s, b)
         step_rewards = evaluate(seqs)
-        best.offer(seqs, step_rewards.mean(axis=1), "cem")
+        best.offer(seqs, step_rewards.mean(axis=1), source)
         kept = elites(knot_values, knot_scores(step_rewards, b, cfg.credit), cfg, kept)
         mean = cfg.smoothing * kept[0].mean(axis=0) + (1 - cfg.smoothing) * mean
         std = np.maximum(cfg.smoothing * kept[0].std(axis=0) + (1 - cfg.smoothing) * std, cfg.min_sigma)
         history.append(best.reward)
     return history
+
+
+# ------------------------------------------------------------------ the local refinement
+def candidates(
+    current: np.ndarray, hats: np.ndarray, step: float
+) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """Every change of one refinement round (c, n_steps, 2): ``current`` plus ``+-step`` times
+    each knot's hat (``hats``: (n_steps, n_knots)) on each axis, clipped to [-1, 1], those
+    that change nothing (clipped away) dropped; and each one's (knot, axis)."""
+    seqs, where = [], []
+    for j in range(hats.shape[1]):
+        for axis in range(current.shape[1]):
+            for sign in (1.0, -1.0):
+                c = current.copy()
+                c[:, axis] = np.clip(c[:, axis] + sign * step * hats[:, j], -1.0, 1.0)
+                if not np.array_equal(c, current):
+                    seqs.append(c)
+                    where.append((j, axis))
+    return np.array(seqs).reshape(-1, *current.shape), where
+
+
+def combine(current: np.ndarray, seqs: np.ndarray, scores: np.ndarray, where: list[tuple[int, int]],
+            reward: float) -> np.ndarray | None:  # fmt: skip
+    """The best improving change of every (knot, axis) applied together to ``current`` (their
+    differences summed, clipped to [-1, 1]); None where fewer than two improve."""
+    best: dict[tuple[int, int], int] = {}
+    for i, key in enumerate(where):
+        if scores[i] > reward and (key not in best or scores[i] > scores[best[key]]):
+            best[key] = i
+    if len(best) < 2:
+        return None
+    return np.clip(current + sum(seqs[i] - current for i in best.values()), -1.0, 1.0)
+
+
+def ascend(
+    evaluate: Evaluator, current: np.ndarray, reward: float, hats: np.ndarray, step: float
+) -> tuple[np.ndarray, float]:
+    """One round: the accepted actions and their reward (``current``, ``reward`` without gain).
+
+    Every candidate of :func:`candidates` is scored on ``evaluate`` (the exact episode); of
+    each (knot, axis) the better of its two changes where it improves; all of those together
+    (:func:`combine`) form one more candidate; the round keeps that combination where it beats
+    the single best change, else the single best change, so a round never loses."""
+    seqs, where = candidates(current, hats, step)
+    if not len(seqs):
+        return current, reward
+    scores = evaluate(seqs).mean(axis=1)
+    top = int(np.argmax(scores))
+    both = combine(current, seqs, scores, where, reward)
+    if both is not None:
+        together = float(evaluate(both[None]).mean())
+        if together > max(float(scores[top]), reward):
+            return both, together
+    if scores[top] > reward:
+        return seqs[top].copy(), float(scores[top])
+    return current, reward
+
+
+def refine_schedule(
+    evaluate: Evaluator,
+    actions: np.ndarray,
+    reward: float,
+    knots: int | None,
+    rounds: int,
+    step: float = PlannerSettings.refine_step,
+    min_step: float = PlannerSettings.refine_min_step,
+) -> tuple[np.ndarray, float, int]:
+    """The planner's local refinement: a deterministic coordinate ascent from ``actions``
+    (n_steps, 2), whose episode-mean reward is ``reward``, on the hats of a ``knots``-knot
+    linear schedule (:func:`basis`; 11 where ``knots`` is None: the full-rate schedule has too
+    many coordinates), ``step`` action units per change (:func:`ascend`). A round without
+    gain halves the step; the ascent ends when the step falls below ``min_step`` or after
+    ``rounds`` rounds. Returns (actions, reward, rounds run): monotone, never below the start."""
+    hats = basis(evaluate.n_steps, knots if knots is not None and knots >= 2 else 11, "linear")
+    current = np.array(actions, dtype=float)
+    done = 0
+    while done < rounds and step >= min_step:
+        current, gained = ascend(evaluate, current, reward, hats, step)
+        step = step if gained > reward else step / 2
+        reward, done = gained, done + 1
+    return current, reward, done
 
 
 def knot_scores(step_rewards: np.ndarray, b: np.ndarray, credit: str) -> np.ndarray:

@@ -14,9 +14,10 @@ run in the suite's environment; a learned policy in the environment it was train
 The optimum is **cached** (``optimum_cache/<suite>.parquet``, one row per episode keyed by
 the person, the task, the seed, the environment and the planner's settings), so evaluating
 another policy on the same suites plans nothing again. The planner's cost is capped by its
-settings (:class:`~experiments.evaluation.optimum.PlannerSettings`, default 16 x 8 = 128 episodes,
-plus 7 baselines and a replay, per episode: about 30 s of one 2.0 GHz core for a 10 s
-episode) and reported (episodes and wall seconds, planned now and cached). ``rehab evaluate
+settings (:data:`CARD_PLANNER`: two CEM restarts of 16 x 8 = 256 episodes, then up to 20 rounds
+of a coordinate ascent of about 45 episodes each, plus 7 baselines and a replay, per episode:
+about a minute of one core for a 10 s episode) and reported (episodes and wall seconds,
+planned now and cached). ``rehab evaluate
 POLICY --cache results/scorecard/optimum_cache`` reuses the score card's optimum.
 
 **Baselines** (:data:`DEFAULT_POLICIES`): constant K_min and K_max, identify-then-commit
@@ -90,6 +91,10 @@ OPTIMUM = "optimum"
 REFERENCE = LAW  # "adaptive": the paper's law
 DEFAULT_ROOT = Path("results") / "evaluate"
 CACHE_DIR = "optimum_cache"
+#: The score card's optimum (issue 24, item 2): two CEM restarts of 16 x 8, then the local
+#: refinement (a coordinate ascent on the knots) until its step falls below 0.0125 or after 20
+#: rounds. ``rehab convergence`` plans again at twice this budget and measures the change.
+CARD_PLANNER = PlannerSettings(restarts=2, refine_rounds=20)
 #: The privileged per-person best constant (:func:`with_best_constant`).
 BEST_CONSTANT = "best_constant"
 #: The constant baselines every card carries: the ends of the default range [K_min, K_max].
@@ -269,6 +274,14 @@ def with_best_constant(
 
 
 # ------------------------------------------------------------------ the optimum, cached
+def card_settings(settings: PlannerSettings | dict[str, Any] | None = None) -> dict[str, Any]:
+    """The planner's settings as a mapping: ``settings`` itself, or its fields replacing
+    :data:`CARD_PLANNER`'s (None: the card's own)."""
+    if isinstance(settings, PlannerSettings):
+        return asdict(settings)
+    return asdict(dataclasses.replace(CARD_PLANNER, **(settings or {})))
+
+
 def cache_key(ep: Episode, settings: dict[str, Any]) -> str:
     """What the optimum of an episode depends on: person, seed, environment, planner."""
     blob = {"profile": ep.profile, "seed": ep.seed, "env": ep.env(), "planner": settings}
@@ -380,7 +393,7 @@ def collect(
     """The runs (one row per episode and policy: the policies, the reference and, with
     ``optimum``, the optimum) with ``regret`` (optimum minus the policy's mean reward, NaN
     without the optimum), and the planner's cost."""
-    settings = settings if settings is not None else asdict(PlannerSettings())
+    settings = settings if settings is not None else asdict(CARD_PLANNER)
     names = list(dict.fromkeys([*policies, reference] + ([OPTIMUM] if optimum else [])))
     run_names = [n for n in names if n not in (OPTIMUM, BEST_CONSTANT)]
     cost: dict[str, Any] = {"planned": 0, "reused": 0, "planner_wall_s": 0.0, "planner_episodes": 0}
@@ -826,18 +839,14 @@ def scorecard(
     """Run ``policies`` (with the reference and the optimum) on the suites' episodes, under
     each of ``rewards`` (:data:`REWARD_TAGS`), and write the score card into ``out`` (module
     docstring); returns scorecard.csv's table. ``settings``: the planner's
-    (:class:`PlannerSettings` or its fields); ``cache``: the optimum's cache directory
-    (default ``out/optimum_cache``)."""
+    (:class:`PlannerSettings` or its fields replacing :data:`CARD_PLANNER`'s); ``cache``: the
+    optimum's cache directory (default ``out/optimum_cache``)."""
     names = [resolve_policy(p) for p in policies]
     reference = resolve_policy(reference)
     if reference == OPTIMUM:
         raise ValueError("the reference is a policy the optimum is measured against; give e.g. adaptive")
     eps = suite_episodes(suites, people, rewards)
-    cfg = (
-        asdict(settings)
-        if isinstance(settings, PlannerSettings)
-        else asdict(PlannerSettings(**(settings or {})))
-    )
+    cfg = card_settings(settings)
     if OPTIMUM in names and not optimum:
         raise ValueError("policy 'optimum' needs the optimum; drop --no-optimum")
     out = Path(out)

@@ -122,6 +122,7 @@ def own_physics_said(bench: pd.DataFrame) -> str:
         "sharing the caches (the breakdown below)."
     )
 
+
 def bench_batched_sentence(bench: pd.DataFrame) -> str:
     """64 batched arms against their limit (twice the single-core compiled limit), whether
     it meets its goal, and the load."""
@@ -309,8 +310,10 @@ def training_side_by_side_sentence(table: pd.DataFrame) -> str:
         base = rows[rows.code == "baseline"].iloc[0]
         new = rows[rows.code != "baseline"].iloc[0]
         ratio, share_ = new.wall_s / base.wall_s, new.arms_share
-        same = "the same trained policy (held-out reward equal)" if new.reward == base.reward else (
-            f"held-out reward {new.reward:+.3f} against {base.reward:+.3f}"
+        same = (
+            "the same trained policy (held-out reward equal)"
+            if new.reward == base.reward
+            else (f"held-out reward {new.reward:+.3f} against {base.reward:+.3f}")
         )
         beats = "beats" if new.paired_difference > 0 else "does not beat"
         goals = (

@@ -335,8 +335,11 @@ def v1_goal_reading(summary: pd.DataFrame, paired: pd.DataFrame) -> str | None:
             elif ok is False:
                 mine = _row(summary, suite=s, policy=name, metric="mean_robot_stiffness")
                 best = _row(summary, suite=s, policy=BEST_CONSTANT, metric="mean_robot_stiffness")
-                why = "" if mine is None or best is None else (
-                    f" (mean K_r {mine['mean']:.0f} N/m, the best constant's {best['mean']:.0f})")
+                why = (
+                    ""
+                    if mine is None or best is None
+                    else (f" (mean K_r {mine['mean']:.0f} N/m, the best constant's {best['mean']:.0f})")
+                )
                 missed.append(s + why)
             d = _row(paired, suite=s, policy=name, baseline="identify_commit", metric="mean_reward")
             if d is not None and reading(d) == "behind":

@@ -13,25 +13,35 @@ published one (filter off) for every row (:func:`scores`). ``normalized="raw"``:
 ``mean_reward`` itself. Several rows of one (run, person) are averaged first.
 
 **The aggregates** (point estimates from rliable ``metrics``), each with a 95 % percentile
-stratified-bootstrap interval (:func:`stratified_bootstrap`: runs resampled with replacement
-within each person, the people kept): interquartile mean (IQM: the 25 % trimmed mean of all
+bootstrap interval over **whole runs** (:func:`bootstrap_interval` with :func:`run_resample`: a
+configuration's runs are drawn with replacement, each keeping its whole row of people; the
+held-out people are kept): interquartile mean (IQM: the 25 % trimmed mean of all
 runs x people), mean, median of the per-person means, and the optimality gap at ``gamma``,
 rliable's ``gamma - mean(min(score, gamma))`` = ``mean(max(gamma - score, 0))``. With the
 default ``gamma = 0`` on the law scale the gap is **how far short of the paper's law a run
 falls on a person, on average, counting runs ahead of the law as 0** (0 = never behind the
 law; lower is better). The probability of improvement P(X > Y) is rliable's: per person, the
 Mann-Whitney probability that a run of X scores above a run of Y (ties count a half),
-averaged over the people, with a stratified bootstrap interval that resamples X's and Y's
-runs independently; it says nothing about how large the improvement is. Performance profiles
+averaged over the people, with a bootstrap interval that resamples X's and Y's whole runs
+independently; it says nothing about how large the improvement is. Performance profiles
 are rliable's score distributions (the fraction of runs x people with score > tau, with
 bands), learning curves the IQM over runs of each run's mean evaluation reward at each
-timestep.
+timestep (a resample draws whole runs, each with its whole curve).
+
+**Why whole runs** (issue 24). One model per seed is scored on every held-out person, so a
+run's scores on the 20 people share that run's luck: the seed is the unit of replication, not
+the (run, person) cell. rliable's stratified bootstrap (``task_bootstrap=False``: runs drawn
+independently within each task) treats the cells of a run as independent draws, which is right
+for rliable's Atari-style tasks with their own normalisation but not here: with a seed effect
+its intervals are far too narrow (:func:`coverage`, a simulation at the study's own variance
+components, measures it; ``coverage.csv``). It stays available as ``method="stratified"``, for
+comparison with papers that used it. Each table names its interval in ``ci_method``.
 
 **Why not rliable.library.** This is a compatibility decision, not a re-design: the
-intervals are those of rliable's ``library.get_interval_estimates`` /
-``create_performance_profile`` (``StratifiedBootstrap`` with ``task_bootstrap=False``,
-``StratifiedIndependentBootstrap`` for pairs, the ``percentile`` method), written out here
-because ``rliable.library`` cannot be imported with this project's pins. rliable 1.2.0 (its
+``method="stratified"`` intervals are those of rliable's ``library.get_interval_estimates``
+/ ``create_performance_profile`` (``StratifiedBootstrap`` with ``task_bootstrap=False``,
+``StratifiedIndependentBootstrap`` for pairs, the ``percentile`` method), and the bootstrap is
+written out here because ``rliable.library`` cannot be imported with this project's pins. rliable 1.2.0 (its
 last release, 2024-08) builds its bootstraps on ``arch.bootstrap`` and pins ``arch<8``; arch
 7.2 fails to import under pandas 3 (it calls pandas' ``deprecate_kwarg`` without
 ``new_arg_name``), and arch >= 8 breaks rliable's ``StratifiedBootstrap``, which passes
@@ -52,19 +62,29 @@ neither read nor changed. The same inputs and seed give identical tables.
 
 from __future__ import annotations
 
+import dataclasses
 import zlib
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
-from scipy import stats
+from scipy import optimize, stats
 
 from experiments.io import atomic_write_text, plt, save_figure, write_table
 from experiments.stats import STOPS, reading, row_count, stopped_said
 
 Normalized = Literal["law", "raw"]
+Method = Literal["runs", "stratified"]
+#: The bootstraps, as each table's ``ci_method`` column names them.
+BOOTSTRAPS: dict[str, str] = {
+    "runs": "expanded percentile bootstrap over whole runs (a run keeps its row of people; Hesterberg 2015)",
+    "stratified": "rliable's stratified bootstrap (runs resampled within each person)",
+}
+#: The training study's interval: the run (seed) is the unit of replication.
+DEFAULT_METHOD: Method = "runs"
 #: The aggregate metrics of :func:`aggregates`, in order, with their printed names.
 METRICS = {"iqm": "IQM", "mean": "Mean", "median": "Median", "optimality_gap": "Optimality gap"}
 #: Columns :func:`score_matrices` needs, per score.
@@ -73,7 +93,7 @@ REQUIRED = {
     "raw": ("run_id", "config_label", "seed", "person", "mean_reward"),
 }
 CONFIDENCE = 0.95
-#: Score cells resampled per batch in :func:`stratified_bootstrap` (bounds its memory).
+#: Score cells resampled per batch in :func:`bootstrap_interval` (bounds its memory).
 BATCH_CELLS = 2**16
 
 
@@ -96,7 +116,24 @@ def stream_seed(seed: int, *keys: str) -> int:
     return int(np.random.SeedSequence([seed, *tags]).generate_state(1)[0])
 
 
-# --- the stratified bootstrap ------------------------------------------------------------------
+# --- the bootstraps -----------------------------------------------------------------------------
+
+
+def _check_matrix(scores: np.ndarray) -> np.ndarray:
+    scores = np.asarray(scores, dtype=float)
+    if scores.ndim != 2 or 0 in scores.shape:
+        raise ValueError(f"scores must be a non-empty runs x tasks matrix; got shape {scores.shape}")
+    return scores
+
+
+def run_resample(scores: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` bootstrap resamples of a runs x tasks matrix over whole runs: n x runs x tasks.
+
+    Row i of a resample is one of the matrix's rows, drawn uniformly with replacement, with its
+    every task: a run's scores stay together, so the interval carries the run-to-run (seed)
+    variation that all of one run's scores share."""
+    scores = _check_matrix(scores)
+    return scores[rng.integers(0, scores.shape[0], size=(n, scores.shape[0]))]
 
 
 def stratified_resample(scores: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -105,44 +142,77 @@ def stratified_resample(scores: np.ndarray, n: int, rng: np.random.Generator) ->
     Column j of every resample is ``runs`` draws with replacement from ``scores[:, j]``: the
     runs are resampled within each task, independently across tasks, and the tasks are kept
     (never pooled or resampled). This is rliable's ``StratifiedBootstrap`` with
-    ``task_bootstrap=False`` (one uniform run index per cell), drawn from ``rng``."""
-    scores = np.asarray(scores, dtype=float)
-    if scores.ndim != 2 or 0 in scores.shape:
-        raise ValueError(f"scores must be a non-empty runs x tasks matrix; got shape {scores.shape}")
+    ``task_bootstrap=False`` (one uniform run index per cell), drawn from ``rng``. It ignores
+    that one run's scores share its seed: see the module docstring."""
+    scores = _check_matrix(scores)
     runs, tasks = scores.shape
     idx = rng.integers(0, runs, size=(n, runs, tasks))
     return scores[idx, np.arange(tasks)]
 
 
-def stratified_bootstrap(
+RESAMPLERS: dict[str, Callable[[np.ndarray, int, np.random.Generator], np.ndarray]] = {
+    "runs": run_resample,
+    "stratified": stratified_resample,
+}
+
+
+def bootstrap_interval(
     statistic: Callable[..., Any],
     matrices: Sequence[np.ndarray],
     reps: int,
     seed: int,
     confidence: float = CONFIDENCE,
+    method: Method = DEFAULT_METHOD,
 ) -> np.ndarray:
     """The percentile bootstrap interval (2 x ...: low, high) of ``statistic``.
 
     Each of ``matrices`` (runs x tasks; several for a statistic of several configurations,
-    such as the probability of improvement) is resampled ``reps`` times with
-    :func:`stratified_resample`, independently of the others (rliable's
-    ``StratifiedIndependentBootstrap``), from ``numpy.random.default_rng(seed)``.
+    such as the probability of improvement) is resampled ``reps`` times, independently of the
+    others (as rliable's ``StratifiedIndependentBootstrap``), from
+    ``numpy.random.default_rng(seed)``: over whole runs (``method="runs"``,
+    :func:`run_resample`) or rliable's way, runs within each task (``"stratified"``,
+    :func:`stratified_resample`).
     ``statistic`` is vectorised: it takes one batch of resamples per matrix (each b x runs x
-    tasks) and returns the b values (b x ...). The interval is the ``(1 - confidence) / 2``
-    and ``(1 + confidence) / 2`` percentiles of the ``reps`` values (numpy's linear
-    interpolation), as arch's ``percentile`` method gives rliable. The resamples are drawn in
-    batches of about :data:`BATCH_CELLS` cells; the same inputs and seed give the same
-    interval."""
+    tasks) and returns the b values (b x ...). The interval is the ``alpha`` and ``1 - alpha``
+    percentiles of the ``reps`` values (numpy's linear interpolation): for ``"stratified"``
+    ``alpha = (1 - confidence) / 2``, as arch's ``percentile`` method gives rliable; for
+    ``"runs"`` the expanded percentile interval's (:func:`expanded_alpha`), because a study
+    has few runs and the plain percentile interval of n runs is too narrow by about
+    sqrt((n - 1) / n) and a t quantile. The resamples are drawn in batches of about
+    :data:`BATCH_CELLS` cells; the same inputs and seed give the same interval."""
     if reps < 1:
         raise ValueError(f"reps={reps}: the bootstrap needs at least one resample")
+    resample = _resampler(method)
     rng = np.random.default_rng(seed)
     batch = max(1, BATCH_CELLS // sum(int(np.size(m)) for m in matrices))
     values = []
     for start in range(0, reps, batch):
         b = min(batch, reps - start)
-        values.append(np.asarray(statistic(*(stratified_resample(m, b, rng) for m in matrices)), float))
+        values.append(np.asarray(statistic(*(resample(m, b, rng) for m in matrices)), float))
     alpha = (1.0 - confidence) / 2
+    if method == "runs":
+        alpha = expanded_alpha(min(int(np.shape(m)[0]) for m in matrices), confidence)
     return np.percentile(np.concatenate(values), [100 * alpha, 100 * (1 - alpha)], axis=0)
+
+
+def expanded_alpha(n: int, confidence: float = CONFIDENCE) -> float:
+    """The tail probability of the expanded percentile interval for ``n`` units (Hesterberg
+    2015, "What teachers should know about the bootstrap", The American Statistician 69(4),
+    section 4.2): ``Phi(-sqrt(n / (n - 1)) * t_{n-1, (1 + confidence) / 2})``, which makes the
+    percentile interval of a mean as wide as the t interval (n = 10 at 95 %: 0.0086, the
+    0.86 % and 99.14 % percentiles). ``n < 2`` (no spread to widen): the plain ``(1 -
+    confidence) / 2``."""
+    plain = (1.0 - confidence) / 2
+    if n < 2:
+        return plain
+    t = float(stats.t.ppf(1.0 - plain, n - 1))
+    return float(stats.norm.cdf(-np.sqrt(n / (n - 1)) * t))
+
+
+def _resampler(method: str) -> Callable[[np.ndarray, int, np.random.Generator], np.ndarray]:
+    if method not in RESAMPLERS:
+        raise ValueError(f"method={method!r} is not a bootstrap; use one of {list(RESAMPLERS)}")
+    return RESAMPLERS[method]
 
 
 # --- the statistics, vectorised over a batch of resamples (b x runs x tasks) ---------------------
@@ -290,10 +360,12 @@ def aggregates(
     seed: int = 0,
     normalized: Normalized = "law",
     gamma: float = 0.0,
+    method: Method = DEFAULT_METHOD,
 ) -> pd.DataFrame:
     """One row per configuration: ``config``, its settings, ``score``, ``gamma``, ``n_seeds``
     (runs), ``n_people``, ``iqm``, ``mean``, ``median``, ``optimality_gap`` each with
-    ``_ci_low``/``_ci_high`` (95 % stratified bootstrap, ``reps`` resamples, seeded), the
+    ``_ci_low``/``_ci_high`` (95 % bootstrap of ``method``, ``reps`` resamples, seeded;
+    ``ci_method`` names it), the
     training wall time per run (``wall_s_mean``) and in all (``wall_s_total``), s, and the
     configuration's evaluation ``episodes`` with the model's and the law's stopped by the
     safety monitor (``safety_stops``, ``law_safety_stops``: a stopped episode's score carries
@@ -302,14 +374,15 @@ def aggregates(
     rows = []
     for label, m in score_matrices(final_df, normalized).items():
         point = func(m)
-        ci = stratified_bootstrap(
-            lambda s: batch_aggregates(s, gamma), [m], reps, stream_seed(seed, "aggregates", label)
-        )
+        ci = bootstrap_interval(
+            lambda s: batch_aggregates(s, gamma), [m], reps, stream_seed(seed, "aggregates", label),
+            method=method,
+        )  # fmt: skip
         row: dict[str, Any] = {"config": label, **_per_config(final_df, label)}
         row |= {"score": normalized, "gamma": gamma, "n_seeds": m.shape[0], "n_people": m.shape[1]}
         for i, name in enumerate(METRICS):
             row |= {name: point[i], f"{name}_ci_low": ci[0, i], f"{name}_ci_high": ci[1, i]}
-        rows.append(row)
+        rows.append(row | {"ci_method": BOOTSTRAPS[method]})
     return pd.DataFrame(rows)
 
 
@@ -326,14 +399,15 @@ def probability_of_improvement(
     reps: int = 2000,
     seed: int = 0,
     normalized: Normalized = "law",
+    method: Method = DEFAULT_METHOD,
 ) -> pd.DataFrame:
     """P(X > Y) for each pair (x, y): rliable's probability of improvement with its 95 %
-    stratified bootstrap interval, X's and Y's runs resampled independently (``reps``
-    resamples, seeded; :func:`batch_probability_of_improvement` on the resamples).
+    bootstrap interval, X's and Y's runs resampled independently (whole runs by default;
+    ``reps`` resamples, seeded; :func:`batch_probability_of_improvement` on the resamples).
 
     ``pairs=None`` takes every pair once, X the configuration with the higher IQM. Columns:
     ``x``, ``y``, ``probability``, ``ci_low``, ``ci_high``, ``ci_excludes_half``,
-    ``n_people``, ``n_runs_x``, ``n_runs_y``. P(Y > X) is 1 - P(X > Y)."""
+    ``n_people``, ``n_runs_x``, ``n_runs_y``, ``ci_method``. P(Y > X) is 1 - P(X > Y)."""
     metrics, _ = _rliable()
     mats = score_matrices(final_df, normalized)
     if pairs is None:
@@ -347,9 +421,10 @@ def probability_of_improvement(
                     f"pair ({x!r}, {y!r}): no configuration {c!r}; the configurations are {list(mats)}"
                 )
         point = float(metrics.probability_of_improvement(mats[x], mats[y]))
-        lo, hi = stratified_bootstrap(
-            batch_probability_of_improvement, [mats[x], mats[y]], reps, stream_seed(seed, "poi", x, y)
-        )
+        lo, hi = bootstrap_interval(
+            batch_probability_of_improvement, [mats[x], mats[y]], reps, stream_seed(seed, "poi", x, y),
+            method=method,
+        )  # fmt: skip
         lo, hi = float(lo), float(hi)
         rows.append(
             {
@@ -362,6 +437,7 @@ def probability_of_improvement(
                 "n_people": mats[x].shape[1],
                 "n_runs_x": mats[x].shape[0],
                 "n_runs_y": mats[y].shape[0],
+                "ci_method": BOOTSTRAPS[method],
             }
         )
     cols = [
@@ -374,6 +450,7 @@ def probability_of_improvement(
         "n_people",
         "n_runs_x",
         "n_runs_y",
+        "ci_method",
     ]
     return pd.DataFrame(rows, columns=cols)
 
@@ -393,17 +470,18 @@ def performance_profile(
     reps: int = 2000,
     seed: int = 0,
     normalized: Normalized = "law",
+    method: Method = DEFAULT_METHOD,
 ) -> pd.DataFrame:
     """rliable's score distributions: per configuration and threshold ``tau``, the fraction
-    of runs x people with score > tau and its 95 % stratified-bootstrap band (the bootstrap
-    of :func:`aggregates`; both are non-increasing in tau). Columns ``tau``, ``config``,
-    ``fraction``, ``ci_low``, ``ci_high``."""
+    of runs x people with score > tau and its 95 % bootstrap band (the bootstrap of
+    :func:`aggregates`; both are non-increasing in tau). Columns ``tau``, ``config``,
+    ``fraction``, ``ci_low``, ``ci_high``, ``ci_method``."""
     mats = score_matrices(final_df, normalized)
     tau = np.asarray(default_taus(mats) if taus is None else taus, dtype=float)
     parts = []
     for label, m in mats.items():
-        ci = stratified_bootstrap(
-            lambda s: batch_profile(s, tau), [m], reps, stream_seed(seed, "profile", label)
+        ci = bootstrap_interval(
+            lambda s: batch_profile(s, tau), [m], reps, stream_seed(seed, "profile", label), method=method
         )
         parts.append(
             pd.DataFrame(
@@ -413,6 +491,7 @@ def performance_profile(
                     "fraction": batch_profile(m[None], tau)[0],
                     "ci_low": ci[0],
                     "ci_high": ci[1],
+                    "ci_method": BOOTSTRAPS[method],
                 }
             )
         )
@@ -437,19 +516,24 @@ def curve_matrices(curves_df: pd.DataFrame) -> dict[str, tuple[np.ndarray, np.nd
     return out
 
 
-def learning_curves(curves_df: pd.DataFrame, reps: int = 2000, seed: int = 0) -> pd.DataFrame:
+def learning_curves(
+    curves_df: pd.DataFrame, reps: int = 2000, seed: int = 0, method: Method = DEFAULT_METHOD
+) -> pd.DataFrame:
     """IQM over runs of the evaluation reward at each timestep, with its 95 % bootstrap band
-    over runs (rliable, as for its sample-efficiency curves). Columns ``config``,
-    ``timesteps``, ``iqm``, ``ci_low``, ``ci_high``, ``n_runs``.
+    over runs (rliable's sample-efficiency curves). Columns ``config``, ``timesteps``,
+    ``iqm``, ``ci_low``, ``ci_high``, ``n_runs``, ``ci_method``.
 
-    The band is pointwise: each timestep's runs are resampled on their own (the timesteps
-    are the columns of :func:`stratified_resample`), as rliable's ``StratifiedBootstrap``
-    does with its runs x 1 task x timesteps array."""
+    The band is pointwise (percentiles per timestep). With ``method="runs"`` a resample
+    draws whole runs, each with its whole curve; ``"stratified"`` resamples each timestep's
+    runs on their own, as rliable's ``StratifiedBootstrap`` does with its runs x 1 task x
+    timesteps array."""
     metrics, _ = _rliable()
     parts = []
     for label, (steps, m) in curve_matrices(curves_df).items():
         point = np.array([metrics.aggregate_iqm(m[:, t]) for t in range(m.shape[1])])
-        ci = stratified_bootstrap(batch_iqm_per_column, [m], reps, stream_seed(seed, "curves", label))
+        ci = bootstrap_interval(
+            batch_iqm_per_column, [m], reps, stream_seed(seed, "curves", label), method=method
+        )
         parts.append(
             pd.DataFrame(
                 {
@@ -459,11 +543,150 @@ def learning_curves(curves_df: pd.DataFrame, reps: int = 2000, seed: int = 0) ->
                     "ci_low": ci[0],
                     "ci_high": ci[1],
                     "n_runs": m.shape[0],
+                    "ci_method": BOOTSTRAPS[method],
                 }
             )
         )
-    cols = ["config", "timesteps", "iqm", "ci_low", "ci_high", "n_runs"]
+    cols = ["config", "timesteps", "iqm", "ci_low", "ci_high", "n_runs", "ci_method"]
     return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=cols)
+
+
+# --- the interval's coverage, by simulation with a seed effect ----------------------------------
+
+
+@dataclass(frozen=True)
+class SeedEffectModel:
+    """A runs x people score model with a seed effect, in the score's units:
+    ``score[r, p] = person_means[p] + a[r] + e[r, p]``, the run's (seed's) effect
+    ``a ~ N(0, seed_sd)`` shared by all its people, the cell's ``e ~ N(0, noise_sd)``.
+
+    The people are fixed (the study's held-out people), so an interval is right when it
+    covers the aggregate over infinitely many runs on these people (:meth:`truth`)."""
+
+    person_means: np.ndarray
+    n_runs: int
+    seed_sd: float
+    noise_sd: float
+
+    def draw(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """``n`` simulated studies, n x runs x people."""
+        people = len(self.person_means)
+        seed = rng.normal(0.0, self.seed_sd, size=(n, self.n_runs, 1))
+        return self.person_means + seed + rng.normal(0.0, self.noise_sd, size=(n, self.n_runs, people))
+
+    def truth(self, gamma: float = 0.0) -> np.ndarray:
+        """The four aggregates of :data:`METRICS` over infinitely many runs, in closed form:
+        the pooled scores are the mixture over people of N(person mean, sd), sd**2 =
+        seed_sd**2 + noise_sd**2; the IQM is that mixture's 25 %-trimmed mean, the median the
+        median of the person means, the optimality gap the mixture's mean of max(gamma - x, 0)."""
+        mu = np.asarray(self.person_means, dtype=float)
+        sd = float(np.hypot(self.seed_sd, self.noise_sd))
+        if sd == 0.0:
+            gap0 = np.maximum(gamma - mu, 0).mean()
+            return np.array([stats.trim_mean(mu, 0.25), mu.mean(), np.median(mu), gap0])
+
+        def cdf(x: float) -> float:
+            return float(stats.norm.cdf((x - mu) / sd).mean())
+
+        lo, hi = float(mu.min() - 10 * sd), float(mu.max() + 10 * sd)
+        q25, q75 = (optimize.brentq(lambda x, q=q: cdf(x) - q, lo, hi, xtol=1e-14) for q in (0.25, 0.75))
+        a, b = (q25 - mu) / sd, (q75 - mu) / sd  # sum over people of the integral of x dF on [q25, q75]
+        inner = mu * (stats.norm.cdf(b) - stats.norm.cdf(a)) - sd * (stats.norm.pdf(b) - stats.norm.pdf(a))
+        z = (gamma - mu) / sd
+        gap = (gamma - mu) * stats.norm.cdf(z) + sd * stats.norm.pdf(z)
+        return np.array([inner.mean() / 0.5, mu.mean(), np.median(mu), gap.mean()])
+
+
+def variance_components(m: np.ndarray) -> SeedEffectModel:
+    """The :class:`SeedEffectModel` of a runs x people matrix, by the two-way analysis of
+    variance without replication (method of moments): the person means are the columns'
+    means, ``noise_sd`` the root mean square of the interaction residual (runs - 1)(people
+    - 1) degrees of freedom, ``seed_sd`` from the variance of the runs' means less the
+    noise's share of it (0 where that is negative)."""
+    m = _check_matrix(m)
+    runs, people = m.shape
+    if runs < 2 or people < 2:
+        raise ValueError(f"variance components need at least 2 runs and 2 people; got {runs} x {people}")
+    row, col = m.mean(axis=1), m.mean(axis=0)
+    resid = m - row[:, None] - col[None, :] + m.mean()
+    noise_var = float((resid**2).sum() / ((runs - 1) * (people - 1)))
+    seed_var = max(float(row.var(ddof=1)) - noise_var / people, 0.0)
+    return SeedEffectModel(col, runs, float(np.sqrt(seed_var)), float(np.sqrt(noise_var)))
+
+
+def coverage(
+    model: SeedEffectModel,
+    method: Method = DEFAULT_METHOD,
+    sims: int = 1000,
+    reps: int = 1000,
+    seed: int = 0,
+    gamma: float = 0.0,
+    confidence: float = CONFIDENCE,
+) -> np.ndarray:
+    """The fraction of ``sims`` simulated studies of ``model`` whose ``confidence`` interval
+    (:func:`bootstrap_interval` of ``method``, ``reps`` resamples) contains the true
+    aggregate (:meth:`SeedEffectModel.truth`): one coverage per metric of :data:`METRICS`.
+    Its Monte-Carlo standard error is sqrt(c (1 - c) / sims)."""
+    if sims < 1:
+        raise ValueError(f"sims={sims}: the coverage needs at least one simulated study")
+    truth = model.truth(gamma)
+    rng = np.random.default_rng(stream_seed(seed, "coverage", method))
+    studies = model.draw(sims, rng)
+    hits = np.zeros(len(METRICS))
+    for i, m in enumerate(studies):
+        ci = bootstrap_interval(
+            lambda s: batch_aggregates(s, gamma), [m], reps, stream_seed(seed, "coverage", method, str(i)),
+            confidence, method,
+        )  # fmt: skip
+        tol = 1e-9 * np.maximum(1.0, np.abs(truth))  # a truth of 0 inside an interval [0, 0]
+        hits += (ci[0] - tol <= truth) & (truth <= ci[1] + tol)
+    return hits / sims
+
+
+#: The seed effects of the coverage table, as multiples of the study's measured one.
+SEED_SCALES = (0.0, 1.0, 2.0)
+
+
+def coverage_table(
+    final_df: pd.DataFrame,
+    sims: int = 1000,
+    reps: int = 1000,
+    seed: int = 0,
+    normalized: Normalized = "law",
+    gamma: float = 0.0,
+    scales: Sequence[float] = SEED_SCALES,
+) -> pd.DataFrame:
+    """Per configuration, seed effect and bootstrap: the coverage of each aggregate's nominal
+    95 % interval, by :func:`coverage` on the configuration's own variance components
+    (:func:`variance_components`) with the seed effect scaled by each of ``scales`` (0: no
+    seed effect; 1: the one measured). Columns ``config``, ``seed_scale``, ``seed_sd``,
+    ``noise_sd``, ``n_runs``, ``n_people``, ``ci_method``, ``nominal``, ``sims``, ``reps``,
+    ``coverage_<metric>`` per metric, and ``mc_se`` (the coverage's Monte-Carlo standard error
+    at 0.95)."""
+    rows = []
+    for label, m in score_matrices(final_df, normalized).items():
+        measured = variance_components(m)
+        for scale in scales:
+            model = dataclasses.replace(measured, seed_sd=measured.seed_sd * float(scale))
+            for method in RESAMPLERS:
+                cov = coverage(model, method, sims, reps, stream_seed(seed, label, f"{scale:g}"), gamma)  # type: ignore[arg-type]
+                rows.append(
+                    {
+                        "config": label,
+                        "seed_scale": float(scale),
+                        "seed_sd": model.seed_sd,
+                        "noise_sd": model.noise_sd,
+                        "n_runs": model.n_runs,
+                        "n_people": len(model.person_means),
+                        "ci_method": BOOTSTRAPS[method],
+                        "nominal": CONFIDENCE,
+                        "sims": sims,
+                        "reps": reps,
+                        **{f"coverage_{name}": float(c) for name, c in zip(METRICS, cov, strict=True)},
+                        "mc_se": float(np.sqrt(CONFIDENCE * (1 - CONFIDENCE) / sims)),
+                    }
+                )
+    return pd.DataFrame(rows)
 
 
 # --- figures (they only read the tables) ---------------------------------------------------------
@@ -622,6 +845,34 @@ def _better(best: Any, second: Any, lo: float, hi: float) -> str:
     }[word]
 
 
+def _method_of(r: Any) -> str:
+    """An aggregates row's interval, as its ``ci_method`` names it (tables written before the
+    column: rliable's stratified bootstrap, the only one then)."""
+    method = getattr(r, "ci_method", None)
+    return str(method) if isinstance(method, str) else BOOTSTRAPS["stratified"]
+
+
+def coverage_text(cov: pd.DataFrame) -> str:
+    """A sentence from :func:`coverage_table`: per bootstrap, the lowest coverage of any
+    aggregate at the measured seed effect (seed_scale 1), and at the largest simulated one."""
+    cols = [f"coverage_{m}" for m in METRICS]
+    parts = []
+    for method in pd.unique(cov.ci_method):
+        rows = cov[cov.ci_method == method]
+        said = []
+        for scale in (1.0, float(rows.seed_scale.max())):
+            at = rows[rows.seed_scale == scale]
+            if len(at):
+                said.append(f"{at[cols].min().min():.0%} at {scale:g}x the measured seed effect")
+        parts.append(f"{method}: at least {' and '.join(dict.fromkeys(said))}")
+    first = cov.iloc[0]
+    return (
+        f"Coverage of the nominal {first.nominal:.0%} intervals, by simulation of {first.sims} studies "
+        f"of {first.n_runs} runs x {first.n_people} people at the configurations' own variance "
+        f"components (coverage.csv): " + "; ".join(parts) + "."
+    )
+
+
 def summary_text(agg: pd.DataFrame, poi: pd.DataFrame) -> str:
     """Sentences read from the tables alone: the configuration with the highest IQM, the
     probability that it improves on the second with its interval, and the training cost.
@@ -632,8 +883,8 @@ def summary_text(agg: pd.DataFrame, poi: pd.DataFrame) -> str:
     best = by.iloc[0]
     lines = [
         f"Highest IQM: {best.config}, {_fmt(best.iqm, best.iqm_ci_low, best.iqm_ci_high)} "
-        f"({score_label(best.score)}; {best.n_seeds} seeds x {best.n_people} people; 95 % stratified "
-        f"bootstrap){_against_law(best)}; optimality gap "
+        f"({score_label(best.score)}; {best.n_seeds} seeds x {best.n_people} people; 95 % "
+        f"{_method_of(best)}){_against_law(best)}; optimality gap "
         f"{_fmt(best.optimality_gap, best.optimality_gap_ci_low, best.optimality_gap_ci_high)}."
     ]
     if len(by) > 1:
@@ -656,15 +907,21 @@ def summarize_training(
     seed: int = 0,
     normalized: Normalized = "law",
     gamma: float = 0.0,
+    method: Method = DEFAULT_METHOD,
+    coverage_sims: int = 1000,
 ) -> dict[str, Any]:
     """Write the sweep's statistics into ``out``: ``aggregates.csv``,
-    ``probability_of_improvement.csv``, ``performance_profile.csv``, ``learning_curves.csv``
-    (each with its ``.meta.json``), their figures (``*.png``) and ``summary.txt``.
+    ``probability_of_improvement.csv``, ``performance_profile.csv``, ``learning_curves.csv``,
+    ``coverage.csv`` (each with its ``.meta.json``), their figures (``*.png``) and
+    ``summary.txt``.
 
     ``final_df`` and ``curves_df`` are a training sweep's tables, as
     :func:`experiments.sweeps.training.load_runs` reads them (which calls this module, not
-    the other way round). Every interval uses ``reps`` stratified-bootstrap resamples, seeded
-    from ``seed``. Returns ``{"paths": {name: Path}, "text": summary_text(...)}``."""
+    the other way round). Every interval uses ``reps`` bootstrap resamples of ``method``,
+    seeded from ``seed``; the coverage table (:func:`coverage_table`, skipped where a
+    configuration has fewer than 2 runs or 2 people, or ``coverage_sims`` is 0) simulates ``coverage_sims``
+    studies per cell at the configurations' own variance components. Returns ``{"paths":
+    {name: Path}, "text": summary_text(...)}``."""
     out = Path(out)
     config = {
         "reps": reps,
@@ -672,16 +929,20 @@ def summarize_training(
         "normalized": normalized,
         "gamma": gamma,
         "confidence": CONFIDENCE,
-        "bootstrap": "stratified bootstrap over runs within each person (Agarwal et al. 2021), "
-        "percentile, numpy Generator",
+        "bootstrap": f"{BOOTSTRAPS[method]}, numpy Generator",
+        "coverage_sims": coverage_sims,
         "source": str(out),
     }
     tables = {
-        "aggregates": aggregates(final_df, reps, seed, normalized, gamma),
-        "probability_of_improvement": probability_of_improvement(final_df, None, reps, seed, normalized),
-        "performance_profile": performance_profile(final_df, None, reps, seed, normalized),
-        "learning_curves": learning_curves(curves_df, reps, seed),
+        "aggregates": aggregates(final_df, reps, seed, normalized, gamma, method),
+        "probability_of_improvement": probability_of_improvement(
+            final_df, None, reps, seed, normalized, method
+        ),
+        "performance_profile": performance_profile(final_df, None, reps, seed, normalized, method),
+        "learning_curves": learning_curves(curves_df, reps, seed, method),
     }
+    if coverage_sims > 0 and min(min(m.shape) for m in score_matrices(final_df, normalized).values()) >= 2:
+        tables["coverage"] = coverage_table(final_df, coverage_sims, reps // 2, seed, normalized, gamma)
     paths = {name: write_table(t, out / f"{name}.csv", config) for name, t in tables.items()}
     plots: dict[str, Callable[[pd.DataFrame], Any]] = {
         "aggregates": plot_aggregates,
@@ -693,6 +954,8 @@ def summarize_training(
         if len(tables[name]):  # one configuration has no pairs; a sweep may have no curves
             paths[f"{name}_png"] = save_figure(plot(tables[name]), out / f"{name}.png")
     text = summary_text(tables["aggregates"], tables["probability_of_improvement"])
+    if "coverage" in tables:
+        text += "\n" + coverage_text(tables["coverage"])
     paths["summary"] = out / "summary.txt"
     atomic_write_text(paths["summary"], text + "\n")
     return {"paths": paths, "text": text}

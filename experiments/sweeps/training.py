@@ -83,7 +83,7 @@ from agents.registry import parse_policy
 from experiments.evaluation import heldout
 from experiments.evaluation.compare import METRICS
 from experiments.evaluation.episodes import episode_metrics, run_policy_episode
-from experiments.io import git_sha, versions
+from experiments.io import git_sha, versions, write_table
 from experiments.stats import STOPS
 from experiments.sweeps import engine, rl_stats
 from experiments.sweeps.engine import SpecError, read_yaml, run_id
@@ -630,9 +630,12 @@ def load_runs(out: str | Path, include_failed: bool = False) -> tuple[pd.DataFra
     ``hyperparams/*.yml`` left in the folder are not counted."""
     runs = Path(out) / "runs"
     finals = sorted(p for p in runs.glob("*.parquet") if not p.name.endswith(".curve.parquet"))
+    wanted = None
     if (Path(out) / "spec.yaml").exists():
         wanted = {r["run_id"] for r in load_spec(Path(out) / "spec.yaml").runs()}
         finals = [p for p in finals if p.name.split(".")[0] in wanted]
+    if not finals and (Path(out) / RUN_ROWS).exists():  # a shipped study: its rows, no run folders
+        return _shipped_runs(Path(out), wanted, include_failed)
     if not finals:
         raise ValueError(f"no runs in {runs}; run `rehab sweep SPEC --out {out}` first")
     final = pd.concat([pd.read_parquet(p) for p in finals], ignore_index=True)
@@ -644,6 +647,36 @@ def load_runs(out: str | Path, include_failed: bool = False) -> tuple[pd.DataFra
     ]
     curve = pd.concat(curves, ignore_index=True) if curves else pd.DataFrame(columns=list(CURVE_COLUMNS))
     return final, curve
+
+
+#: The per-run rows a summary ships beside its statistics (every run's final rows and its
+#: learning curve, floats written exactly), so the statistics can be recomputed without the
+#: run folders: ``rehab sweep summarize`` reads them where ``runs/`` holds no run.
+RUN_ROWS, RUN_CURVES = "runs.csv", "run_curves.csv"
+
+
+def _shipped_runs(
+    out: Path, wanted: set[str] | None, include_failed: bool
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """:func:`load_runs` from the shipped :data:`RUN_ROWS` and :data:`RUN_CURVES`."""
+    final = pd.read_csv(out / RUN_ROWS, keep_default_na=False, na_values=[""], dtype={"error": str})
+    final["error"] = final["error"].fillna("")
+    if wanted is not None:
+        final = final[final.run_id.isin(wanted)]
+    if not include_failed:
+        final = final[final.status == "ok"]
+    curves_path = out / RUN_CURVES
+    curve = pd.read_csv(curves_path) if curves_path.exists() else pd.DataFrame(columns=list(CURVE_COLUMNS))
+    return final.reset_index(drop=True), curve[curve.run_id.isin(set(final.run_id))].reset_index(drop=True)
+
+
+def ship_runs(out: Path, final: pd.DataFrame, curves: pd.DataFrame) -> dict[str, Path]:
+    """Write the per-run rows (:data:`RUN_ROWS`, :data:`RUN_CURVES`) into ``out``, exactly."""
+    config = {"source": str(out), "what": "every run's final rows (one per held-out person) and curve"}
+    return {
+        "runs": write_table(final, out / RUN_ROWS, config, exact=True),
+        "run_curves": write_table(curves, out / RUN_CURVES, config, exact=True),
+    }
 
 
 def summary_table(final: pd.DataFrame) -> pd.DataFrame:
@@ -679,6 +712,8 @@ def summarize(out: Path) -> str:
     """The console summary of a training sweep, and the RL statistics of
     :func:`experiments.sweeps.rl_stats.summarize_training` (written into ``out``)."""
     final, curves = load_runs(out)
+    if any((Path(out) / "runs").glob("*.parquet")):  # from the run folders: ship their rows
+        ship_runs(Path(out), final, curves)
     text = "mean over runs and held-out people (reward: eq. 8 per step); wall time per run in s\n"
     text += summary_table(final).to_string(float_format=lambda v: f"{v:.4g}")
     try:
