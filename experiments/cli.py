@@ -14,7 +14,7 @@ Subcommands:
     train               train a SAC or PPO stiffness policy -> runs/<algo>_seed<seed>/
     evaluate            a policy's score card on named suites -> results/evaluate/<policy>/
     scorecard           every shipped policy's score card on every suite -> results/scorecard/
-    convergence         is the cached optimum converged? a coordinate ascent -> OUT/optimum_convergence.csv
+    convergence         is the card's optimum converged? twice its budget -> OUT/optimum_convergence.csv
     episode             one episode of a policy: plot (and video) -> results/episode/
     compare             learned against analytic policies -> results/compare*
     optimum             a privileged planner's optimum, every policy's regret -> results/optimum*
@@ -249,6 +249,8 @@ def _train(args: argparse.Namespace) -> str:
         from experiments.evaluation.custom import read_task_list
 
         env_kwargs["task_distribution"] = {"tasks": read_task_list(args.tasks)}
+    if args.session is not None:  # repeated trials of each drawn person (and task): the env's Session
+        env_kwargs["session"] = args.session
     from rehab_env import ENV_ID, ENV_ID_V1
 
     config = config_from_hyperparams(
@@ -790,12 +792,13 @@ COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], str], str, str]] = {
     ),
     "convergence": (
         _convergence,
-        "is the score card's cached optimum converged? a coordinate ascent from it",
-        "Runs a coordinate ascent (every knot of the planner's schedule, each axis, +-step) from the "
-        "cached optimum's actions on the first --per-suite episodes of every suite under both rewards, "
-        "and sets its gain against the paper's law's regret on the same episode (--out/scorecard_runs.csv); "
-        "writes optimum_convergence.csv into --out (issue 24's goal: every gain under 1 % of the law's "
-        "regret). 80-130 episodes simulated per episode checked (3 rounds): 5-20 s of one core.",
+        "is the score card's optimum converged? the planner again at twice its budget",
+        "Plans the optimum again at twice the score card's budget (twice the CEM iterations, restarts "
+        "and refinement rounds) on the first --per-suite cached episodes of every suite under both "
+        "rewards, and sets the change against the paper's law's regret on the same episode "
+        "(--out/scorecard_runs.csv); writes optimum_convergence.csv into --out (issue 24's goal: every "
+        "change under 1 % of the law's regret). The doubled plans are cached beside the card's (a second "
+        "check plans nothing); each costs about two minutes of one core for a 10 s episode.",
     ),
     "episode": (
         _episode,
@@ -1047,6 +1050,14 @@ def build_parser() -> argparse.ArgumentParser:
         default="v0",
         help="the YAML entry to train with: v0 (rehab_env/RehabArm-v0, the published models) or v1 "
         "(rehab_env/RehabArm-v1: a person and a task drawn per episode, a relative observation)",
+    )
+    t.add_argument(
+        "--session",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help="train in sessions of N trials of each person (v1: and each task) drawn at a session's "
+        "start, the person's learning, slack and fatigue carried from trial to trial",
     )
     t.add_argument("--passivity", action="store_true", help="train with the passivity filter on")
     t.add_argument(

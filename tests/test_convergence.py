@@ -1,118 +1,103 @@
-"""The convergence check of the optimum: the ascent starts where it is told, never loses, its
-reward is a plain env's replay, and the check's sentence follows its numbers."""
+"""The convergence check of the optimum: twice the planner's budget on the card's cached
+episodes, through the cache, set against the law's regret; the sentence follows its numbers."""
 
 import json
 from dataclasses import asdict
 
-import numpy as np
 import pandas as pd
 import pytest
 
 from experiments.evaluation import convergence, optimum
-from experiments.evaluation.scorecard import OptimumCache, cache_key
+from experiments.evaluation import scorecard as sc
 from experiments.evaluation.suites import episodes
 from experiments.io import read_meta
 
 pytestmark = pytest.mark.xdist_group("convergence")
 
-SMALL = {"knots": 3, "rounds": 1, "population": 4}
+#: A small planner: one CEM iteration of 4, one refinement round on 3 knots.
+SMALL = {"population": 4, "iterations": 1, "knots": 3, "refine_rounds": 1}
 
 
 @pytest.fixture(scope="module")
-def episode():
-    """A short episode (a centre-out reach, 4.7 s at 10 Hz) and a constant schedule on it."""
+def card(tmp_path_factory):
+    """A one-episode card (a centre-out reach, 4.7 s at 10 Hz): its optimum planned and cached
+    at SMALL's budget, and its runs with a law 0.01 below the optimum."""
+    tmp = tmp_path_factory.mktemp("convergence")
     ep = episodes("centre_out", 1)[0]
-    n_steps = optimum.Evaluator(ep.profile, ep.seed, 1, ep.env()).n_steps
-    return ep, np.full((n_steps, 2), -0.5)
-
-
-@pytest.fixture(scope="module")
-def refined(episode):
-    ep, start = episode
-    return convergence.refine(ep.profile, ep.seed, ep.env(), start, **SMALL)
-
-
-def test_the_ascent_never_loses_and_its_reward_is_a_plain_env_replay(episode, refined):
-    ep, start = episode
-    actions, reward, first, n = refined
-    assert first == pytest.approx(
-        optimum.replay(start, ep.profile, ep.seed, ep.env())["mean_reward"], abs=1e-12
-    )
-    assert reward >= first
-    assert reward == pytest.approx(
-        optimum.replay(actions, ep.profile, ep.seed, ep.env())["mean_reward"], abs=1e-12
-    )
-    assert np.all(np.abs(actions) <= 1.0)
-    # one round: the start, 3 knots x 2 axes x 2 signs, and at most one combination
-    assert 1 + 12 <= n <= 1 + 12 + 1
-    assert (reward > first) == (not np.array_equal(actions, start))
-
-
-def test_the_ascent_is_deterministic(episode, refined):
-    ep, start = episode
-    again = convergence.refine(ep.profile, ep.seed, ep.env(), start, **SMALL)
-    assert np.array_equal(again[0], refined[0]) and again[1:] == refined[1:]
-
-
-def test_without_rounds_the_start_comes_back_exactly(episode):
-    ep, start = episode
-    actions, reward, first, n = convergence.refine(
-        ep.profile, ep.seed, ep.env(), start, rounds=0, population=1
-    )
-    assert np.array_equal(actions, start) and reward == first and n == 1
-
-
-def test_a_start_reward_the_simulator_does_not_give_is_refused(episode):
-    ep, start = episode
-    with pytest.raises(ValueError, match="plan it again"):
-        convergence.refine(ep.profile, ep.seed, ep.env(), start, rounds=0, population=1, start_reward=1.0)
-
-
-def test_changes_clipped_away_are_not_tried():
-    hats = optimum.basis(5, 2, "linear")
-    current = np.array([[1.0, 0.0]] * 5)
-    seqs, where = convergence.candidates(current, hats, 0.5)
-    assert len(seqs) == 2 * 3  # x: only -step per knot; y: both signs
-    assert all(not np.array_equal(s, current) for s in seqs) and np.all(np.abs(seqs) <= 1)
-    assert where.count((0, 0)) == 1 and where.count((0, 1)) == 2
-
-
-def test_the_check_refines_the_cached_optimum_against_the_laws_regret(tmp_path, episode):
-    ep, start = episode
-    first = optimum.replay(start, ep.profile, ep.seed, ep.env())["mean_reward"]
-    key = cache_key(ep, asdict(optimum.PlannerSettings()))
-    OptimumCache(tmp_path / "optimum_cache").add(
-        [{**ep.keys(), "key": key, "mean_reward": first, "actions": start.ravel().tolist()}]
-    )
+    settings = sc.card_settings(SMALL)
+    row = sc.plan_episode(ep, settings)
+    sc.OptimumCache(tmp / sc.CACHE_DIR).add([row])
     who = {"suite": ep.suite, "unit": ep.unit}
-    runs = pd.DataFrame(
-        [{**who, "policy": "adaptive", "mean_reward": first - 0.01, "regret": 0.01},
-         {**who, "policy": "optimum", "mean_reward": first, "regret": 0.0}]
-    )  # fmt: skip
-    runs.to_csv(tmp_path / "scorecard_runs.csv", index=False)
-    table = convergence.check(tmp_path / "optimum_cache", ["centre_out"], 1, ["eq8"], per_suite=1, workers=1,
-                              out=tmp_path / "out", **SMALL)  # fmt: skip
-    row = table.iloc[0]
-    assert len(table) == 1 and row.unit == ep.unit and row.reward == "eq8" and bool(row.same_optimum)
-    assert row.optimum_reward == pytest.approx(first, abs=1e-12) and row.gain >= 0
-    assert row.gain_to_law_regret == pytest.approx(row.gain / 0.01)
-    written = pd.read_csv(tmp_path / "out" / convergence.TABLE)
-    assert written.refined_reward.iloc[0] == pytest.approx(row.refined_reward)
-    assert json.dumps(read_meta(tmp_path / "out" / convergence.TABLE)["config"]["refine"]) == json.dumps(
-        SMALL
+    best = row["mean_reward"]
+    pd.DataFrame(
+        [{**who, "policy": "adaptive", "mean_reward": best - 0.01, "regret": 0.01},
+         {**who, "policy": "optimum", "mean_reward": best, "regret": 0.0}]
+    ).to_csv(tmp / convergence.RUNS, index=False)  # fmt: skip
+    table = convergence.check(tmp / sc.CACHE_DIR, ["centre_out"], 1, ["eq8"], per_suite=1, workers=1,
+                              out=tmp / "out", settings=SMALL)  # fmt: skip
+    return tmp, ep, row, table
+
+
+def test_the_check_plans_twice_the_budget_and_sets_the_change_against_the_laws_regret(card):
+    tmp, ep, row, table = card
+    r = table.iloc[0]
+    assert len(table) == 1 and r.unit == ep.unit and r.reward == "eq8" and bool(r.same_optimum)
+    assert r.optimum_reward == row["mean_reward"]
+    doubled = optimum.PlannerSettings(**sc.card_settings(SMALL)).doubled()
+    again = optimum.plan(ep.profile, ep.seed, ep.env(), **asdict(doubled))[1]
+    assert r.doubled_reward == pytest.approx(again, abs=1e-12)  # the doubled plan, replayed
+    assert r.change == pytest.approx(r.doubled_reward - r.optimum_reward, abs=1e-15)
+    assert r.change_to_law_regret == pytest.approx(abs(r.change) / 0.01)
+    assert r.doubled_episodes > r.episodes  # twice the search (an early stop may end it sooner)
+    written = pd.read_csv(tmp / "out" / convergence.TABLE)
+    assert list(written.columns) == convergence.COLUMNS
+    meta = read_meta(tmp / "out" / convergence.TABLE)["config"]
+    assert meta["doubled"] == asdict(doubled) and (doubled.iterations, doubled.refine_rounds) == (2, 2)
+    assert doubled.restarts == 2 * sc.CARD_PLANNER.restarts
+    assert json.dumps(meta["planner"], sort_keys=True) == json.dumps(sc.card_settings(SMALL), sort_keys=True)
+
+
+def test_the_doubled_plan_is_cached_so_a_second_check_plans_nothing(card, monkeypatch):
+    tmp, ep, _, table = card
+    doubled = asdict(optimum.PlannerSettings(**sc.card_settings(SMALL)).doubled())
+    assert sc.OptimumCache(tmp / sc.CACHE_DIR).get(sc.cache_key(ep, doubled)) is not None
+
+    def no_planning(*args, **kwargs):
+        raise AssertionError("planned again")
+
+    monkeypatch.setattr(sc, "plan_episode", no_planning)
+    again = convergence.check(tmp / sc.CACHE_DIR, ["centre_out"], 1, ["eq8"], per_suite=1, workers=1,
+                              out=tmp / "again", settings=SMALL)  # fmt: skip
+    pd.testing.assert_frame_equal(
+        again.drop(columns=["doubled_wall_s"]), table.drop(columns=["doubled_wall_s"])
     )
 
 
-def table(gains, regrets):
-    r = [convergence.ratio(g, x) for g, x in zip(gains, regrets, strict=True)]
-    return pd.DataFrame({"gain": gains, "law_regret": regrets, "gain_to_law_regret": r})
+def test_without_the_cards_runs_or_its_optimum_the_check_says_what_to_run(tmp_path):
+    with pytest.raises(ValueError, match="run `rehab scorecard` first"):
+        convergence.check(tmp_path / sc.CACHE_DIR, ["centre_out"], 1, ["eq8"], settings=SMALL)
+    pd.DataFrame(columns=["suite", "unit", "policy", "mean_reward", "regret"]).to_csv(
+        tmp_path / convergence.RUNS, index=False
+    )
+    with pytest.raises(ValueError, match="no optimum with its actions"):
+        convergence.check(tmp_path / sc.CACHE_DIR, ["centre_out"], 1, ["eq8"], settings=SMALL)
+
+
+def table(changes, regrets, suites=None):
+    r = [convergence.ratio(c, x) for c, x in zip(changes, regrets, strict=True)]
+    suites = suites or ["a"] * len(changes)
+    return pd.DataFrame(
+        {"suite": suites, "change": changes, "law_regret": regrets, "change_to_law_regret": r}
+    )
 
 
 def test_the_sentence_follows_the_numbers():
-    met = convergence.convergence_sentence(table([0.0001, 0.0003], [0.1, 0.1]))
-    assert "goal is met" in met and "2 of 2" in met and "0.3 %" in met and "median 0.2 %" in met
-    missed = convergence.convergence_sentence(table([0.0001, 0.005], [0.1, 0.1]))
-    assert "goal is not met" in missed and "1 of 2" in missed and "5 %" in missed
+    met = convergence.convergence_sentence(table([0.0001, -0.0003], [0.1, 0.1]))
+    assert "goal is met" in met and "2 of 2 episodes" in met and "0.3 %" in met and "median 0.2 %" in met
+    missed = convergence.convergence_sentence(table([0.0001, 0.005], [0.1, 0.1], ["a", "b"]))
+    assert "goal is not met" in missed and "1 of 2 episodes" in missed and "5 %" in missed
+    assert "1 of 2 suites" in missed and "(over it: b)" in missed
     assert "not met" in convergence.convergence_sentence(
         table([0.001], [0.0])
-    )  # a gain where the law has none
+    )  # a change where the law has none
+    assert convergence.ratio(0.0, 0.0) == 0.0 and convergence.ratio(-0.002, 0.1) == pytest.approx(0.02)

@@ -7,6 +7,8 @@ observation and the plan, compiled and in Python alike.
 
 from __future__ import annotations
 
+import dataclasses
+
 import gymnasium
 import numpy as np
 import pytest
@@ -16,6 +18,7 @@ from controllers.observation import LOOKAHEAD_S, OBS_FIELDS, OBS_V1_FIELDS, OBS_
 from controllers.policies import PaperAdaptive
 from rehab_env import ENV_ID_V1
 from rehab_env.env import V1_DEFAULTS, RehabArmEnv
+from rehab_env.human import DISTRIBUTIONS
 from rehab_env.observation import observe_v1, observe_v1_reference
 
 
@@ -162,3 +165,33 @@ def test_make_vec_of_v1_steps_single_envs() -> None:
     obs, _ = envs.reset(seed=0)
     assert obs.shape == (2, OBS_V1_SIZE)
     envs.close()
+
+
+def test_v1_sessions_keep_the_drawn_person_and_task_across_trials_and_carry_their_learning() -> None:
+    """Issue 24: people drawn with every feature, in sessions where it matters. A session's
+    trials share the person and the task drawn at its start (so trial-to-trial learning,
+    slacking and fatigue act across them), and the next session draws both again."""
+    every = dataclasses.asdict(DISTRIBUTIONS["every_feature"])
+    learner = {**every, "learning_probability": 1.0, "slacking_probability": 1.0}
+    env = gymnasium.make(ENV_ID_V1, session=3, person_distribution=learner)
+    base = env.unwrapped
+    sessions = []
+    _, info = env.reset(seed=4)
+    for _ in range(3):
+        trials = []
+        for trial in range(3):
+            if trial or sessions:
+                _, info = env.reset()
+            trials.append((info["trial"], info["session"], str(info["task"]), str(base.profile.to_dict()),
+                           base.person_state))  # fmt: skip
+            done = False
+            while not done:
+                _, _, terminated, truncated, info = env.step(np.full(2, -0.5))
+                done = terminated or truncated
+        sessions.append(trials)
+    for s, trials in enumerate(sessions):
+        assert [t[:2] for t in trials] == [(0, s), (1, s), (2, s)]
+        assert len({t[2] for t in trials}) == 1 and len({t[3] for t in trials}) == 1  # one person, one task
+        starts = [t[4] for t in trials]
+        assert starts[0] != starts[1] and starts[1] != starts[2]  # learning and slacking carried over
+    assert len({t[0][2] for t in sessions}) > 1 and len({t[0][3] for t in sessions}) == 3  # drawn again

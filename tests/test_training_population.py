@@ -10,7 +10,7 @@ import pytest
 
 from controllers.trajectory import TASKS, TaskDistribution, TaskList, get_task
 from experiments import cli
-from rehab_env.env import RehabArmEnv
+from rehab_env.env import V1_DEFAULTS, RehabArmEnv
 from rehab_env.human import HumanProfile, PeopleList, PersonDistribution
 
 PEOPLE = [{"participation": 0.2}, {"participation": 0.9, "stiffness": 250.0}, {"participation": 0.5}]
@@ -82,3 +82,26 @@ def test_rehab_train_takes_people_and_tasks_from_files(tmp_path, capsys, monkeyp
     argv = ["train", "--algo", "sac", "--tasks", str(bad), "--model-dir", str(tmp_path / "r2")]
     assert cli.main(argv) == 2
     assert "bad.json[1]" in capsys.readouterr().err
+
+
+def test_rehab_train_session_trains_v1_in_sessions_of_the_drawn_person(tmp_path, capsys, monkeypatch) -> None:
+    from agents import train as train_mod
+
+    seen = {}
+
+    def fake_train(config, out, **kwargs):
+        seen["config"] = config
+        (out / "config.json").write_text(json.dumps({"wall_seconds": 1.0, "steps_per_second": 1.0}))
+
+    monkeypatch.setattr(train_mod, "train", fake_train)
+    argv = ["train", "--algo", "sac", "--env", "v1", "--session", "5", "--model-dir", str(tmp_path / "run"),
+            "--no-progress"]  # fmt: skip
+    assert cli.main(argv) == 0, capsys.readouterr().err
+    config = seen["config"]
+    assert config.env_kwargs["session"] == 5
+    env = RehabArmEnv(**{**V1_DEFAULTS, **config.env_kwargs})
+    _, info = env.reset(seed=0)
+    assert (info["trial"], info["session"]) == (0, 0)
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["train", "--algo", "sac", "--session", "0", "--model-dir", str(tmp_path / "r")])
+    assert exit_.value.code == 2 and "--session: 0 is not a count" in capsys.readouterr().err

@@ -211,8 +211,8 @@ def scorecard_blocks(results: Path) -> dict[str, str]:
 
 
 def convergence_reading(base: Path) -> str:
-    """``rehab convergence``'s reading of ``base/optimum_convergence.csv`` (a coordinate ascent
-    from the cached optimum against the law's regret), or what is missing."""
+    """``rehab convergence``'s reading of ``base/optimum_convergence.csv`` (the optimum at twice
+    the card's planner budget, against the law's regret), or what is missing."""
     path = base / CONVERGENCE_TABLE
     if not path.exists():
         return "The optimum's convergence has not been checked (`rehab convergence`)."

@@ -2,8 +2,9 @@
 
 Read from the files ``rehab sweep summarize results/sweeps/training`` writes
 (:func:`experiments.sweeps.rl_stats.summarize_training`): ``aggregates.csv`` (IQM, mean, median,
-optimality gap per configuration, with stratified-bootstrap intervals, training wall time)
-and ``probability_of_improvement.csv`` (every pair). The sentences are
+optimality gap per configuration, with bootstrap intervals over whole runs, training wall
+time), ``probability_of_improvement.csv`` (every pair) and ``coverage.csv`` (the intervals'
+coverage by simulation with a seed effect). The sentences are
 :func:`experiments.sweeps.rl_stats.summary_text` of the same tables, so a verdict appears only
 where the numbers carry it (and none for a configuration the safety monitor stopped).
 """
@@ -67,9 +68,24 @@ def cost_sentence(agg: pd.DataFrame, workers: int = 2) -> str:
     )
 
 
+def coverage_markdown(cov: pd.DataFrame) -> str:
+    """Per bootstrap and seed effect (a multiple of the measured one): the lowest coverage of
+    any configuration, per aggregate, of a nominal 95 % interval."""
+    metrics = ("iqm", "mean", "median", "optimality_gap")
+    rows = [
+        "| interval | seed effect (x the measured) | IQM | mean | median | optimality gap |",
+        "|---|---|---|---|---|---|",
+    ]
+    lowest = cov.groupby(["ci_method", "seed_scale"], sort=False)[[f"coverage_{m}" for m in metrics]].min()
+    for (method, scale), r in lowest.iterrows():
+        cells = " | ".join(f"{r[f'coverage_{m}']:.1%}" for m in metrics)
+        rows.append(f"| {method} | {scale:g} | {cells} |")
+    return "\n".join(rows)
+
+
 def sweep_blocks(results: Path) -> dict[str, str]:
-    """The blocks ``training_study``, ``training_study_poi`` and ``training_study_reading``
-    (when the study's summary exists)."""
+    """The blocks ``training_study``, ``training_study_poi``, ``training_study_reading`` and
+    ``training_study_coverage`` (when the study's summary exists)."""
     root = results / STUDY
     if not (root / "aggregates.csv").exists() or not (root / "probability_of_improvement.csv").exists():
         return {}
@@ -78,11 +94,14 @@ def sweep_blocks(results: Path) -> dict[str, str]:
     reading = summary_text(agg, poi).replace("\n", " ") + " " + cost_sentence(agg)
     if (root / "spec.yaml").exists():
         reading += " " + coverage_sentence(agg, root / "spec.yaml")
-    return {
+    blocks = {
         "training_study": aggregates_markdown(agg),
         "training_study_poi": poi_markdown(poi),
         "training_study_reading": reading,
     }
+    if (root / "coverage.csv").exists():
+        blocks["training_study_coverage"] = coverage_markdown(pd.read_csv(root / "coverage.csv"))
+    return blocks
 
 
 def coverage_sentence(agg: pd.DataFrame, spec_path: Path) -> str:
