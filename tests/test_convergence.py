@@ -101,3 +101,12 @@ def test_the_sentence_follows_the_numbers():
         table([0.001], [0.0])
     )  # a change where the law has none
     assert convergence.ratio(0.0, 0.0) == 0.0 and convergence.ratio(-0.002, 0.1) == pytest.approx(0.02)
+
+
+def test_the_per_suite_table_reads_the_check(tmp_path):
+    from experiments.reporting.scorecard import convergence_markdown
+
+    t = table([0.0001, 0.005, -0.0002], [0.1, 0.1, 0.1], ["a", "b", "b"])
+    t.to_csv(tmp_path / convergence.TABLE, index=False)
+    md = convergence_markdown(tmp_path)
+    assert "| a | 1 | 0.1 | 0.1 | yes |" in md and "| b | 2 | 5 | 2.6 | no |" in md

@@ -39,7 +39,8 @@ def _sizes(name: str, people: int | None) -> int:
 
 def test_suites_are_deterministic_and_of_the_stated_sizes():
     stated = {"heldout": (30, 2), "ood": (30, 6), "gallery": (27, 6), "test": (20, 6),
-              "centre_out": (32, 16), "circle": (8, 2), "figure_eight": (4, 2)}  # fmt: skip
+              "centre_out": (32, 16), "circle": (8, 2), "figure_eight": (4, 2),
+              "changing": (20, 10)}  # fmt: skip
     assert set(stated) == set(suites.SUITES)
     for name, (full, two) in stated.items():
         eps = suites.episodes(name)
@@ -51,6 +52,33 @@ def test_suites_are_deterministic_and_of_the_stated_sizes():
     held = suites.episodes("heldout")
     assert [e.seed for e in held] == list(range(30))  # compare's and optimum's seeds: the index
     assert held[0].person == "in_distribution-00" and held[0].env() == {"task": "reach_ac"}
+
+
+def test_the_changing_people_each_have_their_one_change_and_it_acts_during_the_reach():
+    """Issue 24 item 3: each group's people carry only their kind of change, drawn from the
+    distribution's own ranges, timed inside the 10 s reach (the reflex below its speed)."""
+    from rehab_env.human import HumanProfile
+
+    plain = HumanProfile()
+    peak_speed = 15 / 8 * 0.3 / 10  # a minimum-jerk 0.3 m reach in 10 s peaks at 1.875 L / T m/s
+    eps = suites.episodes("changing")
+    assert {e.group for e in eps} == set(suites.CHANGING_GROUPS) and {e.task for e in eps} == {"reach_ac"}
+    assert [e.seed for e in eps] == list(range(20))
+    for e in eps:
+        p = HumanProfile.from_dict(e.profile)
+        on = {"effort_drop": p.effort_schedule.kind == "step",
+              "fatigue": p.fatigue.rate > 0,
+              "slacking": p.slacking.gain > 0,
+              "intent_window": p.intent_offset != plain.intent_offset,
+              "spasticity": p.spasticity.damping > 0}  # fmt: skip
+        assert [g for g, v in on.items() if v] == [e.group], e.person
+        if e.group == "effort_drop":
+            assert 3.0 <= p.effort_schedule.t_start <= 7.0 and p.effort_schedule.end_value == 0.0
+        if e.group == "spasticity":
+            assert p.spasticity.threshold < peak_speed  # the reflex fires at the task's speed
+        if e.group == "slacking":
+            assert 1.0 <= p.slacking.time_constant <= 4.0  # within the trial
+    assert len({json.dumps(e.profile, sort_keys=True) for e in eps}) == 20
 
 
 def test_the_optimum_planned_for_results_is_on_the_same_episodes():
@@ -240,7 +268,8 @@ def _card(tmp_path: Path, sac: tuple[float, float, float], ratio: float) -> Path
 def test_readme_words_follow_the_numbers(tmp_path):
     ahead = scorecard_blocks(_card(tmp_path / "a", (0.1, 0.05, 0.15), 0.05))
     assert set(ahead) == {"scorecard", "scorecard_reading", "adaptation_table", "adaptation_reading",
-                          "optimum_convergence", "v1_goals"}  # fmt: skip
+                          "optimum_convergence", "optimum_convergence_table", "v1_goals"}  # fmt: skip
+    assert "has not been checked" in ahead["optimum_convergence_table"]
     assert "no reading" in ahead["adaptation_reading"]  # no best constant nor optimum on this card
     assert "SAC is ahead of the paper's law (paired 95 % CI above 0) on test" in ahead["scorecard_reading"]
     assert "within the 10 % goal" in ahead["scorecard_reading"]

@@ -128,12 +128,13 @@ DEFAULT_REWARDS = ("eq8", "assist_as_needed")
 RATIO_MIN_PEOPLE = 6
 #: ``rehab scorecard``'s people per suite (None: the suite's default size): 8 held-out, 2 of
 #: each OOD group, 3 gallery people (x 3 seeds), 2 people x 8 centre-out targets, 4 circles,
-#: 4 of each test group, 4 figure eights: 59 episodes per reward. The optimum costs about 30 s
-#: of one core per 10 s episode on a 2.0 GHz Xeon (15 s per 4.7 s centre-out reach), the other
-#: policies a few seconds together: about 1600 s of CPU per reward with an empty cache (about
-#: 25 min for both rewards on 2 cores); with the cache, a few minutes.
+#: 4 of each test group, 4 figure eights, 2 of each kind of changing person: 69 episodes per
+#: reward. The optimum (:data:`CARD_PLANNER`) costs about a minute of one core per 10 s
+#: episode, the other policies a few seconds together: over an hour on 2 cores with an empty
+#: cache; with the cache, a few minutes.
 SCORECARD_PEOPLE: dict[str, int | None] = {"heldout": 8, "ood": 2, "gallery": 3, "centre_out": 2,
-                                           "circle": 4, "test": 4, "figure_eight": 4}  # fmt: skip
+                                           "circle": 4, "test": 4, "figure_eight": 4,
+                                           "changing": 2}  # fmt: skip
 #: The metrics the paired tables compare (all of compare's).
 PAIRED_METRICS = METRICS
 RATIO_RESAMPLES = 1999

@@ -13,6 +13,7 @@ policy meets the same people with the same sensor noise and can be compared pair
 | ``circle`` | a circle, by the first 8 in-distribution held-out people (8) |
 | ``test`` | 20 people nobody has looked at (``experiments/data/test_people.json``) |
 | ``figure_eight`` | a figure eight (a task in no training distribution), by the first 4 held-out people (4) |
+| ``changing`` | people who change within the movement: 5 kinds, 4 people each, A->C (20) |
 
 ``heldout`` and ``test``: the hyperparameters of the shipped models (``hyperparams/``) and
 the budget of :mod:`experiments.benchmarks.train_benchmark` were chosen looking at the held-out people
@@ -24,6 +25,19 @@ held-out people's ``[HELDOUT_SEED, 1 + group, 1 + i]`` and from every plain-inte
 training run uses (``tests/test_heldout_disjoint.py``). Regenerate the file with
 ``python -m experiments.evaluation.suites`` (it is committed; regenerating gives the same people).
 
+``changing`` (issue 24, item 3: a suite where adapting should pay) holds people whose
+interaction changes during the movement, one kind per group, each drawn with only that
+feature on (:data:`CHANGING_GROUPS`: a :class:`~rehab_env.human.PersonDistribution` of the
+``train`` participation with that feature's probability 1, every other 0, its ranges the
+distribution's own, given for the paper's 10 s A->C reach): a sudden **effort drop** (to 0, at 3-7 s); **fatigue**
+of the motor-unit pool (Liu, Brown & Yue 2002) that sets in during the reach; **slacking**
+(the effort decays as the robot helps, 1-4 s time constant: within the trial; slacking over
+a session's trials is the env's ``session=``, which a single-episode card does not run); an
+**intent window** (the intended path leaves the line sideways for 2-6 s); **spasticity**
+whose reflex threshold (0.005-0.02 m/s) lies below the reach's speed, so it fires during the
+movement. The people come from their own stream, ``[HELDOUT_SEED, CHANGING_TAG + group, 1 +
+i]``, drawn when the suite is built (no data file); the episode seed is the person's index.
+
 ``episodes(name, people=N)`` limits a suite: the first N people (of each group for
 ``ood`` and ``test``, all of a smaller group; each with all their tasks or seeds), and
 refuses more than the suite has (``SUITES[name].largest()``). The heldout, ood and test
@@ -34,6 +48,7 @@ episode seeds are the person's index in their data file, as :mod:`experiments.ev
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -56,6 +71,17 @@ TEST_GROUPS = {
     "ood_low_participation": ("ood_low_participation", 5),
     "ood_fast_fatigue": ("ood_fast_fatigue", 5),
 }
+#: The changing people's stream tag (module docstring; held-out 1-4, test 11-13).
+CHANGING_TAG = 21
+#: The changing suite's groups: each kind of change, the distribution field that turns it on.
+CHANGING_GROUPS = {
+    "effort_drop": "effort_drop_probability",
+    "fatigue": "fatigue_model_probability",
+    "slacking": "slacking_probability",
+    "intent_window": "intent_window_probability",
+    "spasticity": "spasticity_probability",
+}
+CHANGING_PER_GROUP = 4
 TARGETS = 8  # centre-out targets (the task presets centre_out_0 ... centre_out_7)
 GALLERY_SEEDS = (1000, 1001, 1002)  # the gallery's noise seeds (as experiments.evaluation.compare)
 DEFAULT_TASK = "reach_ac"
@@ -209,6 +235,26 @@ def figure_eight_episodes(people: int | None = None) -> list[Episode]:
     return [Episode("figure_eight", p["group"], p["id"], p["profile"], i, task) for i, p in pool[:n]]
 
 
+def changing_people() -> list[dict[str, Any]]:
+    """The changing suite's people (module docstring): per group of :data:`CHANGING_GROUPS`,
+    :data:`CHANGING_PER_GROUP` people with only that feature on, as ``{"id", "group",
+    "profile"}``."""
+    base = DISTRIBUTIONS["train"]  # its ranges are the paper's 10 s A->C reach's: no task to fit
+    off = {name: 0.0 for name in CHANGING_GROUPS.values()}
+    people = []
+    for g, (group, field_name) in enumerate(CHANGING_GROUPS.items()):
+        dist = dataclasses.replace(base, **{**off, "fatigue_probability": 0.0, field_name: 1.0})
+        for i in range(CHANGING_PER_GROUP):
+            rng = np.random.default_rng([heldout.HELDOUT_SEED, CHANGING_TAG + g, 1 + i])
+            people.append({"id": f"changing-{group}-{i:02d}", "group": group,
+                           "profile": dist.sample(rng).to_dict()})  # fmt: skip
+    return people
+
+
+def changing_episodes(people: int | None = None) -> list[Episode]:
+    return _grouped("changing", changing_people(), list(CHANGING_GROUPS), people)
+
+
 def testset_episodes(people: int | None = None) -> list[Episode]:
     return _grouped("test", load_test_people(), list(TEST_GROUPS), people)
 
@@ -246,6 +292,9 @@ SUITES: dict[str, Suite] = {
         Suite("figure_eight", "a figure eight, a task no training distribution holds (v0's A->C, "
               "v1's workspace), by the first 4 in-distribution held-out people", figure_eight_episodes,
               _in_distribution),
+        Suite("changing", "people who change within the movement (effort drop, fatigue, slacking, an "
+              "intent window, spasticity at the reach's speed), 4 of each, A->C: where adapting should pay",
+              changing_episodes, lambda: CHANGING_PER_GROUP, per_group=True),
     )
 }  # fmt: skip
 

@@ -17,8 +17,9 @@ from typing import Any
 
 import pandas as pd
 
+from experiments.evaluation.convergence import GOAL as CONVERGENCE_GOAL
 from experiments.evaluation.convergence import TABLE as CONVERGENCE_TABLE
-from experiments.evaluation.convergence import convergence_sentence
+from experiments.evaluation.convergence import convergence_sentence, per_suite
 from experiments.evaluation.optimum import GOAL
 from experiments.evaluation.scorecard import BASELINES, BEST_CONSTANT, OPTIMUM, REFERENCE, split_suite
 from experiments.io import read_meta
@@ -206,8 +207,28 @@ def scorecard_blocks(results: Path) -> dict[str, str]:
         "adaptation_table": adaptation_markdown(summary, paired),
         "adaptation_reading": adaptation_reading(summary, paired) or "No optimum on the card: no reading.",
         "optimum_convergence": convergence_reading(base),
+        "optimum_convergence_table": convergence_markdown(base),
         "v1_goals": v1_goal_reading(summary, paired) or "The card has no v1 policy: no reading.",
     }
+
+
+def convergence_markdown(base: Path) -> str:
+    """Per suite of ``base/optimum_convergence.csv``: the episodes checked, the largest and
+    median change at twice the budget as a % of the law's regret, and the goal's verdict."""
+    path = base / CONVERGENCE_TABLE
+    if not path.exists():
+        return "The optimum's convergence has not been checked (`rehab convergence`)."
+    table = pd.read_csv(path)
+    rows = [
+        "| suite | episodes | largest change (% of the law's regret) | median "
+        f"| under {100 * CONVERGENCE_GOAL:g} % |",
+        "|---|---|---|---|---|",
+    ]
+    medians = table.groupby("suite", sort=False).change_to_law_regret.median()
+    for r in per_suite(table).itertuples():
+        rows.append(f"| {r.suite} | {r.episodes} | {100 * r.largest:.2g} | {100 * medians[r.suite]:.2g} | "
+                    f"{'yes' if r.met else 'no'} |")  # fmt: skip
+    return "\n".join(rows)
 
 
 def convergence_reading(base: Path) -> str:
