@@ -798,7 +798,7 @@ COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], str], str, str]] = {
         "rewards, and sets the change against the paper's law's regret on the same episode "
         "(--out/scorecard_runs.csv); writes optimum_convergence.csv into --out (issue 24's goal: every "
         "change under 1 % of the law's regret). The doubled plans are cached beside the card's (a second "
-        "check plans nothing); each costs about two minutes of one core for a 10 s episode.",
+        "check plans nothing); each costs about twice a card's plan (their wall seconds are in the table).",
     ),
     "episode": (
         _episode,

@@ -96,7 +96,8 @@ def test_the_sentence_follows_the_numbers():
     assert "goal is met" in met and "2 of 2 episodes" in met and "0.3 %" in met and "median 0.2 %" in met
     missed = convergence.convergence_sentence(table([0.0001, 0.005], [0.1, 0.1], ["a", "b"]))
     assert "goal is not met" in missed and "1 of 2 episodes" in missed and "5 %" in missed
-    assert "1 of 2 suites" in missed and "(over it: b)" in missed
+    assert "1 of 2 suites" in missed and "(over it: b)" in missed and "ended lower" not in missed
+    assert "in 1 the doubled search ended lower" in met
     assert "not met" in convergence.convergence_sentence(
         table([0.001], [0.0])
     )  # a change where the law has none

@@ -251,25 +251,47 @@ def test_restarts_and_the_refinement_never_lose_and_still_replay_exactly(person,
     assert info["episodes"] > one_restart[2]["episodes"]
 
 
-def test_the_refinement_stops_at_its_step_floor_and_is_deterministic(person):
+class Quadratic:
+    """A stand-in Evaluator with a known answer: each step's reward is -(a_x - 0.3)^2 - a_y^2."""
+
+    n_steps = 12
+
+    def __init__(self) -> None:
+        self.calls = 0
+
+    def __call__(self, seqs: np.ndarray) -> np.ndarray:
+        self.calls += len(seqs)
+        return -((seqs[..., 0] - 0.3) ** 2) - seqs[..., 1] ** 2
+
+
+def test_the_refinement_climbs_to_the_known_optimum_then_stops_at_its_step_floor():
+    """From 0 with step 0.1 the combined change of every knot reaches the constant 0.3 in three
+    rounds (the hats sum to 1); then every round fails and halves the step, 0.1 -> 0.05 ->
+    0.025 -> 0.0125 -> 0.00625 < 0.0125: four more rounds, seven in all, far below the cap."""
+    evaluate = Quadratic()
+    start = np.zeros((Quadratic.n_steps, 2))
+    first = float(evaluate(start[None]).mean())
+    actions, reward, rounds = optimum.refine_schedule(evaluate, start, first, 4, rounds=50)
+    np.testing.assert_allclose(actions[:, 0], 0.3, atol=1e-12)
+    np.testing.assert_array_equal(actions[:, 1], 0.0)
+    assert reward == pytest.approx(0.0, abs=1e-24) and rounds == 7
+    again = optimum.refine_schedule(Quadratic(), start, first, 4, rounds=50)
+    assert np.array_equal(again[0], actions) and again[1:] == (reward, rounds)
+    capped = optimum.refine_schedule(Quadratic(), start, first, 4, rounds=2)
+    assert capped[2] == 2 and capped[1] == pytest.approx(-(0.1**2), rel=1e-12)  # two rounds: 0.2
+    same, r0, n0 = optimum.refine_schedule(Quadratic(), start, first, 4, rounds=0)
+    assert np.array_equal(same, start) and r0 == first and n0 == 0
+
+
+def test_restarts_keep_the_best_of_independent_cem_runs(person):
+    """Restart r is the plain CEM with rng_seed + r from the same start: two restarts give the
+    better of the two single runs, exactly (without refinement)."""
     profile, seed = person
-    evaluate = optimum.Evaluator(profile, seed, 6)
-    try:
-        start = np.zeros((evaluate.n_steps, 2))
-        first = float(evaluate(start[None]).mean())
-        # min_step == step: the first round without gain ends it
-        a, r, rounds = optimum.refine_schedule(evaluate, start, first, 3, rounds=6, step=0.4, min_step=0.4)
-        b, r2, rounds2 = optimum.refine_schedule(evaluate, start, first, 3, rounds=6, step=0.4, min_step=0.4)
-        assert r >= first and np.array_equal(a, b) and r == r2 and rounds == rounds2 and 1 <= rounds <= 6
-        if rounds < 6:  # it stopped at the floor: from its answer, a round at that step gains nothing
-            again, r3, _ = optimum.refine_schedule(evaluate, a, r, 3, rounds=1, step=0.4, min_step=0.4)
-            assert np.array_equal(again, a) and r3 == r
-        capped = optimum.refine_schedule(evaluate, start, first, 3, rounds=1, step=0.4, min_step=0.4)
-        assert capped[2] == 1 and capped[1] <= r
-        same, r0, n0 = optimum.refine_schedule(evaluate, start, first, 3, rounds=0)
-        assert np.array_equal(same, start) and r0 == first and n0 == 0
-    finally:
-        evaluate.close()
+    both = optimum.plan(profile, seed, **SMALL, restarts=2, knots=4)
+    runs = [optimum.plan(profile, seed, **SMALL, knots=4, rng_seed=r) for r in (0, 1)]
+    assert both[1] == max(r[1] for r in runs)
+    winner = runs[int(np.argmax([r[1] for r in runs]))]
+    assert np.array_equal(both[0], winner[0])
 
 
 def test_doubled_settings_double_the_search_and_bad_refinement_settings_are_named():
@@ -277,6 +299,7 @@ def test_doubled_settings_double_the_search_and_bad_refinement_settings_are_name
     d = cfg.doubled()
     assert (d.iterations, d.restarts, d.refine_rounds) == (16, 4, 40)
     assert (d.population, d.knots, d.refine_step, d.rng_seed) == (cfg.population, cfg.knots, 0.1, 0)
+    assert d.refine_min_step == cfg.refine_min_step / 2  # one more halving of the ascent's step
     with pytest.raises(ValueError, match="restarts >= 1"):
         optimum.PlannerSettings(restarts=0)
     with pytest.raises(ValueError, match="refine_min_step <= refine_step"):

@@ -426,7 +426,10 @@ def test_summary_writes_the_coverage_table_and_says_it():
     luck = rng.normal(0.0, 2.0, size=(4, 1))  # every run's people share its luck
     df = final_table({"a": rng.normal(size=(4, 5)) + luck, "b": rng.normal(0.5, 1.0, size=(4, 5)) - luck})
     cov = rl_stats.coverage_table(df, sims=20, reps=40, scales=(0.0, 1.0))
-    assert len(cov) == 2 * 2 * 2 and set(cov.ci_method) == set(rl_stats.BOOTSTRAPS.values())
+    assert len(cov) == 2 * 2 * 2 + 2 * 2 and set(cov.ci_method) == set(rl_stats.BOOTSTRAPS.values())
+    pairs = cov[cov.pair]
+    assert set(pairs.config) == {"b > a"} and pairs.coverage_probability_of_improvement.between(0, 1).all()
+    cov = cov[~cov.pair].drop(columns="coverage_probability_of_improvement")
     assert ((cov.filter(like="coverage_") >= 0) & (cov.filter(like="coverage_") <= 1)).all().all()
     assert (cov[cov.seed_scale == 0].seed_sd == 0).all() and (cov[cov.seed_scale == 1].seed_sd > 0).all()
     text = rl_stats.coverage_text(cov)
@@ -436,3 +439,17 @@ def test_summary_writes_the_coverage_table_and_says_it():
     assert rl_stats.BOOTSTRAPS["runs"] in rl_stats.summary_text(
         agg, rl_stats.probability_of_improvement(df, reps=20)
     )
+
+
+def test_the_probability_of_improvements_truth_and_its_whole_run_interval_cover():
+    rng = np.random.default_rng(27)
+    mu = rng.normal(0.0, 0.05, 20)
+    x = rl_stats.SeedEffectModel(mu + 0.02, 10, 0.03, 0.01)
+    y = rl_stats.SeedEffectModel(mu, 10, 0.03, 0.01)
+    many = [m.draw(1, rng)[0] for m in (rl_stats.SeedEffectModel(mu + 0.02, 3000, 0.03, 0.01),
+                                        rl_stats.SeedEffectModel(mu, 3000, 0.03, 0.01))]  # fmt: skip
+    # Monte Carlo of 3000 runs each (its error ~0.01); without the seed effect in sd the truth would be 0.92
+    assert rl_stats.poi_truth(x, y) == pytest.approx(metrics.probability_of_improvement(*many), abs=0.03)
+    assert rl_stats.poi_truth(y, y) == pytest.approx(0.5) and rl_stats.poi_truth(x, y) > 0.5
+    assert rl_stats.poi_coverage(x, y, "runs", sims=200, reps=300, seed=3) >= 0.87
+    assert rl_stats.poi_coverage(x, y, "stratified", sims=200, reps=300, seed=3) < 0.7

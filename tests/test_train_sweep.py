@@ -333,5 +333,12 @@ def test_shipped_run_rows_read_back_exactly_and_the_statistics_need_no_run_folde
     train_sweep.summarize(shipped)
     for table in ("aggregates.csv", "probability_of_improvement.csv", "learning_curves.csv"):
         assert (shipped / table).read_text() == (copy / table).read_text(), table
+    for table in ("performance_profile.csv",):
+        assert (shipped / table).read_text() == (copy / table).read_text(), table
     with pytest.raises(ValueError, match="no runs in"):
         train_sweep.load_runs(tmp_path / "empty")
+    spec = yaml.safe_load((shipped / "spec.yaml").read_text())
+    spec["grid"]["seed"] = [5000]  # another run id: the shipped rows are not its rows
+    (shipped / "spec.yaml").write_text(yaml.safe_dump(spec))
+    with pytest.raises(ValueError, match="holds no run of .*train the spec again"):
+        train_sweep.load_runs(shipped)

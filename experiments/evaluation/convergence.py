@@ -18,8 +18,11 @@ iterations, twice the restarts, twice the refinement rounds):
 * :func:`convergence_sentence` says it in words; :func:`per_suite` gives the largest change
   per suite.
 
-The change is a lower bound of how far the card's optimum is from the best schedule (the
-doubled search may stop short too), so a goal met here is necessary, not sufficient.
+A positive change is a lower bound of how far the card's optimum is from the best schedule
+(the doubled search may stop short too), so a goal met here is necessary, not sufficient. A
+negative change says the doubled search ended below the card's (its refinement starts from
+another point); it counts as movement all the same (|change|): the answer then depends on
+the budget.
 """
 
 from __future__ import annotations
@@ -152,8 +155,11 @@ def convergence_sentence(table: pd.DataFrame) -> str:
     missed = list(suites.suite[~suites.met])
     met = "met" if under == len(r) else "not met"
     worst = "" if not missed else f" (over it: {', '.join(missed)})"
-    return (f"Doubling the planner's budget (twice the CEM iterations, restarts and refinement rounds) "
-            f"moved the optimum by a median {100 * np.median(r):.2g} % and at most {100 * r.max():.2g} % "
-            f"of the law's regret; {under} of {len(r)} episodes and {int(suites.met.sum())} of "
-            f"{len(suites)} suites are under the {100 * GOAL:g} % goal{worst}, so the goal is {met} (the "
-            "change is a lower bound of the optimum's shortfall).")  # fmt: skip
+    lower = int((table.change < 0).sum()) if "change" in table else 0
+    below = f"; in {lower} the doubled search ended lower" if lower else ""
+    return (f"Doubling the planner's budget (twice the CEM iterations and restarts, twice the refinement's "
+            f"rounds and resolution) moved the optimum by a median {100 * np.median(r):.2g} % and at most "
+            f"{100 * r.max():.2g} % of the law's regret{below}; {under} of {len(r)} episodes and "
+            f"{int(suites.met.sum())} of {len(suites)} suites are under the {100 * GOAL:g} % goal{worst}, "
+            f"so the goal is {met} (a gain at twice the budget is a lower bound of the optimum's "
+            "shortfall).")  # fmt: skip

@@ -174,10 +174,13 @@ class PlannerSettings:
         return max(1, int(round(self.elite_fraction * self.population)))
 
     def doubled(self) -> PlannerSettings:
-        """Twice the search: twice the CEM iterations, restarts and refinement rounds (the
-        convergence check, :mod:`experiments.evaluation.convergence`)."""
+        """Twice the search (the convergence check, :mod:`experiments.evaluation.convergence`):
+        twice the CEM iterations and restarts, and twice the refinement, in rounds and in
+        resolution (half ``refine_min_step``: an ascent that ended at its step floor gets one
+        more halving, not only rounds it would not use)."""
         return replace(self, iterations=2 * self.iterations, restarts=2 * self.restarts,
-                       refine_rounds=2 * self.refine_rounds)  # fmt: skip
+                       refine_rounds=2 * self.refine_rounds,
+                       refine_min_step=self.refine_min_step / 2)  # fmt: skip
 
 
 class Schedule:

@@ -15,9 +15,9 @@ The optimum is **cached** (``optimum_cache/<suite>.parquet``, one row per episod
 the person, the task, the seed, the environment and the planner's settings), so evaluating
 another policy on the same suites plans nothing again. The planner's cost is capped by its
 settings (:data:`CARD_PLANNER`: two CEM restarts of 16 x 8 = 256 episodes, then up to 20 rounds
-of a coordinate ascent of about 45 episodes each, plus 7 baselines and a replay, per episode:
-about a minute of one core for a 10 s episode) and reported (episodes and wall seconds,
-planned now and cached). ``rehab evaluate
+of a coordinate ascent of about 45 episodes each, plus 7 baselines and a replay, per episode)
+and reported, measured: episodes and wall seconds per episode, planned now and cached
+(``scorecard.md``'s planner line, each cached row's ``episodes`` and ``wall_s``). ``rehab evaluate
 POLICY --cache results/scorecard/optimum_cache`` reuses the score card's optimum.
 
 **Baselines** (:data:`DEFAULT_POLICIES`): constant K_min and K_max, identify-then-commit
@@ -129,9 +129,8 @@ RATIO_MIN_PEOPLE = 6
 #: ``rehab scorecard``'s people per suite (None: the suite's default size): 8 held-out, 2 of
 #: each OOD group, 3 gallery people (x 3 seeds), 2 people x 8 centre-out targets, 4 circles,
 #: 4 of each test group, 4 figure eights, 2 of each kind of changing person: 69 episodes per
-#: reward. The optimum (:data:`CARD_PLANNER`) costs about a minute of one core per 10 s
-#: episode, the other policies a few seconds together: over an hour on 2 cores with an empty
-#: cache; with the cache, a few minutes.
+#: reward. The optimum (:data:`CARD_PLANNER`) costs the most by far (its measured cost is
+#: scorecard.md's planner line); with the cache, the card takes a few minutes.
 SCORECARD_PEOPLE: dict[str, int | None] = {"heldout": 8, "ood": 2, "gallery": 3, "centre_out": 2,
                                            "circle": 4, "test": 4, "figure_eight": 4,
                                            "changing": 2}  # fmt: skip

@@ -26,17 +26,18 @@ training run uses (``tests/test_heldout_disjoint.py``). Regenerate the file with
 ``python -m experiments.evaluation.suites`` (it is committed; regenerating gives the same people).
 
 ``changing`` (issue 24, item 3: a suite where adapting should pay) holds people whose
-interaction changes during the movement, one kind per group, each drawn with only that
-feature on (:data:`CHANGING_GROUPS`: a :class:`~rehab_env.human.PersonDistribution` of the
-``train`` participation with that feature's probability 1, every other 0, its ranges the
-distribution's own, given for the paper's 10 s A->C reach): a sudden **effort drop** (to 0, at 3-7 s); **fatigue**
-of the motor-unit pool (Liu, Brown & Yue 2002) that sets in during the reach; **slacking**
-(the effort decays as the robot helps, 1-4 s time constant: within the trial; slacking over
-a session's trials is the env's ``session=``, which a single-episode card does not run); an
-**intent window** (the intended path leaves the line sideways for 2-6 s); **spasticity**
-whose reflex threshold (0.005-0.02 m/s) lies below the reach's speed, so it fires during the
-movement. The people come from their own stream, ``[HELDOUT_SEED, CHANGING_TAG + group, 1 +
-i]``, drawn when the suite is built (no data file); the episode seed is the person's index.
+interaction changes during the movement, one kind per group, each drawn with only that feature
+on (:data:`CHANGING_GROUPS`: a :class:`~rehab_env.human.PersonDistribution` of the ``train``
+participation with that feature's probability 1, every other 0, its ranges the distribution's
+own, given for the paper's 10 s A->C reach): a sudden **effort drop** (to 0, at 3-7 s);
+**fatigue** of the motor-unit pool (Liu, Brown & Yue 2002) that sets in during the reach;
+**slacking** (the effort decays as the robot helps, 1-4 s time constant: within the trial;
+slacking over a session's trials is the env's ``session=``, which a single-episode card does
+not run); an **intent window** (the intended path leaves the line sideways for 2-6 s);
+**spasticity** whose reflex threshold (0.005-0.02 m/s) lies below the reach's speed, so it
+fires during the movement. The people come from their own stream, ``[HELDOUT_SEED,
+CHANGING_TAG + group, 1 + i]``, drawn when the suite is built (no data file); the episode seed
+is the person's index.
 
 ``episodes(name, people=N)`` limits a suite: the first N people (of each group for
 ``ood`` and ``test``, all of a smaller group; each with all their tasks or seeds), and
@@ -240,7 +241,7 @@ def changing_people() -> list[dict[str, Any]]:
     :data:`CHANGING_PER_GROUP` people with only that feature on, as ``{"id", "group",
     "profile"}``."""
     base = DISTRIBUTIONS["train"]  # its ranges are the paper's 10 s A->C reach's: no task to fit
-    off = {name: 0.0 for name in CHANGING_GROUPS.values()}
+    off: dict[str, Any] = {name: 0.0 for name in CHANGING_GROUPS.values()}
     people = []
     for g, (group, field_name) in enumerate(CHANGING_GROUPS.items()):
         dist = dataclasses.replace(base, **{**off, "fatigue_probability": 0.0, field_name: 1.0})

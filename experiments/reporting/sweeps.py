@@ -70,16 +70,20 @@ def cost_sentence(agg: pd.DataFrame, workers: int = 2) -> str:
 
 def coverage_markdown(cov: pd.DataFrame) -> str:
     """Per bootstrap and seed effect (a multiple of the measured one): the lowest coverage of
-    any configuration, per aggregate, of a nominal 95 % interval."""
+    a nominal 95 % interval over the configurations, per aggregate, and over the pairs, of
+    P(X > Y)."""
     metrics = ("iqm", "mean", "median", "optimality_gap")
     rows = [
-        "| interval | seed effect (x the measured) | IQM | mean | median | optimality gap |",
-        "|---|---|---|---|---|---|",
+        "| interval | seed effect (x the measured) | IQM | mean | median | optimality gap | P(X > Y) |",
+        "|---|---|---|---|---|---|---|",
     ]
-    lowest = cov.groupby(["ci_method", "seed_scale"], sort=False)[[f"coverage_{m}" for m in metrics]].min()
-    for (method, scale), r in lowest.iterrows():
-        cells = " | ".join(f"{r[f'coverage_{m}']:.1%}" for m in metrics)
-        rows.append(f"| {method} | {scale:g} | {cells} |")
+    pair = cov["pair"].astype(bool) if "pair" in cov else pd.Series(False, index=cov.index)
+    singles, pairs = cov[~pair], cov[pair]
+    for (method, scale), g in singles.groupby(["ci_method", "seed_scale"], sort=False):
+        cells = [f"{g[f'coverage_{m}'].min():.1%}" for m in metrics]
+        p = pairs[(pairs.ci_method == method) & (pairs.seed_scale == scale)]
+        cells.append(f"{p.coverage_probability_of_improvement.min():.1%}" if len(p) else "–")
+        rows.append(f"| {method} | {scale:g} | {' | '.join(cells)} |")
     return "\n".join(rows)
 
 

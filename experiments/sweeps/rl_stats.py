@@ -81,6 +81,8 @@ Method = Literal["runs", "stratified"]
 #: The bootstraps, as each table's ``ci_method`` column names them.
 BOOTSTRAPS: dict[str, str] = {
     "runs": "expanded percentile bootstrap over whole runs (a run keeps its row of people; Hesterberg 2015)",
+    # the expansion is derived for a mean; for the IQM, median, profiles and curves it is the
+    # same widening applied as a heuristic, checked by coverage_table for the aggregates
     "stratified": "rliable's stratified bootstrap (runs resampled within each person)",
 }
 #: The training study's interval: the run (seed) is the unit of replication.
@@ -630,7 +632,7 @@ def coverage(
     if sims < 1:
         raise ValueError(f"sims={sims}: the coverage needs at least one simulated study")
     truth = model.truth(gamma)
-    rng = np.random.default_rng(stream_seed(seed, "coverage", method))
+    rng = np.random.default_rng(stream_seed(seed, "coverage"))  # the same studies for every method
     studies = model.draw(sims, rng)
     hits = np.zeros(len(METRICS))
     for i, m in enumerate(studies):
@@ -640,6 +642,44 @@ def coverage(
         )  # fmt: skip
         tol = 1e-9 * np.maximum(1.0, np.abs(truth))  # a truth of 0 inside an interval [0, 0]
         hits += (ci[0] - tol <= truth) & (truth <= ci[1] + tol)
+    return hits / sims
+
+
+def poi_truth(x: SeedEffectModel, y: SeedEffectModel) -> float:
+    """The probability of improvement of X over Y over infinitely many runs of each: per
+    person, a random run of X against a random run of Y (independent seeds) differ by
+    N(mu_x - mu_y, sd_x^2 + sd_y^2), so P(X > Y) = Phi((mu_x - mu_y) / sd), averaged over the
+    people (ties have probability 0)."""
+    sd = float(np.sqrt(x.seed_sd**2 + x.noise_sd**2 + y.seed_sd**2 + y.noise_sd**2))
+    diff = np.asarray(x.person_means, dtype=float) - np.asarray(y.person_means, dtype=float)
+    if sd == 0.0:
+        return float(((diff > 0) + 0.5 * (diff == 0)).mean())
+    return float(stats.norm.cdf(diff / sd).mean())
+
+
+def poi_coverage(
+    x: SeedEffectModel,
+    y: SeedEffectModel,
+    method: Method = DEFAULT_METHOD,
+    sims: int = 1000,
+    reps: int = 1000,
+    seed: int = 0,
+    confidence: float = CONFIDENCE,
+) -> float:
+    """The fraction of ``sims`` simulated pairs of studies whose interval of P(X > Y)
+    (:func:`probability_of_improvement`'s bootstrap) contains :func:`poi_truth`."""
+    if sims < 1:
+        raise ValueError(f"sims={sims}: the coverage needs at least one simulated study")
+    truth = poi_truth(x, y)
+    rng = np.random.default_rng(stream_seed(seed, "poi coverage"))
+    xs, ys = x.draw(sims, rng), y.draw(sims, rng)
+    hits = 0
+    for i in range(sims):
+        lo, hi = bootstrap_interval(
+            batch_probability_of_improvement, [xs[i], ys[i]], reps,
+            stream_seed(seed, "poi coverage", method, str(i)), confidence, method,
+        )  # fmt: skip
+        hits += int(lo - 1e-12 <= truth <= hi + 1e-12)
     return hits / sims
 
 
@@ -662,9 +702,12 @@ def coverage_table(
     seed effect; 1: the one measured). Columns ``config``, ``seed_scale``, ``seed_sd``,
     ``noise_sd``, ``n_runs``, ``n_people``, ``ci_method``, ``nominal``, ``sims``, ``reps``,
     ``coverage_<metric>`` per metric, and ``mc_se`` (the coverage's Monte-Carlo standard error
-    at 0.95)."""
+    at 0.95). Rows with ``config`` "X > Y" (``pair`` True) hold the coverage of P(X > Y)'s
+    interval (:func:`poi_coverage`, ``coverage_probability_of_improvement``) for every pair,
+    X the configuration with the higher IQM, both seed effects scaled alike."""
     rows = []
-    for label, m in score_matrices(final_df, normalized).items():
+    mats = score_matrices(final_df, normalized)
+    for label, m in mats.items():
         measured = variance_components(m)
         for scale in scales:
             model = dataclasses.replace(measured, seed_sd=measured.seed_sd * float(scale))
@@ -684,8 +727,35 @@ def coverage_table(
                         "reps": reps,
                         **{f"coverage_{name}": float(c) for name, c in zip(METRICS, cov, strict=True)},
                         "mc_se": float(np.sqrt(CONFIDENCE * (1 - CONFIDENCE) / sims)),
+                        "pair": False,
                     }
                 )
+    order = ranked(mats)
+    for i, a in enumerate(order):
+        for b in order[i + 1 :]:
+            ma, mb = variance_components(mats[a]), variance_components(mats[b])
+            for scale in scales:
+                xa = dataclasses.replace(ma, seed_sd=ma.seed_sd * float(scale))
+                xb = dataclasses.replace(mb, seed_sd=mb.seed_sd * float(scale))
+                for method in RESAMPLERS:
+                    c = poi_coverage(xa, xb, method, sims, reps, stream_seed(seed, a, b, f"{scale:g}"))  # type: ignore[arg-type]
+                    rows.append(
+                        {
+                            "config": f"{a} > {b}",
+                            "seed_scale": float(scale),
+                            "seed_sd": xa.seed_sd,
+                            "noise_sd": xa.noise_sd,
+                            "n_runs": min(xa.n_runs, xb.n_runs),
+                            "n_people": len(xa.person_means),
+                            "ci_method": BOOTSTRAPS[method],
+                            "nominal": CONFIDENCE,
+                            "sims": sims,
+                            "reps": reps,
+                            "coverage_probability_of_improvement": c,
+                            "mc_se": float(np.sqrt(CONFIDENCE * (1 - CONFIDENCE) / sims)),
+                            "pair": True,
+                        }
+                    )
     return pd.DataFrame(rows)
 
 
@@ -856,6 +926,8 @@ def coverage_text(cov: pd.DataFrame) -> str:
     """A sentence from :func:`coverage_table`: per bootstrap, the lowest coverage of any
     aggregate at the measured seed effect (seed_scale 1), and at the largest simulated one."""
     cols = [f"coverage_{m}" for m in METRICS]
+    if "coverage_probability_of_improvement" in cov:
+        cols.append("coverage_probability_of_improvement")
     parts = []
     for method in pd.unique(cov.ci_method):
         rows = cov[cov.ci_method == method]
@@ -863,7 +935,9 @@ def coverage_text(cov: pd.DataFrame) -> str:
         for scale in (1.0, float(rows.seed_scale.max())):
             at = rows[rows.seed_scale == scale]
             if len(at):
-                said.append(f"{at[cols].min().min():.0%} at {scale:g}x the measured seed effect")
+                said.append(
+                    f"{np.nanmin(at[cols].to_numpy(float)):.0%} at {scale:g}x the measured seed effect"
+                )
         parts.append(f"{method}: at least {' and '.join(dict.fromkeys(said))}")
     first = cov.iloc[0]
     return (
@@ -931,6 +1005,7 @@ def summarize_training(
         "confidence": CONFIDENCE,
         "bootstrap": f"{BOOTSTRAPS[method]}, numpy Generator",
         "coverage_sims": coverage_sims,
+        "coverage_reps": reps // 2,
         "source": str(out),
     }
     tables = {

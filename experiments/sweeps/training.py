@@ -663,6 +663,12 @@ def _shipped_runs(
     final["error"] = final["error"].fillna("")
     if wanted is not None:
         final = final[final.run_id.isin(wanted)]
+        if not len(final):
+            raise ValueError(
+                f"{out / RUN_ROWS} holds no run of {out / 'spec.yaml'} as it resolves now (a run's id "
+                "hashes its settings and the algorithm's hyperparams YAML, which changed since): train "
+                f"the spec again with `rehab sweep {out / 'spec.yaml'} --out {out}`"
+            )
     if not include_failed:
         final = final[final.status == "ok"]
     curves_path = out / RUN_CURVES
