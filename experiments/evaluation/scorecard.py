@@ -375,7 +375,7 @@ def optimum_rows(
     cost = {"planned": len(todo), "reused": len(eps) - len(todo),
             "planner_wall_s": time.perf_counter() - start,
             "planner_episodes": int(sum(r["episodes"] for r in rows if not r["cached"])),
-            "episodes_per_plan": int(rows[0]["episodes"]) if rows else 0,
+            "episodes_per_plan": int(np.median([r["episodes"] for r in rows])) if rows else 0,
             "wall_s_summed": float(sum(r["wall_s"] for r in rows))}  # fmt: skip
     return rows, cost
 
@@ -694,10 +694,17 @@ def planner_text(cost: dict[str, Any], settings: dict[str, Any] | None, consiste
     """The planner's settings and cost (planned now and reused from the cache)."""
     if settings is None:
         return "No optimum (--no-optimum): no regret."
-    text = (f"Optimum: the cross-entropy method, population {settings['population']} x "
-            f"{settings['iterations']} iterations over {settings['knots']} knots per axis, plus the "
-            f"constant grid, the law, the oracle and a replay: {cost.get('episodes_per_plan', 0)} episodes "
-            f"per episode planned. This run planned {cost['planned']} episodes "
+    restarts, rounds = settings.get("restarts", 1), settings.get("refine_rounds", 0)
+    search = (f"{restarts} restart{'s' if restarts != 1 else ''} of the cross-entropy method, "
+              f"population {settings['population']} x {settings['iterations']} iterations over "
+              f"{settings['knots']} knots per axis")  # fmt: skip
+    if rounds:
+        search += (f", then a coordinate ascent on the knots of up to {rounds} rounds (step "
+                   f"{settings['refine_step']:g}, halved after a round without gain, down to "
+                   f"{settings['refine_min_step']:g})")  # fmt: skip
+    text = (f"Optimum: {search}, plus the constant grid, the law, the oracle and a replay: a median "
+            f"{cost.get('episodes_per_plan', 0)} episodes per episode planned. This run planned "
+            f"{cost['planned']} episodes "
             f"({cost['planner_episodes']} simulated episodes, {cost['planner_wall_s']:.0f} s wall) and "
             f"reused {cost['reused']} from the cache; planning all of them took "
             f"{cost.get('wall_s_summed', 0.0):.0f} s, summed over the workers.")  # fmt: skip
