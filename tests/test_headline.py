@@ -9,7 +9,6 @@ through the same episode functions, and every summary from the committed rows it
 """
 
 import json
-from dataclasses import asdict
 from pathlib import Path
 
 import mujoco
@@ -19,7 +18,6 @@ import pytest
 
 from experiments import cli
 from experiments.evaluation import scorecard as sc
-from experiments.evaluation.optimum import PlannerSettings
 from experiments.io import LEARNED_RTOL, RESULTS_RTOL, table_difference
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -71,7 +69,7 @@ def test_the_headline_score_card_plans_nothing():
     shipped row to meet."""
     people = {s: sc.SCORECARD_PEOPLE[s] for s in cli.HEADLINE_SUITES}
     episodes = sc.suite_episodes(cli.HEADLINE_SUITES, people)
-    cache, settings = sc.OptimumCache(cli.SHIPPED_CARD / sc.CACHE_DIR), asdict(PlannerSettings())
+    cache, settings = sc.OptimumCache(cli.SHIPPED_CARD / sc.CACHE_DIR), sc.card_settings()
     assert episodes and all(cache.get(sc.cache_key(ep, settings)) is not None for ep in episodes)
     shipped = pd.read_csv(cli.SHIPPED_CARD / "scorecard_runs.csv")
     assert {ep.unit for ep in episodes} <= set(shipped.unit)

@@ -21,7 +21,8 @@ from experiments.reporting.scorecard import scorecard_blocks
 from experiments.stats import CI_METHODS, PAIRED_COLUMNS, STOP_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
-TINY = {"population": 2, "iterations": 1}  # the planner's budget here: 2 x 1 + the baselines
+#: the planner's budget here: 2 x 1 + the baselines (the card's restarts and refinement off)
+TINY = {"population": 2, "iterations": 1, "restarts": 1, "refine_rounds": 0}
 
 
 @pytest.fixture(scope="module")

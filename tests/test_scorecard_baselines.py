@@ -22,7 +22,8 @@ from experiments.evaluation.optimum import replay
 from experiments.reporting import scorecard as report
 from rehab_env.env import RehabArmEnv
 
-TINY = {"population": 4, "iterations": 1}  # the planner's budget here: 4 x 1 + the baselines
+#: the planner's budget here: 4 x 1 + the baselines (the card's restarts and refinement off)
+TINY = {"population": 4, "iterations": 1, "restarts": 1, "refine_rounds": 0}
 CLINICAL = ("sparc", "ldlj", "force_rms", "task_completion")
 
 
