@@ -426,7 +426,7 @@ def test_summary_writes_the_coverage_table_and_says_it():
     luck = rng.normal(0.0, 2.0, size=(4, 1))  # every run's people share its luck
     df = final_table({"a": rng.normal(size=(4, 5)) + luck, "b": rng.normal(0.5, 1.0, size=(4, 5)) - luck})
     cov = rl_stats.coverage_table(df, sims=20, reps=40, scales=(0.0, 1.0))
-    assert len(cov) == 2 * 2 * 2 + 2 * 2 and set(cov.ci_method) == set(rl_stats.BOOTSTRAPS.values())
+    assert len(cov) == 2 * 2 * 2 + 2 and set(cov.ci_method) == set(rl_stats.BOOTSTRAPS.values())
     pairs = cov[cov.pair]
     assert set(pairs.config) == {"b > a"} and pairs.coverage_probability_of_improvement.between(0, 1).all()
     cov = cov[~cov.pair].drop(columns="coverage_probability_of_improvement")

@@ -704,7 +704,8 @@ def coverage_table(
     ``coverage_<metric>`` per metric, and ``mc_se`` (the coverage's Monte-Carlo standard error
     at 0.95). Rows with ``config`` "X > Y" (``pair`` True) hold the coverage of P(X > Y)'s
     interval (:func:`poi_coverage`, ``coverage_probability_of_improvement``) for every pair,
-    X the configuration with the higher IQM, both seed effects scaled alike."""
+    X the configuration with the higher IQM, at the measured seed effects (scale 1, where
+    ``scales`` holds it)."""
     rows = []
     mats = score_matrices(final_df, normalized)
     for label, m in mats.items():
@@ -734,7 +735,7 @@ def coverage_table(
     for i, a in enumerate(order):
         for b in order[i + 1 :]:
             ma, mb = variance_components(mats[a]), variance_components(mats[b])
-            for scale in scales:
+            for scale in [x for x in scales if float(x) == 1.0]:
                 xa = dataclasses.replace(ma, seed_sd=ma.seed_sd * float(scale))
                 xb = dataclasses.replace(mb, seed_sd=mb.seed_sd * float(scale))
                 for method in RESAMPLERS:
