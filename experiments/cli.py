@@ -1131,9 +1131,10 @@ def build_parser() -> argparse.ArgumentParser:
     cv.add_argument(
         "--per-suite",
         type=positive_int,
-        default=2,
+        default=1,
         metavar="N",
-        help="cached episodes checked per suite and reward: the first N (default: 2)",
+        help="cached episodes checked per suite and reward: the first N (default: 1; each costs "
+        "about twice a card's plan)",
     )
     cv.add_argument(
         "--workers", type=positive_int, default=None, metavar="N", help="processes (default: all cores)"

@@ -96,7 +96,7 @@ def check(
     suites: Sequence[str],
     people: int | dict[str, int | None] | None,
     rewards: Sequence[str],
-    per_suite: int = 2,
+    per_suite: int = 1,
     workers: int | None = None,
     out: Path | None = None,
     settings: PlannerSettings | dict[str, Any] | None = None,
