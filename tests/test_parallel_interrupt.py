@@ -37,11 +37,20 @@ SCRIPT = textwrap.dedent(
 )
 
 
+def _as_from_a_shell() -> None:
+    """The child's SIGINT as a shell starts a command: its default action, not blocked. A test
+    process may hold SIGINT ignored or blocked (an xdist worker, a library's thread), and a
+    child inherits both across exec: Python then never raises KeyboardInterrupt in it."""
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_stops_the_workers_at_once_without_their_tracebacks(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.Popen(
         [sys.executable, "-c", SCRIPT, str(tmp_path)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, start_new_session=True,
+        preexec_fn=_as_from_a_shell,
     )  # fmt: skip
     deadline = time.monotonic() + 60
     while len(list(tmp_path.glob("started-*"))) < 2 and time.monotonic() < deadline:
