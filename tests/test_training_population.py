@@ -53,16 +53,22 @@ def test_a_task_list_draws_only_its_tasks_and_the_env_checks_them_all() -> None:
     assert TASKS["circle"].to_dict() == get_task("circle").to_dict()
 
 
-def test_rehab_train_takes_people_and_tasks_from_files(tmp_path, capsys, monkeypatch) -> None:
+@pytest.fixture
+def seen(monkeypatch) -> dict:
+    """What `rehab train` would train: the trainer replaced by one that keeps its config."""
     from agents import train as train_mod
 
-    seen = {}
+    seen: dict = {}
 
     def fake_train(config, out, **kwargs):
         seen["config"] = config
         (out / "config.json").write_text(json.dumps({"wall_seconds": 1.0, "steps_per_second": 1.0}))
 
     monkeypatch.setattr(train_mod, "train", fake_train)
+    return seen
+
+
+def test_rehab_train_takes_people_and_tasks_from_files(tmp_path, capsys, seen) -> None:
     people, tasks = tmp_path / "people.json", tmp_path / "tasks.json"
     people.write_text(json.dumps(PEOPLE))
     tasks.write_text(json.dumps(TASK_LIST))
@@ -84,16 +90,7 @@ def test_rehab_train_takes_people_and_tasks_from_files(tmp_path, capsys, monkeyp
     assert "bad.json[1]" in capsys.readouterr().err
 
 
-def test_rehab_train_session_trains_v1_in_sessions_of_the_drawn_person(tmp_path, capsys, monkeypatch) -> None:
-    from agents import train as train_mod
-
-    seen = {}
-
-    def fake_train(config, out, **kwargs):
-        seen["config"] = config
-        (out / "config.json").write_text(json.dumps({"wall_seconds": 1.0, "steps_per_second": 1.0}))
-
-    monkeypatch.setattr(train_mod, "train", fake_train)
+def test_rehab_train_session_trains_v1_in_sessions_of_the_drawn_person(tmp_path, capsys, seen) -> None:
     argv = ["train", "--algo", "sac", "--env", "v1", "--session", "5", "--model-dir", str(tmp_path / "run"),
             "--no-progress"]  # fmt: skip
     assert cli.main(argv) == 0, capsys.readouterr().err
